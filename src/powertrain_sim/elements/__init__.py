@@ -1,0 +1,20 @@
+"""One module per physical element; each is a pure, compiled function of relative motion.
+
+- ``smoothing``: the regularised step and sign used where a law is discontinuous.
+- ``damper``: the multi-staged clutch damper, Eq. (1).
+- ``backlash``: the gear mesh with backlash, Eqs. (6)-(7).
+"""
+
+from .backlash import contact_loss, mesh_force
+from .damper import damper_stage, hysteresis_torque, spring_torque
+from .smoothing import smooth_sign, smooth_step
+
+__all__ = [
+    "contact_loss",
+    "damper_stage",
+    "hysteresis_torque",
+    "mesh_force",
+    "smooth_sign",
+    "smooth_step",
+    "spring_torque",
+]

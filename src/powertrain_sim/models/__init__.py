@@ -1,0 +1,24 @@
+"""Equations of motion assembled from the elements.
+
+Each model module offers the same interface, so that the stepper and the reference
+integrator drive any of them: ``NSTATE``, the compiled ``rhs(x, omega0, p, dx)`` and
+``write_frame(x, omega0, p, row)``, and ``equilibrium(params, omega0)`` and
+``state_limits(params)`` in Python.
+"""
+
+from types import ModuleType
+
+from . import fourdof, frame, twodof
+
+MODELS: dict[str, ModuleType] = {"4dof": fourdof, "2dof": twodof}
+
+
+def get_model(name: str) -> ModuleType:
+    """The model module for '4dof' or '2dof'."""
+    try:
+        return MODELS[name]
+    except KeyError:
+        raise ValueError(f"unknown model '{name}', expected one of {sorted(MODELS)}") from None
+
+
+__all__ = ["MODELS", "fourdof", "frame", "get_model", "twodof"]

@@ -1,0 +1,185 @@
+"""Vehicle parameter set of the 4DOF driveline (Li & Singh 2015, Sec. 3), loaded from YAML.
+
+Names follow the paper; every value is SI (REP-103): kg m^2, N m/rad, N/m, m, rad,
+N m, N m s/rad, N s/m. The set is a frozen dataclass: it is validated once, on
+construction, and can never be half-loaded or changed afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+POSITIVE = "> 0"
+NON_NEGATIVE = ">= 0"
+
+
+def _p(unit: str, doc: str, rule: str = POSITIVE, default: float | None = None) -> Any:
+    meta = {"unit": unit, "doc": doc, "rule": rule}
+    if default is None:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+class ParamError(ValueError):
+    """A parameter file or mapping that cannot become a valid parameter set."""
+
+
+@dataclass(frozen=True)
+class DrivelineParams:
+    """The 4DOF model's parameters, Eqs. (1)-(7). Sign convention: theta01 > 0 is drive side."""
+
+    I1: float = _p("kg m^2", "clutch hub and disc inertia")
+    I2: float = _p("kg m^2", "headset gear and input shaft inertia")
+    I3: float = _p("kg m^2", "countershaft with its welded gears")
+    I4: float = _p("kg m^2", "unloaded output gear inertia")
+    K12: float = _p("N m/rad", "input shaft torsional stiffness, hub to headset gear")
+    Kg: float = _p("N/m", "gear mesh stiffness along the line of action, K23 = K34")
+    r_hi: float = _p("m", "base radius, headset gear on the input shaft")
+    r_ho: float = _p("m", "base radius, headset gear on the countershaft")
+    r_ui: float = _p("m", "base radius, countershaft gear of the unloaded pair")
+    r_uo: float = _p("m", "base radius, unloaded output gear")
+    b: float = _p("m", "gear backlash (total, +-b/2 about the centre)", NON_NEGATIVE)
+    C01: float = _p("N m s/rad", "clutch damper viscous damping", NON_NEGATIVE)
+    C12: float = _p("N m s/rad", "input shaft viscous damping", NON_NEGATIVE)
+    C23: float = _p("N s/m", "headset mesh viscous damping", NON_NEGATIVE)
+    C34: float = _p("N s/m", "unloaded mesh viscous damping", NON_NEGATIVE)
+    K_I: float = _p("N m/rad", "stage I (pre-damper) stiffness", NON_NEGATIVE)
+    K_II_c: float = _p("N m/rad", "stage II (main spring) stiffness, coast side")
+    K_II_d: float = _p("N m/rad", "stage II (main spring) stiffness, drive side")
+    K_III: float = _p("N m/rad", "stage III (stopper) stiffness, both sides")
+    phi_I_c: float = _p("rad", "stage I travel, coast side")
+    phi_I_d: float = _p("rad", "stage I travel, drive side")
+    phi_II_c: float = _p("rad", "stage II travel, coast side")
+    phi_II_d: float = _p("rad", "stage II travel, drive side")
+    Tp: float = _p("N m", "preload torque jump at the stage I/II boundaries", NON_NEGATIVE)
+    H_I: float = _p("N m", "hysteresis (total friction loop height) in stage I", NON_NEGATIVE)
+    H_II_c: float = _p("N m", "hysteresis in stages II and III, coast side", NON_NEGATIVE)
+    H_II_d: float = _p("N m", "hysteresis in stages II and III, drive side", NON_NEGATIVE)
+    T_D1: float = _p("N m", "drag torque on the output gear I4", NON_NEGATIVE)
+    T_D2: float = _p("N m", "drag torque on the countershaft I3", NON_NEGATIVE)
+    T_D3: float = _p("N m", "drag torque on the input shaft I2", NON_NEGATIVE)
+    eps_theta01: float = _p(
+        "rad", "smoothing scale of the preload and hysteresis stage steps", NON_NEGATIVE, 1e-3
+    )
+    eps_dtheta01: float = _p(
+        "rad/s", "smoothing scale of the dry-friction sign", NON_NEGATIVE, 0.05
+    )
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ParamError(f"key '{f.name}': expected a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ParamError(f"key '{f.name}': must be finite, got {value!r}")
+            rule = f.metadata["rule"]
+            if (rule == POSITIVE and value <= 0) or (rule == NON_NEGATIVE and value < 0):
+                raise ParamError(f"key '{f.name}': must be {rule} {f.metadata['unit']}, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+
+    # --- conversions -------------------------------------------------------------
+    def to_dict(self) -> dict[str, float]:
+        """Flat mapping, paper names, SI units."""
+        return asdict(self)
+
+    def as_array(self) -> np.ndarray:
+        """Packed for the compiled kernels, in the order of ``FIELDS``."""
+        return np.array([getattr(self, n) for n in FIELDS], dtype=np.float64)
+
+    def replace(self, **changes: float) -> DrivelineParams:
+        """A validated copy with some values changed."""
+        unknown = set(changes) - set(FIELDS)
+        if unknown:
+            raise ParamError(f"unknown key '{sorted(unknown)[0]}'")
+        return DrivelineParams(**{**self.to_dict(), **changes})
+
+    # --- derived quantities ---------------------------------------------------------
+    @property
+    def ratio_head(self) -> float:
+        """|dtheta3/dtheta2| with the headset pair in contact: r_hi / r_ho."""
+        return self.r_hi / self.r_ho
+
+    @property
+    def ratio_out(self) -> float:
+        """|dtheta4/dtheta2| with both pairs in contact: r_hi r_ui / (r_ho r_uo)."""
+        return self.r_hi * self.r_ui / (self.r_ho * self.r_uo)
+
+    @property
+    def I_reduced(self) -> float:
+        """Eq. (10): hub and gears lumped, inertias reflected to the input shaft (kg m^2)."""
+        return self.I1 + self.I2 + self.I3 * self.ratio_head**2 + self.I4 * self.ratio_out**2
+
+    @property
+    def T_D_reduced(self) -> float:
+        """Eq. (10): drag torques reflected to the input shaft by equal power (N m)."""
+        return self.T_D3 + self.T_D2 * self.ratio_head + self.T_D1 * self.ratio_out
+
+
+FIELDS: tuple[str, ...] = tuple(f.name for f in fields(DrivelineParams))
+REQUIRED: tuple[str, ...] = tuple(f.name for f in fields(DrivelineParams) if f.default is MISSING)
+UNITS: dict[str, str] = {f.name: f.metadata["unit"] for f in fields(DrivelineParams)}
+DOCS: dict[str, str] = {f.name: f.metadata["doc"] for f in fields(DrivelineParams)}
+
+class _SafeLoader(yaml.SafeLoader):
+    """The safe loader, reading floats as YAML 1.2 does: '3.2e4' is a number, not a string."""
+
+
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def yaml_load(text: str) -> Any:
+    """Parse YAML text with the safe loader (numbers in exponent form included)."""
+    return yaml.load(text, Loader=_SafeLoader)  # noqa: S506 - a SafeLoader subclass
+
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "truck_4dof.yaml"
+
+
+def params_from_mapping(data: Any, source: str = "parameters") -> DrivelineParams:
+    """Validate a plain mapping (as parsed from YAML or JSON) into a parameter set."""
+    if not isinstance(data, Mapping):
+        raise ParamError(f"{source}: expected a mapping of parameter names to numbers")
+    unknown = [k for k in data if k not in FIELDS]
+    if unknown:
+        raise ParamError(f"{source}: unknown key '{unknown[0]}'")
+    missing = [k for k in REQUIRED if k not in data]
+    if missing:
+        raise ParamError(f"{source}: missing key '{missing[0]}'")
+    try:
+        return DrivelineParams(**dict(data))
+    except ParamError as exc:
+        raise ParamError(f"{source}: {exc}") from None
+
+
+def load_params(path: str | Path | None = None) -> DrivelineParams:
+    """Read a YAML parameter file with the safe loader and validate it whole."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParamError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml_load(text)
+    except yaml.YAMLError as exc:
+        raise ParamError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
+    return params_from_mapping(data, str(path))
+
+
+#: Index of each parameter in ``DrivelineParams.as_array()`` (for the compiled kernels).
+INDEX: dict[str, int] = {name: i for i, name in enumerate(FIELDS)}
