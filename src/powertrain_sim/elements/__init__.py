@@ -6,12 +6,13 @@
 """
 
 from .backlash import contact_loss, mesh_force
-from .damper import damper_stage, hysteresis_torque, spring_torque
+from .damper import damper_stage, damper_torque, hysteresis_torque, spring_torque
 from .smoothing import smooth_sign, smooth_step
 
 __all__ = [
     "contact_loss",
     "damper_stage",
+    "damper_torque",
     "hysteresis_torque",
     "mesh_force",
     "smooth_sign",

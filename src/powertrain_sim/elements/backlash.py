@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def mesh_force(delta: float, Kg: float, b: float) -> float:
     """Elastic mesh force (N): Kg (delta -+ b/2) outside the dead band, 0 inside."""
     half = 0.5 * b

@@ -19,15 +19,38 @@ from __future__ import annotations
 
 from numba import njit
 
+
 from .smoothing import smooth_sign, smooth_step
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _ramp(x: float) -> float:
     return x if x > 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def _steps(theta01: float, phi_I_c: float, phi_I_d: float, eps_th: float) -> tuple:
+    """Distances past the I/II boundaries and their smoothed steps, shared by Ts and TH."""
+    up = theta01 - phi_I_d  # > 0: drive stage II or beyond
+    dn = -theta01 - phi_I_c  # > 0: coast stage II or beyond
+    return up, dn, smooth_step(up, eps_th), smooth_step(dn, eps_th)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _spring(theta01, up, dn, s_d, s_c, K_I, K_II_c, K_II_d, K_III, phi_II_c, phi_II_d, Tp):  # noqa: ANN001
+    ts = K_I * theta01
+    ts += (K_II_d - K_I) * _ramp(up) + (K_III - K_II_d) * _ramp(up - phi_II_d)
+    ts -= (K_II_c - K_I) * _ramp(dn) + (K_III - K_II_c) * _ramp(dn - phi_II_c)
+    return ts + Tp * (s_d - s_c)  # preload jump, Eq. (1e)-(1f)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hysteresis(dtheta01, s_d, s_c, H_I, H_II_c, H_II_d, eps_om):  # noqa: ANN001
+    h = H_I + (H_II_d - H_I) * s_d + (H_II_c - H_I) * s_c  # loop height of the stage, Eq. (1h)
+    return 0.5 * h * smooth_sign(dtheta01, eps_om)
+
+
+@njit(cache=True, error_model="numpy")
 def spring_torque(
     theta01: float,
     K_I: float, K_II_c: float, K_II_d: float, K_III: float,
@@ -35,16 +58,11 @@ def spring_torque(
     Tp: float, eps_th: float,
 ) -> float:
     """Ts(theta01), Eqs. (1a)-(1g)."""
-    up = theta01 - phi_I_d  # > 0: drive stage II or beyond
-    dn = -theta01 - phi_I_c  # > 0: coast stage II or beyond
-    ts = K_I * theta01
-    ts += (K_II_d - K_I) * _ramp(up) + (K_III - K_II_d) * _ramp(up - phi_II_d)
-    ts -= (K_II_c - K_I) * _ramp(dn) + (K_III - K_II_c) * _ramp(dn - phi_II_c)
-    ts += Tp * (smooth_step(up, eps_th) - smooth_step(dn, eps_th))  # preload jump
-    return ts
+    up, dn, s_d, s_c = _steps(theta01, phi_I_c, phi_I_d, eps_th)
+    return _spring(theta01, up, dn, s_d, s_c, K_I, K_II_c, K_II_d, K_III, phi_II_c, phi_II_d, Tp)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def hysteresis_torque(
     theta01: float, dtheta01: float,
     phi_I_c: float, phi_I_d: float,
@@ -52,13 +70,25 @@ def hysteresis_torque(
     eps_th: float, eps_om: float,
 ) -> float:
     """TH(theta01, dtheta01), Eq. (1h): half the loop height of the active stage."""
-    s_d = smooth_step(theta01 - phi_I_d, eps_th)
-    s_c = smooth_step(-theta01 - phi_I_c, eps_th)
-    h = H_I + (H_II_d - H_I) * s_d + (H_II_c - H_I) * s_c
-    return 0.5 * h * smooth_sign(dtheta01, eps_om)
+    _, _, s_d, s_c = _steps(theta01, phi_I_c, phi_I_d, eps_th)
+    return _hysteresis(dtheta01, s_d, s_c, H_I, H_II_c, H_II_d, eps_om)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def damper_torque(
+    theta01: float, dtheta01: float,
+    K_I: float, K_II_c: float, K_II_d: float, K_III: float,
+    phi_I_c: float, phi_I_d: float, phi_II_c: float, phi_II_d: float,
+    Tp: float, H_I: float, H_II_c: float, H_II_d: float,
+    eps_th: float, eps_om: float,
+) -> float:
+    """T01 = Ts + TH, Eq. (1), with the stage steps computed once."""
+    up, dn, s_d, s_c = _steps(theta01, phi_I_c, phi_I_d, eps_th)
+    ts = _spring(theta01, up, dn, s_d, s_c, K_I, K_II_c, K_II_d, K_III, phi_II_c, phi_II_d, Tp)
+    return ts + _hysteresis(dtheta01, s_d, s_c, H_I, H_II_c, H_II_d, eps_om)
+
+
+@njit(cache=True, error_model="numpy")
 def damper_stage(theta01: float, phi_I_c: float, phi_I_d: float,
                  phi_II_c: float, phi_II_d: float) -> int:
     """Active stage, signed by side: 1, 2, 3 on the drive side, -1 (stage I coast), -2, -3."""

@@ -14,10 +14,11 @@ import math
 import numpy as np
 from numba import njit
 
+
 from ..models import frame as F
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  # noqa: ANN001, PLR0913
     """Advance state ``x`` (in place) through samples ``ts, ws``; fill ``out`` with frames.
 

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
 from scipy.linalg import eigh
 from scipy.optimize import brentq
 
-from ..elements import hysteresis_torque, mesh_force, spring_torque
+from ..elements import damper_torque, mesh_force
 from ..params import INDEX, DrivelineParams
 from . import frame as F
 
@@ -39,17 +40,15 @@ _TD1, _TD2, _TD3 = INDEX["T_D1"], INDEX["T_D2"], INDEX["T_D3"]
 _ETH, _EOM = INDEX["eps_theta01"], INDEX["eps_dtheta01"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def clutch_torque(theta01: float, dtheta01: float, p: np.ndarray) -> float:
     """T01 = Ts + TH, Eq. (1), from the packed parameters."""
-    ts = spring_torque(theta01, p[_KI], p[_KIIC], p[_KIID], p[_KIII],
-                       p[_PIC], p[_PID], p[_PIIC], p[_PIID], p[_TP], p[_ETH])
-    th = hysteresis_torque(theta01, dtheta01, p[_PIC], p[_PID],
-                           p[_HI], p[_HIIC], p[_HIID], p[_ETH], p[_EOM])
-    return ts + th
+    return damper_torque(theta01, dtheta01, p[_KI], p[_KIIC], p[_KIID], p[_KIII],
+                         p[_PIC], p[_PID], p[_PIIC], p[_PIID], p[_TP],
+                         p[_HI], p[_HIIC], p[_HIID], p[_ETH], p[_EOM])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs(x: np.ndarray, omega0: float, p: np.ndarray, dx: np.ndarray) -> None:
     """dx/dt of the 4DOF model for flywheel speed omega0 (rad/s); writes into dx."""
     th01, th12, d23, d34, w1, w2, w3, w4 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
@@ -71,7 +70,7 @@ def rhs(x: np.ndarray, omega0: float, p: np.ndarray, dx: np.ndarray) -> None:
     dx[7] = (-f34 * r_uo - p[_TD1]) / p[_I4]  # Eq. (5)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def write_frame(x: np.ndarray, omega0: float, p: np.ndarray, row: np.ndarray) -> None:
     """Fill columns theta01..F34 of a frame row from the state."""
     for i in range(NSTATE):

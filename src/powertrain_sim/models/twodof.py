@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+
 from ..params import INDEX, DrivelineParams
 from . import frame as F
 from .fourdof import clutch_torque, damper_angle
@@ -24,13 +25,13 @@ _KG, _B, _C01 = INDEX["Kg"], INDEX["b"], INDEX["C01"]
 _TD1, _TD2, _TD3 = INDEX["T_D1"], INDEX["T_D2"], INDEX["T_D3"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _ratios(p: np.ndarray) -> tuple[float, float]:
     gh = p[_RHI] / p[_RHO]
     return gh, gh * p[_RUI] / p[_RUO]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs(x: np.ndarray, omega0: float, p: np.ndarray, dx: np.ndarray) -> None:
     """dx/dt of the 2DOF model; writes into dx."""
     gh, go = _ratios(p)
@@ -42,7 +43,7 @@ def rhs(x: np.ndarray, omega0: float, p: np.ndarray, dx: np.ndarray) -> None:
     dx[1] = (t01 - drag) / inertia  # Eq. (10)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def write_frame(x: np.ndarray, omega0: float, p: np.ndarray, row: np.ndarray) -> None:
     """Frame of the rigid gearbox: speeds by kinematics, mesh forces from rigid dynamics."""
     gh, go = _ratios(p)

@@ -6,15 +6,17 @@ compression) pulsations are added at engine orders 2, 4 and 6:
 
     omega0(t) = wbar(t) + sum_n A_n(wbar) sin(n theta_e(t) + phase_n),  theta_e = int wbar dt
 
-A constant torque ripple gives a speed ripple proportional to 1/wbar, so
-A_n = a_n (w_ref / wbar), capped so that the sum of the A_n never exceeds ``cap`` wbar
-(the speed never goes negative, and vanishes at standstill).
+The ripple amplitude falls with speed, A_n = a_n (w_ref / wbar)^k (k = 2 by default: a
+torque ripple gives a speed ripple ~ 1/wbar, and the no-load torque ripple itself falls as
+the run-up goes on), capped so that the sum of the A_n never exceeds ``cap`` wbar (the
+speed never goes negative and the ripple vanishes at standstill). Defaults: 40, 12 and
+4 rpm at orders 2, 4, 6 at the 750 rpm idle; cap 0.4.
 
 Start-up (defaults): starter engages 0 -> 250 rpm in 0.05 s, cranks at 250 rpm until
-0.30 s, runs up to 1600 rpm at 1.0 s (order 2 crosses the 12 Hz clutch mode near
-0.45 s), flares at 1600 rpm until 1.5 s, then settles exponentially (tau 0.5 s) to a
-750 rpm idle (order 4 crosses 52 Hz near 3.1 s). Shut-down: idle, ignition off at 0.5 s,
-run-down to rest over 1.2 s with compression pulses.
+0.23 s, runs up to 1600 rpm at 1.0 s (order 2 crosses the 12 Hz clutch mode at 360 rpm,
+near 0.4 s), flares at 1600 rpm until 1.5 s, then settles exponentially (tau 0.5 s) to a
+750 rpm idle (order 4 nears the 52 Hz mode from 3 s on). Shut-down: idle, ignition off at
+0.5 s, run-down to rest over 1.2 s with compression pulses.
 """
 
 from __future__ import annotations
@@ -59,7 +61,8 @@ class Pulsation:
     a4_rpm: float = 12.0
     a6_rpm: float = 4.0
     ref_rpm: float = 750.0
-    cap: float = 0.6
+    exponent: float = 2.0
+    cap: float = 0.4
     phases: tuple[float, float, float] = (0.0, 0.7, 1.9)
 
 
@@ -73,7 +76,7 @@ def _with_pulsation(t: np.ndarray, wbar: np.ndarray, pul: Pulsation, name: str) 
     theta_e = np.concatenate([[0.0], np.cumsum(0.5 * (wbar[1:] + wbar[:-1]) * np.diff(t))])
     amps = np.array([pul.a2_rpm, pul.a4_rpm, pul.a6_rpm]) * RPM
     with np.errstate(divide="ignore"):
-        gain = np.where(wbar > 0, pul.ref_rpm * RPM / np.maximum(wbar, 1e-12), 0.0)
+        gain = np.where(wbar > 0, (pul.ref_rpm * RPM / np.maximum(wbar, 1e-12)) ** pul.exponent, 0.0)
     a = np.outer(gain, amps)  # (n, 3)
     total = a.sum(axis=1)
     limit = pul.cap * wbar
@@ -99,7 +102,7 @@ def startup_trace(
     peak_rpm: float = 1600.0,
     idle_rpm: float = 750.0,
     t_engage: float = 0.05,
-    t_fire: float = 0.30,
+    t_fire: float = 0.23,
     t_peak: float = 1.0,
     t_fall: float = 1.5,
     tau_fall: float = 0.5,
