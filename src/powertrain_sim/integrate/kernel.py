@@ -14,13 +14,31 @@ import math
 import numpy as np
 from numba import njit
 
-
+from ..models import fourdof, twodof
 from ..models import frame as F
+
+#: Model codes of the kernel. ``advance`` dispatches on them to a copy of the loop compiled
+#: for each model's functions; numba caches that on disk, where functions passed in from
+#: Python would be compiled again in every process.
+MODEL_CODES: dict[str, int] = {"4dof": 0, "2dof": 1}
 
 
 @njit(cache=True, error_model="numpy")
-def advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  # noqa: ANN001, PLR0913
+def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  # noqa: ANN001, PLR0913
     """Advance state ``x`` (in place) through samples ``ts, ws``; fill ``out`` with frames.
+
+    ``model`` is a code of ``MODEL_CODES``. See ``_advance`` for the result.
+    """
+    if model == 0:
+        return _advance(fourdof.rhs, fourdof.write_frame,
+                        x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out)
+    return _advance(twodof.rhs, twodof.write_frame,
+                    x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  # noqa: ANN001, PLR0913
+    """RK4 through samples ``ts, ws`` with the model functions ``rhs`` and ``write_frame``.
 
     Returns (k_bad, theta0): k_bad = -1 when every sample went through, else the index of
     the first sample after which the state was non-finite or out of ``limits``; frames

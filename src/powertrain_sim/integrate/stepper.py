@@ -16,9 +16,9 @@ import numpy as np
 from ..models import frame as F
 from ..models import get_model
 from ..params import DrivelineParams
-from .kernel import advance
+from .kernel import MODEL_CODES, advance
 
-DEFAULT_H_MAX = 2e-5  # s; ~13 substeps per period of the 2.5 kHz mesh mode (see README)
+DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (see README)
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,8 @@ class StepResult:
 class Stepper:
     """Fixed-substep integration of the 4DOF (or 2DOF) model driven by flywheel speed.
 
-    ``h_max`` is the largest internal substep (s); ``n_out`` frames are produced per input
+    ``h_max`` is the largest internal substep (s), lowered to the model's stability bound
+    (``stable_step``) where that is smaller; ``n_out`` frames are produced per input
     interval (1: one per sample, at its stamp).
     """
 
@@ -60,7 +61,7 @@ class Stepper:
         self._model = get_model(model)
         self._p = params.as_array()
         self._limits = self._model.state_limits(params)
-        self.h_max = float(h_max)
+        self.h_max = min(float(h_max), self._model.stable_step(params))
         self.n_out = int(n_out)
         self.x = np.zeros(self._model.NSTATE)
         self.t: float | None = None  # time of the last sample taken (s)
@@ -100,7 +101,7 @@ class Stepper:
                 raise ValueError("sample stamps must increase strictly")
             out = np.empty((ts.size * self.n_out, F.NCOL))
             k_bad, theta0 = advance(
-                self._model.rhs, self._model.write_frame, self.x, self._p, self._limits,
+                MODEL_CODES[self.model_name], self.x, self._p, self._limits,
                 self.t, self.omega0, self.theta0, ts, ws, self.h_max, self.n_out, out,
             )
             done = ts.size if k_bad < 0 else k_bad

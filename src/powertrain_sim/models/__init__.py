@@ -2,8 +2,8 @@
 
 Each model module offers the same interface, so that the stepper and the reference
 integrator drive any of them: ``NSTATE``, the compiled ``rhs(x, omega0, p, dx)`` and
-``write_frame(x, omega0, p, row)``, and ``equilibrium(params, omega0)`` and
-``state_limits(params)`` in Python.
+``write_frame(x, omega0, p, row)``, and ``equilibrium(params, omega0)``,
+``state_limits(params)`` and ``stable_step(params)`` in Python.
 """
 
 from types import ModuleType

@@ -88,6 +88,23 @@ def state_limits(p: DrivelineParams) -> np.ndarray:
     return np.array([th_max, th_max, d_max, d_max, w_max, w_max, w_max, w_max])
 
 
+def stable_step(p: DrivelineParams) -> float:
+    """Largest RK4 substep (s) with a safety factor 2 inside the stability region.
+
+    Classical RK4 is stable for |h omega| < 2.83 on the imaginary axis and |h lambda| < 2.78
+    on the real one. The fastest oscillation is the highest linear mode with the stiffest
+    clutch stage (the stopper K_III); the fastest decay is the smoothed dry friction,
+    lambda = H_max / (2 eps_dtheta01 I1).
+    """
+    omega = 2.0 * np.pi * max(modes(p.replace(K_I=k), "I").frequencies_hz[-1]
+                              for k in (p.K_I, p.K_II_c, p.K_II_d, p.K_III))
+    h = 1.4 / omega
+    if p.eps_dtheta01 > 0:
+        lam = max(p.H_I, p.H_II_c, p.H_II_d) / (2.0 * p.eps_dtheta01 * p.I1)
+        h = min(h, 1.39 / max(lam, 1e-30))
+    return h
+
+
 def equilibrium(p: DrivelineParams, omega0: float) -> np.ndarray:
     """Steady state at constant flywheel speed under the drag torques alone.
 

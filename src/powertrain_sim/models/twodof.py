@@ -16,6 +16,7 @@ from numba import njit
 
 from ..params import INDEX, DrivelineParams
 from . import frame as F
+from . import fourdof
 from .fourdof import clutch_torque, damper_angle
 
 NSTATE = 2
@@ -67,8 +68,16 @@ def write_frame(x: np.ndarray, omega0: float, p: np.ndarray, row: np.ndarray) ->
 
 
 def state_limits(p: DrivelineParams) -> np.ndarray:
-    th_max = 10.0 * (max(p.phi_I_d + p.phi_II_d, p.phi_I_c + p.phi_II_c) + 0.1)
-    return np.array([th_max, 5e3])
+    return fourdof.state_limits(p)[[0, 4]]
+
+
+def stable_step(p: DrivelineParams) -> float:
+    """Largest stable RK4 substep (s), safety factor 2 (see ``fourdof.stable_step``)."""
+    omega = np.sqrt(max(p.K_I, p.K_II_c, p.K_II_d, p.K_III) / p.I_reduced)
+    h = 1.4 / omega
+    if p.eps_dtheta01 > 0:
+        h = min(h, 1.39 * 2.0 * p.eps_dtheta01 * p.I_reduced / max(p.H_I, p.H_II_c, p.H_II_d, 1e-30))
+    return h
 
 
 def equilibrium(p: DrivelineParams, omega0: float) -> np.ndarray:

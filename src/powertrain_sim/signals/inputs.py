@@ -63,7 +63,7 @@ class Pulsation:
     ref_rpm: float = 750.0
     exponent: float = 2.0
     cap: float = 0.4
-    phases: tuple[float, float, float] = (0.0, 0.7, 1.9)
+    phases: tuple[float, float, float] = (0.3, 1.0, 2.0)  # rad
 
 
 def _smooth(u: np.ndarray) -> np.ndarray:
