@@ -14,17 +14,17 @@
 # the input shaft in the clutch mode, so both gear ratios come out close to 1.
 
 # Inertias, kg m^2
-I1: 2.864e-3        # [T1] clutch hub and disc
-I2: 3.307e-3        # [T1] input shaft and headset gear
-I3: 9.930e-3        # [T1] countershaft and its "welded" gears
-I4: 5.642e-4        # [T1] unloaded output gear
+I1: 0.00286385      # [T1] clutch hub and disc
+I2: 0.00330897      # [T1] input shaft and headset gear
+I3: 0.0099328       # [T1] countershaft and its "welded" gears
+I4: 0.000563604     # [T1] unloaded output gear
 # Shaft and meshes
-K12: 1.8762e+4      # [T1] N m/rad, input shaft (hub to headset gear)
-Kg: 2.3943e+8       # [T1] N/m, mesh stiffness on the line of action, K23 = K34
-r_hi: 4.8798e-2     # [T1] m, base radius, headset gear on the input shaft
-r_ho: 5.0341e-2     # [T1] m, base radius, headset gear on the countershaft
-r_ui: 2.0805e-2     # [T1] m, base radius, countershaft gear of the unloaded pair
-r_uo: 2.1030e-2     # [T1] m, base radius, unloaded output gear
+K12: 18761.7        # [T1] N m/rad, input shaft (hub to headset gear)
+Kg: 239397000.0     # [T1] N/m, mesh stiffness on the line of action, K23 = K34
+r_hi: 0.0488121     # [T1] m, base radius, headset gear on the input shaft
+r_ho: 0.0503567     # [T1] m, base radius, headset gear on the countershaft
+r_ui: 0.0207965     # [T1] m, base radius, countershaft gear of the unloaded pair
+r_uo: 0.0210206     # [T1] m, base radius, unloaded output gear
 b: 1.0e-4           # [P]  m, backlash of both pairs (0.1 mm)
 # Viscous damping
 C01: 0.05           # [E]  N m s/rad, clutch damper (about 2 % of critical in the clutch mode)
@@ -32,9 +32,9 @@ C12: 0.45           # [E]  N m s/rad, input shaft (about 2 % at 446 Hz)
 C23: 1200.0         # [E]  N s/m, headset mesh (about 5 % of critical)
 C34: 800.0          # [E]  N s/m, unloaded mesh
 # Multi-staged clutch damper, Eq. (1)
-K_I: 91.38          # [T1] N m/rad, pre-damper (1.6 N m/deg), from the 12 Hz clutch mode
+K_I: 91.3995        # [T1] N m/rad, pre-damper (1.6 N m/deg), from the 12 Hz clutch mode
 K_II_c: 900.0       # [E]  N m/rad, coast main springs (about half the drive side)
-K_II_d: 1826.2      # [T1] N m/rad, drive main springs (32 N m/deg), from the 52 Hz mode
+K_II_d: 1826.5      # [T1] N m/rad, drive main springs (32 N m/deg), from the 52 Hz mode
 K_III: 3.6e+4       # [E]  N m/rad, stopper (20 x K_II_d)
 phi_I_c: 0.035      # [E]  rad, pre-damper travel, coast (2.0 deg)
 phi_I_d: 0.060      # [E]  rad, pre-damper travel, drive (3.4 deg)

@@ -7,6 +7,10 @@ shells around it in their own subpackages.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from ._jitcache import configure as _configure_jit_cache
+
+_configure_jit_cache()
+
 try:
     __version__ = version("powertrain_sim")
 except PackageNotFoundError:  # running from a source tree without installation

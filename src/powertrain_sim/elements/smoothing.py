@@ -1,46 +1,38 @@
 """Regularised discontinuities.
 
 The paper smooths every step and sign with tanh(sigma x). Here only the laws that are
-really discontinuous use it (the preload jump, the stage-dependent hysteresis height and
-the dry-friction sign); piecewise-linear laws stay exact. The smoothing scale ``eps`` is in
-the units of the argument (rad or rad/s): the step goes from 12 % to 88 % over +-eps.
-``eps == 0`` gives the exact (discontinuous) law, with the value 1/2 (step) or 0 (sign) at 0.
-Beyond |x| > 20 eps tanh is +-1 to double precision (1 - tanh(20) < 1e-17): the limit is
-returned there without calling tanh, bit-identical and cheaper.
+really discontinuous use smoothing (the preload jump, the stage-dependent hysteresis height
+and the dry-friction sign); piecewise-linear laws stay exact.
+
+The regularisation is the quintic smoothstep S(u) = u^3 (10 - 15 u + 6 u^2), u from 0 to 1
+across x in [-w, w], w = 15/8 eps. It has the same slope at x = 0 as tanh(x / eps)
+(1/(2 eps) for the step, 1/eps for the sign), is twice continuously differentiable, and
+unlike tanh it is exact outside +-w: the smoothing leaves the law untouched a few eps away
+from the discontinuity, and costs a few multiplications instead of a transcendental call.
+``eps`` is in the units of the argument (rad or rad/s). ``eps == 0`` gives the exact law
+(step 1/2, sign 0 at x = 0).
 """
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
-_SATURATED = 20.0
+HALF_WIDTH = 15.0 / 8.0  # w / eps
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def smooth_step(x: float, eps: float) -> float:
-    """u(x) ~ (1 + tanh(x / eps)) / 2."""
-    if x > _SATURATED * eps:
-        return 1.0
-    if x < -_SATURATED * eps:
-        return 0.0
-    if eps > 0.0:
-        return 0.5 + 0.5 * math.tanh(x / eps)
-    if x > 0.0:
-        return 1.0
-    return 0.0 if x < 0.0 else 0.5
+    """u(x): 0 below -w, 1 above +w, quintic smoothstep between (w = 15/8 eps)."""
+    w = HALF_WIDTH * eps
+    if x >= w:
+        return 1.0 if x > 0.0 or w > 0.0 else 0.5
+    if x <= -w:
+        return 0.0 if x < 0.0 or w > 0.0 else 0.5
+    u = 0.5 + 0.5 * x / w
+    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def smooth_sign(x: float, eps: float) -> float:
-    """sgn(x) ~ tanh(x / eps)."""
-    if x > _SATURATED * eps:
-        return 1.0
-    if x < -_SATURATED * eps:
-        return -1.0
-    if eps > 0.0:
-        return math.tanh(x / eps)
-    if x > 0.0:
-        return 1.0
-    return -1.0 if x < 0.0 else 0.0
+    """sgn(x) regularised as 2 u(x) - 1."""
+    return 2.0 * smooth_step(x, eps) - 1.0

@@ -94,7 +94,7 @@ class Stepper:
         resets: list[Divergence] = []
         if ts.size and self.t is None:
             self.reset(ts[0], ws[0])
-            chunks.append(self._frame_now())
+            chunks.append(self.frame_now())
             ts, ws = ts[1:], ws[1:]
         while ts.size:
             if np.any(np.diff(ts) <= 0) or ts[0] <= self.t:
@@ -117,7 +117,8 @@ class Stepper:
         frames = np.concatenate(chunks) if chunks else np.empty((0, F.NCOL))
         return StepResult(frames, resets)
 
-    def _frame_now(self) -> np.ndarray:
+    def frame_now(self) -> np.ndarray:
+        """The frame (1 row) of the current state at the last sample time."""
         row = np.zeros((1, F.NCOL))
         row[0, F.T], row[0, F.THETA0], row[0, F.OMEGA0] = self.t, self.theta0, self.omega0
         self._model.write_frame(self.x, self.omega0, self._p, row[0])

@@ -15,8 +15,10 @@
 - t_max: stamp of the largest |dtheta01| in the window (the paper's "instant of maximum
   amplification").
 
-``RunningMetrics`` accumulates the same sums sample by sample; on the same samples its
-values equal the batch ones (up to summation order: exact max/min, sums to ~1e-15).
+``transient_metrics`` computes them in one pass of numpy over a window; ``RunningMetrics``
+accumulates the same sums sample by sample (in compiled code, so that its values do not
+depend on how the samples were split into blocks). On the same samples both agree: max,
+min and t_max exactly, the rattle sums to rounding (~1e-15 relative).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numba import njit
 
 from ..elements.backlash import contact_loss
 from ..models import frame as F
@@ -69,13 +72,54 @@ def _window(frames: np.ndarray, window: tuple[float, float] | None) -> np.ndarra
     return frames[(t >= window[0]) & (t <= window[1])]
 
 
+def _departures(frames: np.ndarray, b: float) -> np.ndarray:
+    """(n, 2) departures from nominal contact of the pairs 2-3 and 3-4 (m)."""
+    return np.column_stack([
+        contact_loss(frames[:, F.DELTA23], +1.0, b),
+        contact_loss(frames[:, F.DELTA34], -1.0, b),
+    ])
+
+
+def _rattle(sum_sq: np.ndarray, n: np.ndarray | int, b: float) -> np.ndarray:
+    """Eqs. (8)-(9) from the sum of squared departures over n samples (%)."""
+    if b == 0.0:
+        return np.zeros_like(sum_sq)
+    return np.sqrt(sum_sq / n) / b * 100.0
+
+
 def transient_metrics(
     frames: np.ndarray, b: float, window: tuple[float, float] | None = None
 ) -> TransientMetrics:
     """Batch metrics of frame rows within ``window`` (s, inclusive); b is the backlash (m)."""
-    acc = RunningMetrics(b)
-    acc.update(_window(frames, window))
-    return acc.value()
+    fr = _window(frames, window)
+    if fr.shape[0] == 0:
+        raise ValueError("no samples in the metrics window")
+    w = fr[:, F.OMEGA0] - fr[:, F.OMEGA1]
+    dev = _departures(fr, b)
+    rattle = _rattle(np.sum(dev**2, axis=0), fr.shape[0], b)
+    loss = np.count_nonzero(dev, axis=0) / fr.shape[0]
+    return TransientMetrics(
+        float(w.max()), float(w.min()), float(w.max() - w.min()),
+        float(fr[np.argmax(np.abs(w)), F.T]),
+        float(rattle[0]), float(rattle[1]), float(loss[0]), float(loss[1]), int(fr.shape[0]),
+    )
+
+
+@njit(cache=True)
+def _accumulate(w: np.ndarray, dev: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
+    """Sequential update, so that any split of the samples into blocks gives the same bits.
+
+    state = [max, min, sum_sq23, sum_sq34]; out rows = [max, min, sum_sq23, sum_sq34].
+    """
+    for i in range(w.shape[0]):
+        if w[i] > state[0]:
+            state[0] = w[i]
+        if w[i] < state[1]:
+            state[1] = w[i]
+        state[2] += dev[i, 0] * dev[i, 0]
+        state[3] += dev[i, 1] * dev[i, 1]
+        for j in range(4):
+            out[i, j] = state[j]
 
 
 class RunningMetrics:
@@ -87,46 +131,34 @@ class RunningMetrics:
 
     def reset(self) -> None:
         self.n = 0
-        self.w_max, self.w_min = -np.inf, np.inf
-        self.t_max, self.abs_max = float("nan"), -np.inf
-        self.sq = np.zeros(2)  # sum of squared departures, pairs 2-3 and 3-4
+        self._state = np.array([-np.inf, np.inf, 0.0, 0.0])
+        self.t_max, self._abs_max = float("nan"), -np.inf
         self.n_loss = np.zeros(2, dtype=np.int64)
 
     def update(self, frames: np.ndarray) -> dict[str, np.ndarray]:
         """Take frame rows; return the running values after each row (for publishing)."""
-        if frames.shape[0] == 0:
-            return {k: np.empty(0) for k in ("theta01_dot_pp", "rattle_23", "rattle_34")}
         w = frames[:, F.OMEGA0] - frames[:, F.OMEGA1]
-        dev = np.column_stack([
-            contact_loss(frames[:, F.DELTA23], +1.0, self.b),
-            contact_loss(frames[:, F.DELTA34], -1.0, self.b),
-        ])
-        run_max = np.maximum.accumulate(np.concatenate([[self.w_max], w]))[1:]
-        run_min = np.minimum.accumulate(np.concatenate([[self.w_min], w]))[1:]
-        run_sq = self.sq + np.cumsum(dev**2, axis=0)
-        count = self.n + np.arange(1, w.size + 1)
-        i = int(np.argmax(np.abs(w)))
-        if abs(w[i]) > self.abs_max:
-            self.abs_max, self.t_max = float(abs(w[i])), float(frames[i, F.T])
-        self.w_max, self.w_min = float(run_max[-1]), float(run_min[-1])
-        self.sq = run_sq[-1].copy()
+        dev = _departures(frames, self.b)
+        run = np.empty((w.size, 4))
+        _accumulate(w, dev, self._state, run)
+        if w.size:
+            i = int(np.argmax(np.abs(w)))
+            if abs(w[i]) > self._abs_max:
+                self._abs_max, self.t_max = float(abs(w[i])), float(frames[i, F.T])
         self.n_loss += np.count_nonzero(dev, axis=0)
-        self.n = int(count[-1])
-        rattle = self._rattle(run_sq, count[:, None])
-        return {"theta01_dot_pp": run_max - run_min,
+        count = self.n + np.arange(1, w.size + 1)
+        self.n += w.size
+        rattle = _rattle(run[:, 2:], count[:, None], self.b)
+        return {"theta01_dot_pp": run[:, 0] - run[:, 1],
                 "rattle_23": rattle[:, 0], "rattle_34": rattle[:, 1]}
-
-    def _rattle(self, sq: np.ndarray, n: np.ndarray) -> np.ndarray:
-        if self.b == 0.0:
-            return np.zeros_like(sq)
-        return np.sqrt(sq / n) / self.b * 100.0  # Eq. (8), (9)
 
     def value(self) -> TransientMetrics:
         if self.n == 0:
             raise ValueError("no samples in the metrics window")
-        rattle = self._rattle(self.sq, np.array([self.n, self.n]))
+        w_max, w_min = float(self._state[0]), float(self._state[1])
+        rattle = _rattle(self._state[2:], self.n, self.b)
         loss = self.n_loss / self.n
         return TransientMetrics(
-            self.w_max, self.w_min, self.w_max - self.w_min, self.t_max,
+            w_max, w_min, w_max - w_min, self.t_max,
             float(rattle[0]), float(rattle[1]), float(loss[0]), float(loss[1]), self.n,
         )

@@ -16,6 +16,8 @@ and r apart) and keeps the result near plausible engineering values. Several sta
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,6 +54,13 @@ class ModalTargets:
     shapes: Mapping[str, tuple[tuple[float, ...], ...]]
     free: tuple[str, ...]
     bounds: Mapping[str, tuple[float, float]]
+
+
+    def with_free(self, free: tuple[str, ...]) -> ModalTargets:
+        missing = [k for k in free if k not in self.bounds]
+        if missing:
+            raise ParamError(f"no bounds for free parameter '{missing[0]}'")
+        return ModalTargets(self.frequencies_hz, self.shapes, free, self.bounds)
 
 
 @dataclass(frozen=True)
@@ -187,3 +196,23 @@ def identify(
         cost=float(best.cost),
         free=names,
     )
+
+
+def write_identified(base_path: str | Path, result: IdentificationResult, out: str | Path) -> None:
+    """Write the base YAML with the identified values replaced, comments kept (atomic)."""
+    from ruamel.yaml import YAML
+
+    yaml = YAML()  # round-trip mode: keeps the comments of the base file
+    yaml.preserve_quotes = True
+    base_path, out = Path(base_path), Path(out)
+    doc = yaml.load(base_path.read_text(encoding="utf-8"))
+    for k in result.free:
+        doc[k] = float(f"{getattr(result.params, k):.6g}")
+    fd, tmp = tempfile.mkstemp(dir=out.parent if str(out.parent) else ".", suffix=".yaml")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            yaml.dump(doc, fh)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

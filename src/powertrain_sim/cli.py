@@ -1,0 +1,210 @@
+"""Command line: argument parsing only; every command is a few lines over the layers below."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .params import DEFAULT_CONFIG, FIELDS, UNITS, ParamError, load_params
+
+PROG = "powertrain-sim"
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+def _emit(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+def _config_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG,
+                   help="vehicle parameter YAML (default: config/truck_4dof.yaml)")
+
+
+# --- commands -----------------------------------------------------------------------------
+
+def cmd_params(args: argparse.Namespace) -> None:
+    params = load_params(args.config)
+    if args.json:
+        _emit(params.to_dict())
+        return
+    for k, v in params.to_dict().items():
+        print(f"{k:14s} {v:<14.6g} {UNITS[k]}")
+
+
+def cmd_eig(args: argparse.Namespace) -> None:
+    from .models.fourdof import STAGES, modes
+
+    params = load_params(args.config)
+    result = {f"stage_{s}": modes(params, s) for s in STAGES}
+    if args.json:
+        out: dict[str, Any] = {k: list(m.frequencies_hz) for k, m in result.items()}
+        out["eigenvectors"] = {k: [list(v) for v in m.shapes] for k, m in result.items()}
+        _emit(out)
+        return
+    for key, m in result.items():
+        print(f"{key} (flywheel fixed, b = 0)")
+        for f, v in zip(m.frequencies_hz, m.shapes, strict=True):
+            print(f"  {f:9.2f} Hz   " + " ".join(f"{a:5.2f}" for a in v))
+
+
+def cmd_simulate(args: argparse.Namespace) -> None:
+    from .estimator import Estimator
+    from .paper import STARTUP_WINDOW, TABLE2
+    from .signals import load_trace, shutdown_trace, startup_trace, transient_metrics
+
+    params = load_params(args.config)
+    if args.input == "startup":
+        trace = startup_trace(rate_hz=args.rate_hz)
+    elif args.input == "shutdown":
+        trace = shutdown_trace(rate_hz=args.rate_hz)
+    else:
+        trace = load_trace(args.input)
+    if args.window is not None:
+        window = tuple(args.window)
+    elif args.input == "startup":
+        window = STARTUP_WINDOW
+    else:
+        window = (float(trace.t[0]), float(trace.t[-1]))
+    est = Estimator(params, model=args.model, h_max=args.h_max)
+    t0 = time.perf_counter()
+    block = est.push(trace.t, trace.omega0)
+    wall = time.perf_counter() - t0
+    try:
+        metrics = transient_metrics(block.frames, params.b, window)
+    except ValueError as exc:
+        raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
+    out = {**metrics.to_json(), "wall_s": wall, "model": args.model, "input": trace.name,
+           "window_s": list(window), "input_counts": est.counts.as_dict()}
+    if args.json:
+        _emit(out)
+        return
+    print(f"{trace.name}, {args.model}, window {window[0]:g}-{window[1]:g} s, "
+          f"{metrics.n} samples, {wall * 1e3:.1f} ms wall")
+    print(f"{'quantity':24s} {'this model':>11s} {'paper exp.':>11s} {'paper model':>11s}")
+    for k in ("theta01_dot_max_rpm", "theta01_dot_min_rpm", "theta01_dot_pp_rpm", "t_max_s"):
+        e, m = TABLE2["experiment"][k], TABLE2["paper_model"][k]
+        print(f"{k:24s} {out[k]:11.3f} {e:11.3f} {m:11.3f}")
+    for k in ("rattle_23_pct", "rattle_34_pct"):
+        print(f"{k:24s} {out[k]:11.3f} {'-':>11s} {'-':>11s}")
+
+
+def cmd_bench(args: argparse.Namespace) -> None:
+    from .bench import run_bench
+
+    result = run_bench(load_params(args.config), duration_s=args.duration)
+    if args.json:
+        _emit(result)
+        return
+    for k, v in result.items():
+        print(f"{k:26s} {v}")
+
+
+def cmd_identify(args: argparse.Namespace) -> None:
+    from .study.identify import identify, load_targets, write_identified
+
+    base = load_params(args.config)
+    targets = load_targets(args.targets)
+    if args.free:
+        bad = [k for k in args.free if k not in FIELDS]
+        if bad:
+            raise UsageError(f"--free: unknown parameter '{bad[0]}'")
+        targets = targets.with_free(tuple(args.free))
+    result = identify(base, targets, starts=args.starts, seed=args.seed)
+    if args.out is not None:
+        write_identified(args.config, result, args.out)
+    if args.json:
+        _emit({**result.to_json(), "written": str(args.out) if args.out else None})
+        return
+    print(f"max frequency error {result.max_frequency_error * 100:.3f} %, "
+          f"max eigenvector magnitude error {result.max_shape_error:.3f}")
+    for k in result.free:
+        print(f"  {k:8s} {getattr(result.params, k):<12.6g} {UNITS[k]}")
+    if args.out is not None:
+        print(f"written: {args.out}")
+
+
+# --- parser -------------------------------------------------------------------------------
+
+def _window(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+def _positive(text: str) -> float:
+    v = _window(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("params", help="print the resolved parameter set (SI units)")
+    _config_arg(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_params)
+
+    p = sub.add_parser("eig", help="natural frequencies and mode shapes of the linearised model")
+    _config_arg(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_eig)
+
+    p = sub.add_parser("simulate", help="run the model over a flywheel input, print the metrics")
+    _config_arg(p)
+    p.add_argument("--input", default="startup",
+                   help="startup | shutdown | CSV file with header t_s,omega0_rad_s (or omega0_rpm)")
+    p.add_argument("--model", choices=("4dof", "2dof"), default="4dof")
+    p.add_argument("--window", nargs=2, type=_window, metavar=("T0", "T1"),
+                   help="metrics window in s (default: 0-1.5 s for startup, else all)")
+    p.add_argument("--rate-hz", type=_positive, default=1000.0,
+                   help="sample rate of the synthetic inputs (Hz)")
+    p.add_argument("--h-max", type=_positive, default=4e-5, help="largest substep (s)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("bench", help="real-time factor and speed-up over solve_ivp")
+    _config_arg(p)
+    p.add_argument("--duration", type=_positive, default=30.0,
+                   help="simulated seconds for the real-time factor")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("identify", help="fit parameters to measured natural frequencies")
+    _config_arg(p)
+    p.add_argument("--targets", type=Path, default=DEFAULT_CONFIG.parent / "table1_targets.yaml",
+                   help="modal targets YAML (default: config/table1_targets.yaml, Table 1)")
+    p.add_argument("--free", nargs="+", metavar="NAME", help="parameters to fit (default: the targets file's)")
+    p.add_argument("--starts", type=int, default=8, help="optimiser starts")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, help="write the identified parameter YAML here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_identify)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (ParamError, UsageError, ValueError, OSError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
