@@ -5,7 +5,9 @@ inertia I = I1 + I2 + I3 (r_hi/r_ho)^2 + I4 (r_hi r_ui / (r_ho r_uo))^2 and drag
 T_D = T_D3 + T_D2 (r_hi/r_ho) + T_D1 (r_hi r_ui / (r_ho r_uo)) (equal power).
 
 State x (2): theta01 (rad), omega1 (rad/s). Frames carry the rigid gearbox: theta12 = 0,
-each pair on its nominal flank, and the mesh forces that the rigid motion needs.
+each pair held exactly on its nominal flank (delta23 = +b/2, delta34 = -b/2: no backlash,
+so no rattle), speeds by kinematics, and the mesh forces that the rigid motion needs (a
+negative F23 is a torque reversal, which the 4DOF model would show as an impact).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from .fourdof import clutch_torque, damper_angle
 NSTATE = 2
 _I1, _I2, _I3, _I4 = INDEX["I1"], INDEX["I2"], INDEX["I3"], INDEX["I4"]
 _RHI, _RHO, _RUI, _RUO = INDEX["r_hi"], INDEX["r_ho"], INDEX["r_ui"], INDEX["r_uo"]
-_KG, _B, _C01 = INDEX["Kg"], INDEX["b"], INDEX["C01"]
+_B, _C01 = INDEX["b"], INDEX["C01"]
 _TD1, _TD2, _TD3 = INDEX["T_D1"], INDEX["T_D2"], INDEX["T_D3"]
 
 
@@ -56,8 +58,8 @@ def write_frame(x: np.ndarray, omega0: float, p: np.ndarray, row: np.ndarray) ->
     half = 0.5 * p[_B]
     row[F.THETA01] = x[0]
     row[F.THETA12] = 0.0
-    row[F.DELTA23] = half + f23 / p[_KG]
-    row[F.DELTA34] = -half + f34 / p[_KG]
+    row[F.DELTA23] = half
+    row[F.DELTA34] = -half
     row[F.OMEGA1] = w1
     row[F.OMEGA2] = w1
     row[F.OMEGA3] = -gh * w1
