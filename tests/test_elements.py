@@ -35,7 +35,8 @@ def expected_spring(theta: float, Tp: float) -> float:
         t2 = d["K_I"] * d["phi_I_d"] + Tp
         if theta <= d["phi_I_d"] + d["phi_II_d"]:
             return t2 + d["K_II_d"] * (theta - d["phi_I_d"])
-        return t2 + d["K_II_d"] * d["phi_II_d"] + d["K_III"] * (theta - d["phi_I_d"] - d["phi_II_d"])
+        t3 = t2 + d["K_II_d"] * d["phi_II_d"]
+        return t3 + d["K_III"] * (theta - d["phi_I_d"] - d["phi_II_d"])
     t2 = -d["K_I"] * d["phi_I_c"] - Tp
     if theta >= -d["phi_I_c"] - d["phi_II_c"]:
         return t2 + d["K_II_c"] * (theta + d["phi_I_c"])
@@ -66,7 +67,8 @@ def test_preload_jump_and_its_smoothing_extent() -> None:
     eps, Tp = 1e-3, 5.0
     w = HALF_WIDTH * eps
     up = D["phi_I_d"]
-    assert ts(up + w, Tp, eps) - ts(up - w, Tp, eps) == pytest.approx(Tp + D["K_I"] * w + D["K_II_d"] * w)
+    jump = ts(up + w, Tp, eps) - ts(up - w, Tp, eps)
+    assert jump == pytest.approx(Tp + D["K_I"] * w + D["K_II_d"] * w)
     # just outside the smoothing band the law is the exact one
     for theta in (up - 1.001 * w, up + 1.001 * w, -D["phi_I_c"] - 1.001 * w):
         assert ts(theta, Tp, eps) == pytest.approx(expected_spring(theta, Tp), rel=1e-13)
@@ -83,7 +85,8 @@ def test_smoothing_functions() -> None:
     assert smooth_step(0.0, eps) == 0.5 and smooth_sign(0.0, eps) == 0.0
     assert smooth_step(HALF_WIDTH * eps, eps) == 1.0 and smooth_sign(-HALF_WIDTH * eps, eps) == -1.0
     h = 1e-7  # same slope at the centre as tanh(x / eps)
-    assert (smooth_sign(h, eps) - smooth_sign(-h, eps)) / (2 * h) == pytest.approx(1 / eps, rel=1e-6)
+    slope = (smooth_sign(h, eps) - smooth_sign(-h, eps)) / (2 * h)
+    assert slope == pytest.approx(1 / eps, rel=1e-6)
     assert smooth_step(0.3, 0.0) == 1.0 and smooth_step(-0.3, 0.0) == 0.0
     xs = np.linspace(-2 * eps, 2 * eps, 201)
     vals = np.array([smooth_step(x, eps) for x in xs])

@@ -42,10 +42,13 @@ def test_table1_identification_meets_the_bar(params) -> None:
 
 def test_targets_errors(tmp_path: Path) -> None:
     bad = tmp_path / "t.yaml"
-    for data, words in [({"stages": {"IV": {"frequencies_hz": [1]}}, "free": ["I1"]}, "unknown stage"),
-                        ({"stages": {"I": {"frequencies_hz": [-1]}}, "free": ["I1"]}, "positive"),
-                        ({"stages": {"I": {"frequencies_hz": [12]}}, "free": ["zz"]}, "free"),
-                        ({"stages": {"I": {"frequencies_hz": [12]}}, "free": ["b"]}, "no bounds")]:
+    cases = [
+        ({"stages": {"IV": {"frequencies_hz": [1]}}, "free": ["I1"]}, "unknown stage"),
+        ({"stages": {"I": {"frequencies_hz": [-1]}}, "free": ["I1"]}, "positive"),
+        ({"stages": {"I": {"frequencies_hz": [12]}}, "free": ["zz"]}, "free"),
+        ({"stages": {"I": {"frequencies_hz": [12]}}, "free": ["b"]}, "no bounds"),
+    ]
+    for data, words in cases:
         bad.write_text(yaml.safe_dump(data))
         with pytest.raises(ParamError, match=words):
             load_targets(bad)

@@ -45,20 +45,27 @@ def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
     return best, out
 
 
-def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 3) -> dict[str, Any]:
-    """Measure everything in one process; returns the JSON-ready figures."""
+def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 5) -> dict[str, Any]:
+    """Measure everything in one process; returns the JSON-ready figures.
+
+    Timings are the best of several runs (the least disturbed by other load on the
+    machine): ``repeat`` for the long run, 4 x ``repeat`` for the short stepper run and
+    3 for each scipy tolerance.
+    """
     long = startup_trace(duration_s=duration_s)
     Stepper(params).step(long.t[:3], long.omega0[:3])  # compile (or load the cache) first
     t_long, _ = _best_time(lambda: Stepper(params).step(long.t, long.omega0), repeat)
 
     win = startup_trace(duration_s=STARTUP_WINDOW[1])
-    t_step, res = _best_time(lambda: Stepper(params).step(win.t, win.omega0), repeat + 2)
-    ref = transient_metrics(reference_solution(params, win.t, win.omega0, rtol=TIGHT_RTOL), params.b)
+    t_step, res = _best_time(lambda: Stepper(params).step(win.t, win.omega0), 4 * repeat)
+    tight = reference_solution(params, win.t, win.omega0, rtol=TIGHT_RTOL)
+    ref = transient_metrics(tight, params.b)
     step_err = accuracy_errors(transient_metrics(res.frames, params.b), ref)
 
     scipy_time, scipy_rtol, scipy_err = np.nan, None, None
     for rtol in RTOLS:
-        t_ref, frames = _best_time(lambda r=rtol: reference_solution(params, win.t, win.omega0, rtol=r), 1)
+        t_ref, frames = _best_time(
+            lambda r=rtol: reference_solution(params, win.t, win.omega0, rtol=r), 3)
         err = accuracy_errors(transient_metrics(frames, params.b), ref)
         if meets_bar(err):
             scipy_time, scipy_rtol, scipy_err = t_ref, rtol, err

@@ -74,6 +74,7 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         window = STARTUP_WINDOW
     else:
         window = (float(trace.t[0]), float(trace.t[-1]))
+    Estimator(params, model=args.model).push(trace.t[:3], trace.omega0[:3])  # load the kernel
     est = Estimator(params, model=args.model, h_max=args.h_max)
     t0 = time.perf_counter()
     block = est.push(trace.t, trace.omega0)
@@ -166,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run the model over a flywheel input, print the metrics")
     _config_arg(p)
     p.add_argument("--input", default="startup",
-                   help="startup | shutdown | CSV file with header t_s,omega0_rad_s (or omega0_rpm)")
+                   help="startup | shutdown | CSV with header t_s,omega0_rad_s (or omega0_rpm)")
     p.add_argument("--model", choices=("4dof", "2dof"), default="4dof")
     p.add_argument("--window", nargs=2, type=_window, metavar=("T0", "T1"),
                    help="metrics window in s (default: 0-1.5 s for startup, else all)")
@@ -187,7 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     _config_arg(p)
     p.add_argument("--targets", type=Path, default=DEFAULT_CONFIG.parent / "table1_targets.yaml",
                    help="modal targets YAML (default: config/table1_targets.yaml, Table 1)")
-    p.add_argument("--free", nargs="+", metavar="NAME", help="parameters to fit (default: the targets file's)")
+    p.add_argument("--free", nargs="+", metavar="NAME",
+                   help="parameters to fit (default: the targets file's list)")
     p.add_argument("--starts", type=int, default=8, help="optimiser starts")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, help="write the identified parameter YAML here")

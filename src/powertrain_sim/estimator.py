@@ -18,6 +18,7 @@ and the gap is counted. Metrics keep accumulating across it.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from itertools import pairwise
 
 import numpy as np
 
@@ -131,7 +132,7 @@ class Estimator:
         prev = np.concatenate([[self.stepper.t if self.stepper.started else ts[0]], ts[:-1]])
         cuts = np.flatnonzero(ts - prev > self.gate.max_gap)
         bounds = [0, *cuts.tolist(), ts.size]
-        return [(ts[a:b], ws[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+        return [(ts[a:b], ws[a:b]) for a, b in pairwise(bounds) if b > a]
 
     def _fast_path(self, ts: np.ndarray, ws: np.ndarray, last: float) -> bool:
         if ts.size == 0:

@@ -82,7 +82,8 @@ class DrivelineParams:
                 raise ParamError(f"key '{f.name}': must be finite, got {value!r}")
             rule = f.metadata["rule"]
             if (rule == POSITIVE and value <= 0) or (rule == NON_NEGATIVE and value < 0):
-                raise ParamError(f"key '{f.name}': must be {rule} {f.metadata['unit']}, got {value!r}")
+                unit = f.metadata["unit"]
+                raise ParamError(f"key '{f.name}': must be {rule} {unit}, got {value!r}")
             object.__setattr__(self, f.name, float(value))
 
     # --- conversions -------------------------------------------------------------
@@ -145,7 +146,7 @@ _SafeLoader.add_implicit_resolver(
 
 def yaml_load(text: str) -> Any:
     """Parse YAML text with the safe loader (numbers in exponent form included)."""
-    return yaml.load(text, Loader=_SafeLoader)  # noqa: S506 - a SafeLoader subclass
+    return yaml.load(text, Loader=_SafeLoader)
 
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "truck_4dof.yaml"

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from numba import njit
 
-
 from .smoothing import smooth_sign, smooth_step
 
 
@@ -37,7 +36,7 @@ def _steps(theta01: float, phi_I_c: float, phi_I_d: float, eps_th: float) -> tup
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _spring(theta01, up, dn, s_d, s_c, K_I, K_II_c, K_II_d, K_III, phi_II_c, phi_II_d, Tp):  # noqa: ANN001
+def _spring(theta01, up, dn, s_d, s_c, K_I, K_II_c, K_II_d, K_III, phi_II_c, phi_II_d, Tp):
     ts = K_I * theta01
     ts += (K_II_d - K_I) * _ramp(up) + (K_III - K_II_d) * _ramp(up - phi_II_d)
     ts -= (K_II_c - K_I) * _ramp(dn) + (K_III - K_II_c) * _ramp(dn - phi_II_c)
@@ -45,7 +44,7 @@ def _spring(theta01, up, dn, s_d, s_c, K_I, K_II_c, K_II_d, K_III, phi_II_c, phi
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _hysteresis(dtheta01, s_d, s_c, H_I, H_II_c, H_II_d, eps_om):  # noqa: ANN001
+def _hysteresis(dtheta01, s_d, s_c, H_I, H_II_c, H_II_d, eps_om):
     h = H_I + (H_II_d - H_I) * s_d + (H_II_c - H_I) * s_c  # loop height of the stage, Eq. (1h)
     return 0.5 * h * smooth_sign(dtheta01, eps_om)
 
@@ -74,7 +73,7 @@ def hysteresis_torque(
     return _hysteresis(dtheta01, s_d, s_c, H_I, H_II_c, H_II_d, eps_om)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def damper_torque(
     theta01: float, dtheta01: float,
     K_I: float, K_II_c: float, K_II_d: float, K_III: float,

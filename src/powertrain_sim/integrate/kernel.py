@@ -24,7 +24,7 @@ MODEL_CODES: dict[str, int] = {"4dof": 0, "2dof": 1}
 
 
 @njit(cache=True, error_model="numpy")
-def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  # noqa: ANN001, PLR0913
+def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):
     """Advance state ``x`` (in place) through samples ``ts, ws``; fill ``out`` with frames.
 
     ``model`` is a code of ``MODEL_CODES``. See ``_advance`` for the result.
@@ -37,7 +37,7 @@ def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):  # noqa: ANN001, PLR0913
+def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):
     """RK4 through samples ``ts, ws`` with the model functions ``rhs`` and ``write_frame``.
 
     Returns (k_bad, theta0): k_bad = -1 when every sample went through, else the index of
@@ -49,7 +49,7 @@ def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_
     row = 0
     for k in range(ts.shape[0]):
         dt = ts[k] - t_a
-        n_per = max(1, int(math.ceil(dt / (h_max * n_out) - 1e-9)))
+        n_per = max(1, math.ceil(dt / (h_max * n_out) - 1e-9))
         n = n_per * n_out
         h = dt / n
         slope = (ws[k] - w_a) / dt

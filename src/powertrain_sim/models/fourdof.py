@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-
 from scipy.linalg import eigh
 from scipy.optimize import brentq
 
@@ -40,7 +39,7 @@ _TD1, _TD2, _TD3 = INDEX["T_D1"], INDEX["T_D2"], INDEX["T_D3"]
 _ETH, _EOM = INDEX["eps_theta01"], INDEX["eps_dtheta01"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def clutch_torque(theta01: float, dtheta01: float, p: np.ndarray) -> float:
     """T01 = Ts + TH, Eq. (1), from the packed parameters."""
     return damper_torque(theta01, dtheta01, p[_KI], p[_KIIC], p[_KIID], p[_KIII],

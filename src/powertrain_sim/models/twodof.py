@@ -15,10 +15,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
 from ..params import INDEX, DrivelineParams
-from . import frame as F
 from . import fourdof
+from . import frame as F
 from .fourdof import clutch_torque, damper_angle
 
 NSTATE = 2
@@ -78,7 +77,8 @@ def stable_step(p: DrivelineParams) -> float:
     omega = np.sqrt(max(p.K_I, p.K_II_c, p.K_II_d, p.K_III) / p.I_reduced)
     h = 1.4 / omega
     if p.eps_dtheta01 > 0:
-        h = min(h, 1.39 * 2.0 * p.eps_dtheta01 * p.I_reduced / max(p.H_I, p.H_II_c, p.H_II_d, 1e-30))
+        h_fric = max(p.H_I, p.H_II_c, p.H_II_d, 1e-30)
+        h = min(h, 1.39 * 2.0 * p.eps_dtheta01 * p.I_reduced / h_fric)
     return h
 
 

@@ -76,7 +76,8 @@ def _with_pulsation(t: np.ndarray, wbar: np.ndarray, pul: Pulsation, name: str) 
     theta_e = np.concatenate([[0.0], np.cumsum(0.5 * (wbar[1:] + wbar[:-1]) * np.diff(t))])
     amps = np.array([pul.a2_rpm, pul.a4_rpm, pul.a6_rpm]) * RPM
     with np.errstate(divide="ignore"):
-        gain = np.where(wbar > 0, (pul.ref_rpm * RPM / np.maximum(wbar, 1e-12)) ** pul.exponent, 0.0)
+        ratio = pul.ref_rpm * RPM / np.maximum(wbar, 1e-12)
+        gain = np.where(wbar > 0, ratio**pul.exponent, 0.0)
     a = np.outer(gain, amps)  # (n, 3)
     total = a.sum(axis=1)
     limit = pul.cap * wbar
@@ -91,7 +92,7 @@ def _with_pulsation(t: np.ndarray, wbar: np.ndarray, pul: Pulsation, name: str) 
 def _time(duration_s: float, rate_hz: float) -> np.ndarray:
     if not (duration_s > 0 and rate_hz > 0):
         raise ValueError("duration and sample rate must be > 0")
-    n = int(round(duration_s * rate_hz)) + 1
+    n = round(duration_s * rate_hz) + 1
     return np.arange(n) / rate_hz
 
 

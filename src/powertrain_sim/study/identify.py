@@ -15,9 +15,9 @@ and r apart) and keeps the result near plausible engineering values. Several sta
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 import os
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -112,7 +112,8 @@ def load_targets(path: str | Path) -> ModalTargets:
     free = tuple(data.get("free") or ())
     bad = [k for k in free if k not in FIELDS]
     if not free or bad:
-        raise ParamError(f"{path}: free: a list of parameter names" + (f" ('{bad[0]}'?)" if bad else ""))
+        hint = f" ('{bad[0]}'?)" if bad else ""
+        raise ParamError(f"{path}: free: a list of parameter names{hint}")
     bounds = dict(DEFAULT_BOUNDS)
     for k, v in (data.get("bounds") or {}).items():
         lohi = _numbers(v)

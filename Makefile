@@ -1,0 +1,27 @@
+# Two entry points for a fresh clone (see README): `make demo` and `make test`.
+# Both create .venv with Python 3.11 and install the package with everything it needs.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[ros,plot,test]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/powertrain-sim simulate --input startup
+
+test: $(STAMP)
+	$(BIN)/ruff check src tests
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/powertrain-sim bench --json
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache
