@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -11,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .bag.writer import BagError
 from .params import DEFAULT_CONFIG, FIELDS, UNITS, ParamError, load_params
 
 PROG = "powertrain-sim"
@@ -133,6 +135,81 @@ def cmd_identify(args: argparse.Namespace) -> None:
         print(f"written: {args.out}")
 
 
+def cmd_synth(args: argparse.Namespace) -> None:
+    from .offline import synth_bag
+    from .signals import shutdown_trace, startup_trace
+
+    make = startup_trace if args.kind == "startup" else shutdown_trace
+    kwargs = {"rate_hz": args.rate_hz}
+    if args.duration is not None:
+        kwargs["duration_s"] = args.duration
+    n = synth_bag(make(**kwargs), args.out)
+    print(f"{args.out}: {n} messages on /flywheel/joint_states")
+
+
+def cmd_bag_info(args: argparse.Namespace) -> None:
+    from .bag import bag_summary
+
+    info = bag_summary(args.bag)
+    if args.json:
+        _emit(info)
+        return
+    start, end = info["start_ns"], info["end_ns"]
+    print(f"Files:             {', '.join(info['files'])}")
+    print(f"Bag size:          {info['bag_size_bytes'] / 2**20:.1f} MiB")
+    print(f"Storage id:        {info['storage_id']}")
+    print(f"ROS Distro:        {info['ros_distro']}")
+    print(f"Duration:          {info['duration_s']:.9f}s")
+    print(f"Start:             {_stamp(start)} ({start / 1e9:.9f})")
+    print(f"End:               {_stamp(end)} ({end / 1e9:.9f})")
+    print(f"Messages:          {info['messages']}")
+    for i, t in enumerate(info["topics"]):
+        head = "Topic information: " if i == 0 else " " * 19
+        print(f"{head}Topic: {t['topic']} | Type: {t['type']} | Count: {t['count']} | "
+              f"Serialization Format: {t['serialization_format']}")
+
+
+def _stamp(ns: int) -> str:
+    import datetime as dt
+
+    when = dt.datetime.fromtimestamp(ns // 1_000_000_000, tz=dt.UTC)
+    return f"{when:%b %e %Y %H:%M:%S}.{ns % 1_000_000_000:09d}"
+
+
+def cmd_bag_recover(args: argparse.Namespace) -> None:
+    from .bag import recover
+
+    rep = recover(args.bag)
+    state = "was complete; rewritten" if rep.complete else "recovered from a truncated file"
+    print(f"{rep.bag}: {state}, {rep.messages} messages")
+    for topic, n in sorted(rep.topics.items()):
+        print(f"  {topic}: {n}")
+
+
+def cmd_estimate(args: argparse.Namespace) -> None:
+    from .offline import _progress, estimate_bag
+
+    params = load_params(args.config)
+    progress = _progress if sys.stderr.isatty() and not args.json else None
+    res = estimate_bag(args.bag, args.out, params, input_topic=args.input_topic,
+                       joint=args.joint, output_rate_hz=args.output_rate_hz,
+                       average=args.output_filter == "mean", compression=args.compression,
+                       progress=progress)
+    if progress is not None:
+        sys.stderr.write("\n")
+    s = res.summary
+    if args.json:
+        _emit({**s, "error": res.error})
+    else:
+        print(f"{s['output_bag']}: {s['messages_written']} messages, {s['duration_s']:.3f} s "
+              f"of input in {s['wall_s']:.2f} s ({s['real_time_factor']:.0f}x real time)")
+        print(f"input: {s['input_counts']}")
+        for k, v in s["metrics"].items():
+            print(f"  {k:22s} {v:.6g}")
+    if res.error:
+        raise UsageError(res.error)
+
+
 # --- parser -------------------------------------------------------------------------------
 
 def _window(text: str) -> float:
@@ -195,14 +272,53 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="write the identified parameter YAML here")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_identify)
+
+    p = sub.add_parser("synth", help="write a synthetic flywheel bag (as a vehicle publishes it)")
+    p.add_argument("kind", choices=("startup", "shutdown"))
+    p.add_argument("--out", type=Path, required=True, help="bag directory to create")
+    p.add_argument("--rate-hz", type=_positive, default=1000.0)
+    p.add_argument("--duration", type=_positive, help="seconds (default: the trace's own)")
+    p.set_defaults(func=cmd_synth)
+
+    bag = sub.add_parser("bag", help="inspect or repair rosbag2 bags")
+    bsub = bag.add_subparsers(dest="bag_command", required=True, metavar="BAGCOMMAND")
+    p = bsub.add_parser("info", help="like ros2 bag info")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bag_info)
+    p = bsub.add_parser("recover", help="rebuild summary, indexes and metadata.yaml")
+    p.add_argument("bag", type=Path)
+    p.set_defaults(func=cmd_bag_recover)
+
+    p = sub.add_parser("estimate", help="bag in, bag out: run the estimator over a recording")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="output bag directory (must not exist)")
+    _config_arg(p)
+    p.add_argument("--input-topic", help="flywheel topic (default: /flywheel/joint_states)")
+    p.add_argument("--joint", default="flywheel", help="joint name in the JointState input")
+    p.add_argument("--output-rate-hz", type=_positive,
+                   help="output rate, a whole multiple of the input rate (default: input rate)")
+    p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
+                   help="mean: average over the substeps of each output interval (anti-alias)")
+    p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_estimate)
     return ap
+
+
+def _terminate(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)  # unwind like SIGINT: bags get finalised
     try:
         args.func(args)
-    except (ParamError, UsageError, ValueError, OSError) as exc:
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; files closed", file=sys.stderr)
+        return 130
+    except (ParamError, UsageError, ValueError, OSError, BagError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -64,9 +64,15 @@ class InputCounts:
 
 @dataclass
 class Block:
-    """Output of one ``push``: frames and the running metrics after each frame."""
+    """Output of one ``push``: frames and the running metrics after each frame.
+
+    ``frames`` are instantaneous states at the output instants (the metrics use them);
+    ``published`` are the frames to publish: with ``average`` the mean over the substeps
+    since the previous output instant (anti-aliased), else the instantaneous ones.
+    """
 
     frames: np.ndarray
+    published: np.ndarray
     theta01_dot_pp: np.ndarray
     rattle_23: np.ndarray
     rattle_34: np.ndarray
@@ -83,10 +89,11 @@ class Estimator:
         h_max: float = DEFAULT_H_MAX,
         n_out: int = 1,
         gate: GateConfig | None = None,
+        average: bool = False,
     ) -> None:
         self.params = params
         self.gate = gate or GateConfig()
-        self.stepper = Stepper(params, model=model, h_max=h_max, n_out=n_out)
+        self.stepper = Stepper(params, model=model, h_max=h_max, n_out=n_out, average=average)
         self.metrics = RunningMetrics(params.b)
         self.counts = InputCounts()
 
@@ -97,20 +104,25 @@ class Estimator:
         if ts.shape != ws.shape or ts.ndim != 1:
             raise ValueError("t and omega0 must be 1-D and of equal length")
         pieces: list[np.ndarray] = []
+        means: list[np.ndarray] = []
         resets: list[Divergence] = []
         for seg_t, seg_w in self._segments(ts, ws):
             if self.stepper.started and seg_t[0] - self.stepper.t > self.gate.max_gap:
                 self.counts.gaps += 1
                 self.stepper.reset(seg_t[0], seg_w[0])
                 pieces.append(self.stepper.frame_now())
+                means.append(pieces[-1])
                 seg_t, seg_w = seg_t[1:], seg_w[1:]
             result = self.stepper.step(seg_t, seg_w)
             pieces.append(result.frames)
+            means.append(result.frames if result.mean is None else result.mean)
             resets += result.resets
         self.counts.resets += len(resets)
         frames = np.concatenate(pieces) if pieces else np.empty((0, F.NCOL))
+        published = np.concatenate(means) if means else frames
         run = self.metrics.update(frames)
-        return Block(frames, run["theta01_dot_pp"], run["rattle_23"], run["rattle_34"], resets)
+        return Block(frames, published, run["theta01_dot_pp"], run["rattle_23"],
+                     run["rattle_34"], resets)
 
     def _segments(self, ts: np.ndarray, ws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Accepted samples, split before each gap; rejects counted."""

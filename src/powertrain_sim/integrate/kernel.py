@@ -24,21 +24,27 @@ MODEL_CODES: dict[str, int] = {"4dof": 0, "2dof": 1}
 
 
 @njit(cache=True, error_model="numpy")
-def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):
+def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):  # noqa: ANN001, PLR0913
     """Advance state ``x`` (in place) through samples ``ts, ws``; fill ``out`` with frames.
 
     ``model`` is a code of ``MODEL_CODES``. See ``_advance`` for the result.
     """
     if model == 0:
         return _advance(fourdof.rhs, fourdof.write_frame,
-                        x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out)
+                        x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean)
     return _advance(twodof.rhs, twodof.write_frame,
-                    x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out)
+                    x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean)
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out):
+def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):  # noqa: ANN001, PLR0913
     """RK4 through samples ``ts, ws`` with the model functions ``rhs`` and ``write_frame``.
+
+    ``out`` receives the instantaneous frame at each output instant. ``mean``, if it has
+    as many rows as ``out`` (else it is ignored), receives the average of the frames at
+    every substep end since the previous output instant: a boxcar low-pass at the substep
+    rate before the decimation to the output rate, so that published signals do not alias.
+    Columns t, theta0 and omega0 of ``mean`` stay instantaneous.
 
     Returns (k_bad, theta0): k_bad = -1 when every sample went through, else the index of
     the first sample after which the state was non-finite or out of ``limits``; frames
@@ -46,6 +52,9 @@ def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_
     """
     nx = x.shape[0]
     k1, k2, k3, k4, xt = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
+    averaging = mean.shape[0] == out.shape[0]
+    tmp = np.zeros(out.shape[1])
+    acc = np.zeros(out.shape[1])
     row = 0
     for k in range(ts.shape[0]):
         dt = ts[k] - t_a
@@ -70,16 +79,28 @@ def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_
             for j in range(nx):
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             theta0 += 0.5 * (w0 + w1) * h
+            if averaging:
+                write_frame(x, w1, p, tmp)
+                for c in range(F.THETA01, tmp.shape[0]):
+                    acc[c] += tmp[c]
             if (i + 1) % n_per == 0:
                 out[row, F.T] = t_a + (i + 1) * h
                 out[row, F.THETA0] = theta0
                 out[row, F.OMEGA0] = w1
                 write_frame(x, w1, p, out[row])
+                if averaging:
+                    for c in range(F.THETA01, tmp.shape[0]):
+                        mean[row, c] = acc[c] / n_per
+                        acc[c] = 0.0
+                    for c in range(F.THETA01):
+                        mean[row, c] = out[row, c]
                 row += 1
         for j in range(nx):
             if not (abs(x[j]) <= limits[j]):  # also catches NaN
                 return k, theta0
         out[row - 1, F.T] = ts[k]  # exact stamp, free of rounding in (i + 1) h
+        if averaging:
+            mean[row - 1, F.T] = ts[k]
         t_a = ts[k]
         w_a = ws[k]
     return -1, theta0

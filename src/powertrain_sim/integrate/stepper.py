@@ -31,10 +31,15 @@ class Divergence:
 
 @dataclass
 class StepResult:
-    """Frames (rows per ``models.frame.COLUMNS``) and any resets during one call."""
+    """Frames (rows per ``models.frame.COLUMNS``) and any resets during one call.
+
+    ``frames`` are instantaneous; ``mean`` (with ``average=True``) holds the same rows
+    averaged over the substeps since the previous output instant (anti-aliased).
+    """
 
     frames: np.ndarray
     resets: list[Divergence] = field(default_factory=list)
+    mean: np.ndarray | None = None
 
 
 class Stepper:
@@ -51,6 +56,7 @@ class Stepper:
         model: str = "4dof",
         h_max: float = DEFAULT_H_MAX,
         n_out: int = 1,
+        average: bool = False,
     ) -> None:
         if not h_max > 0:
             raise ValueError(f"h_max must be > 0 s, got {h_max!r}")
@@ -63,6 +69,7 @@ class Stepper:
         self._limits = self._model.state_limits(params)
         self.h_max = min(float(h_max), self._model.stable_step(params))
         self.n_out = int(n_out)
+        self.average = bool(average)
         self.x = np.zeros(self._model.NSTATE)
         self.t: float | None = None  # time of the last sample taken (s)
         self.omega0 = 0.0
@@ -91,21 +98,25 @@ class Stepper:
         if ts.shape != ws.shape or ts.ndim != 1:
             raise ValueError("t and omega0 must be 1-D and of equal length")
         chunks: list[np.ndarray] = []
+        means: list[np.ndarray] = []
         resets: list[Divergence] = []
         if ts.size and self.t is None:
             self.reset(ts[0], ws[0])
             chunks.append(self.frame_now())
+            means.append(chunks[-1])
             ts, ws = ts[1:], ws[1:]
         while ts.size:
             if np.any(np.diff(ts) <= 0) or ts[0] <= self.t:
                 raise ValueError("sample stamps must increase strictly")
             out = np.empty((ts.size * self.n_out, F.NCOL))
+            mean = np.empty((out.shape[0] if self.average else 0, F.NCOL))
             k_bad, theta0 = advance(
                 MODEL_CODES[self.model_name], self.x, self._p, self._limits,
-                self.t, self.omega0, self.theta0, ts, ws, self.h_max, self.n_out, out,
+                self.t, self.omega0, self.theta0, ts, ws, self.h_max, self.n_out, out, mean,
             )
             done = ts.size if k_bad < 0 else k_bad
             chunks.append(out[: done * self.n_out])
+            means.append(mean[: done * self.n_out])
             self.theta0 = theta0
             if k_bad < 0:
                 self.t, self.omega0 = float(ts[-1]), float(ws[-1])
@@ -115,7 +126,8 @@ class Stepper:
             self.reset(ts[k_bad], ws[k_bad])
             ts, ws = ts[k_bad + 1:], ws[k_bad + 1:]
         frames = np.concatenate(chunks) if chunks else np.empty((0, F.NCOL))
-        return StepResult(frames, resets)
+        mean_frames = (np.concatenate(means) if means else np.empty((0, F.NCOL))) if self.average else None
+        return StepResult(frames, resets, mean_frames)
 
     def frame_now(self) -> np.ndarray:
         """The frame (1 row) of the current state at the last sample time."""

@@ -15,8 +15,7 @@ and r apart) and keeps the result near plausible engineering values. Several sta
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..models.fourdof import STAGES, modes
+from ..fsutil import atomic_write_text
 from ..params import FIELDS, DrivelineParams, ParamError, yaml_load
 
 #: Default plausibility box (SI) for a light/medium-duty manual driveline.
@@ -209,11 +209,6 @@ def write_identified(base_path: str | Path, result: IdentificationResult, out: s
     doc = yaml.load(base_path.read_text(encoding="utf-8"))
     for k in result.free:
         doc[k] = float(f"{getattr(result.params, k):.6g}")
-    fd, tmp = tempfile.mkstemp(dir=out.parent if str(out.parent) else ".", suffix=".yaml")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            yaml.dump(doc, fh)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    stream = io.StringIO()
+    yaml.dump(doc, stream)
+    atomic_write_text(out, stream.getvalue())

@@ -1,0 +1,22 @@
+"""rosbag2 bags: writing (MCAP, Jazzy metadata v9), reading (MCAP and sqlite3, v5-v9,
+through rosbags), summary and recovery. Needs no rclpy."""
+
+from .metadata import RELIABLE, SENSOR_DATA, Qos
+from .reader import FlywheelInput, bag_summary, open_bag, read_flywheel
+from .recover import RecoveryReport, recover
+from .writer import BagError, BagWriter, Topic
+
+__all__ = [
+    "RELIABLE",
+    "SENSOR_DATA",
+    "BagError",
+    "BagWriter",
+    "FlywheelInput",
+    "Qos",
+    "RecoveryReport",
+    "Topic",
+    "bag_summary",
+    "open_bag",
+    "read_flywheel",
+    "recover",
+]

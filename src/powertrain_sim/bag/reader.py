@@ -1,0 +1,162 @@
+"""Reading bags: rosbag2 directories in MCAP or sqlite3 storage, metadata v5 to v9
+(Humble to Jazzy), through ``rosbags``; a bare ``.mcap`` file through ``mcap``.
+
+Every failure (not a bag, corrupt or truncated file, missing topic, wrong type, empty
+topic) raises ``BagError`` with one line that says what and where.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .writer import BagError
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FLOAT64 = "std_msgs/msg/Float64"
+INPUT_TYPES = (JOINT_STATE, FLOAT64)
+
+
+@dataclass
+class FlywheelInput:
+    """Flywheel samples of one topic: the usable samples' stamps t (s) and speeds omega0
+    (rad/s), and every raw message with its log time (ns), for copying into an output bag."""
+
+    topic: str
+    msgtype: str
+    t: np.ndarray
+    omega0: np.ndarray
+    log_ns: np.ndarray
+    raw: list[bytes]
+    qos: list[dict[str, Any]] | None
+    skipped: dict[str, int] = field(default_factory=dict)
+
+
+@contextmanager
+def open_bag(path: str | Path) -> Iterator[Any]:
+    """A rosbags ``AnyReader`` over a rosbag2 directory, with errors turned into BagError."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if not path.is_dir() or not (path / "metadata.yaml").is_file():
+        raise BagError(f"{path}: not a rosbag2 bag (a directory with metadata.yaml)")
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+        reader.open()
+    except Exception as exc:  # rosbags raises several types for broken bags
+        raise BagError(f"{path}: cannot open the bag ({_why(exc)})") from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else exc.__class__.__name__
+
+
+def bag_qos(path: Path, topic: str) -> list[dict[str, Any]] | None:
+    """Offered QoS profiles of a topic as metadata.yaml lists them (v9 list or older string)."""
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        for entry in info.get("topics_with_message_count", []):
+            meta = entry["topic_metadata"]
+            if meta["name"] == topic:
+                qos = meta.get("offered_qos_profiles")
+                return yaml.safe_load(qos) if isinstance(qos, str) else qos
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return None
+    return None
+
+
+def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flywheel") -> FlywheelInput:
+    """Flywheel speed samples from a bag.
+
+    ``sensor_msgs/JointState``: the velocity of joint ``joint``, stamped by header.stamp.
+    ``std_msgs/Float64``: data in rad/s, stamped by the log time. Without ``topic``, the
+    one topic of an input type (preferring ``/flywheel/joint_states``). Messages without
+    the joint or with an empty velocity array are skipped and counted in ``skipped``.
+    """
+    path = Path(path)
+    with open_bag(path) as reader:
+        conns = reader.connections
+        if topic is None:
+            names = sorted({c.topic for c in conns if c.msgtype in INPUT_TYPES})
+            if "/flywheel/joint_states" in names:
+                topic = "/flywheel/joint_states"
+            elif len(names) == 1:
+                topic = names[0]
+            else:
+                raise BagError(f"{path}: no single flywheel topic of type JointState or Float64 "
+                               f"(found {names or 'none'}); name one with --input-topic")
+        chosen = [c for c in conns if c.topic == topic]
+        if not chosen:
+            raise BagError(f"{path}: no topic {topic} (topics: {sorted({c.topic for c in conns})})")
+        msgtype = chosen[0].msgtype
+        if msgtype not in INPUT_TYPES:
+            raise BagError(f"{path}: topic {topic} is {msgtype}, expected {' or '.join(INPUT_TYPES)}")
+        t, w, logs, raw = [], [], [], []
+        skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0}
+        try:
+            for conn, log_ns, data in reader.messages(connections=chosen):
+                raw.append(bytes(data))
+                logs.append(log_ns)
+                try:
+                    msg = reader.deserialize(data, conn.msgtype)
+                except Exception:  # a message that does not decode as its type
+                    skipped["undecodable"] += 1
+                    continue
+                if msgtype == FLOAT64:
+                    t.append(log_ns * 1e-9)
+                    w.append(float(msg.data))
+                    continue
+                if joint not in msg.name:
+                    skipped["wrong_joint"] += 1
+                    continue
+                i = list(msg.name).index(joint)
+                if len(msg.velocity) <= i:
+                    skipped["empty_velocity"] += 1
+                    continue
+                t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                w.append(float(msg.velocity[i]))
+        except BagError:
+            raise
+        except Exception as exc:
+            raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
+    if not raw:
+        raise BagError(f"{path}: topic {topic} has no messages")
+    if not t:
+        raise BagError(f"{path}: topic {topic} has no usable sample ({skipped})")
+    return FlywheelInput(topic, msgtype, np.array(t), np.array(w), np.array(logs, dtype=np.int64),
+                         raw, bag_qos(path, topic), skipped)
+
+
+def bag_summary(path: str | Path) -> dict[str, Any]:
+    """What ``ros2 bag info`` shows, as a mapping."""
+    path = Path(path)
+    with open_bag(path) as reader:
+        topics = [{"topic": c.topic, "type": c.msgtype, "count": c.msgcount,
+                   "serialization_format": "cdr"} for c in reader.connections]
+        start, end = reader.start_time, reader.end_time - 1  # rosbags: end is exclusive
+        count = reader.message_count
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    files = [f["path"] if isinstance(f, dict) else f for f in meta.get("files", [])] or \
+        meta.get("relative_file_paths", [])
+    size = sum((path / f).stat().st_size for f in files if (path / f).is_file())
+    return {
+        "files": files, "bag_size_bytes": size, "storage_id": meta.get("storage_identifier"),
+        "ros_distro": meta.get("ros_distro", "unknown"), "version": meta.get("version"),
+        "duration_s": (end - start) * 1e-9 if count else 0.0, "start_ns": start if count else 0,
+        "end_ns": end if count else 0, "messages": count, "topics": topics,
+        "custom_data": meta.get("custom_data") or {},
+    }

@@ -1,0 +1,198 @@
+"""A rosbag2 (Jazzy, MCAP storage) bag writer that survives crashes.
+
+The bag is a directory ``NAME/`` holding ``NAME_0.mcap`` and ``metadata.yaml``, as
+``ros2 bag record -s mcap`` writes it: profile ``ros2``, one ``ros2msg`` schema per type,
+``cdr`` channels with ``offered_qos_profiles`` and ``topic_type_hash`` metadata, the
+``rosbag2`` metadata record at open and at close, chunks with message indexes, summary.
+
+Crash tolerance: a chunk is closed and handed to the OS whenever it spans
+``chunk_period_s`` of log time or of wall time, so a SIGKILL loses at most that much
+(``bag recover`` rebuilds indexes and summary from the complete chunks);
+``metadata.yaml`` is rewritten (atomically) every ``metadata_period_s`` of wall time.
+An existing bag is never overwritten. A write error (disk full, path gone) is reported
+once through ``error`` and the writer stops writing; callers keep running and the
+messages it could not write are counted in ``dropped``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from .. import __version__
+from .metadata import RELIABLE, Qos, TopicInfo, bag_info_dict, dump_info, qos_yaml, write_metadata_yaml
+from .schemas import schema_text, type_hash
+
+
+class BagError(Exception):
+    """A bag that cannot be created, read or repaired; the message says why."""
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str  # pkg/msg/Type
+    qos: Qos = RELIABLE
+
+
+class BagWriter:
+    def __init__(
+        self,
+        path: str | Path,
+        topics: Sequence[Topic],
+        custom_data: Mapping[str, str] | None = None,
+        compression: str = "",
+        chunk_period_s: float = 0.5,
+        metadata_period_s: float = 2.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.dir = Path(path)
+        if compression not in ("", "zstd"):
+            raise BagError(f"compression must be '' or 'zstd', got {compression!r}")
+        if self.dir.exists():
+            raise BagError(f"{self.dir}: exists; refusing to overwrite a bag")
+        try:
+            self.dir.mkdir(parents=True)
+            self.file_name = f"{self.dir.name}_0.mcap"
+            self._fh = open(self.dir / self.file_name, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise BagError(f"{self.dir}: cannot create the bag ({exc.strerror})") from None
+        self.custom_data = dict(custom_data or {})
+        self.compression = compression
+        self.chunk_period_ns = int(chunk_period_s * 1e9)
+        self.chunk_period_s = chunk_period_s
+        self.metadata_period_s = metadata_period_s
+        self._clock = clock
+        self._mcap = Writer(self._fh, compression=CompressionType.ZSTD if compression
+                            else CompressionType.NONE, chunk_size=64 * 1024 * 1024)
+        self._mcap.start(profile="ros2", library=f"powertrain_sim/{__version__}")
+        self.topics: dict[str, TopicInfo] = {}
+        self._channels: dict[str, int] = {}
+        schemas: dict[str, int] = {}
+        for t in topics:
+            info = TopicInfo(t.name, t.type, t.qos, type_hash(t.type))
+            if t.type not in schemas:
+                schemas[t.type] = self._mcap.register_schema(
+                    t.type, "ros2msg", schema_text(t.type).encode())
+            self._channels[t.name] = self._mcap.register_channel(
+                t.name, "cdr", schemas[t.type],
+                {"offered_qos_profiles": qos_yaml(t.qos), "topic_type_hash": info.type_hash})
+            self.topics[t.name] = info
+        self.counts = dict.fromkeys(self.topics, 0)
+        self.start_ns: int | None = None
+        self.end_ns = 0
+        self.dropped = 0
+        self.error: str | None = None
+        self._chunk_start_ns: int | None = None
+        self._chunk_wall = self._meta_wall = clock()
+        self._closed = False
+        self._guard(lambda: self._mcap.add_metadata("rosbag2", {"serialized_metadata": dump_info(self._info())}))
+        self._guard(self._write_metadata)
+
+    # --- writing ------------------------------------------------------------------------
+    def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
+        self.write_many([topic], np.array([log_time_ns]), [data],
+                        None if publish_time_ns is None else np.array([publish_time_ns]))
+
+    def write_many(
+        self,
+        topics: Sequence[str],
+        log_times_ns: np.ndarray,
+        data: Sequence[bytes],
+        publish_times_ns: np.ndarray | None = None,
+    ) -> None:
+        """Messages in the order given (``topics`` one name per message, or one for all)."""
+        n = len(data)
+        if n == 0:
+            return
+        if self.error is not None or self._closed:
+            self.dropped += n
+            return
+        names = list(topics) if len(topics) == n else [topics[0]] * n
+        unknown = set(names) - set(self._channels)
+        if unknown:
+            raise BagError(f"topic {sorted(unknown)[0]} was not declared for this bag")
+        logs = np.asarray(log_times_ns, dtype=np.int64).tolist()
+        pubs = logs if publish_times_ns is None else np.asarray(publish_times_ns, np.int64).tolist()
+        done = 0
+        try:
+            add = self._mcap.add_message
+            for i in range(n):
+                log = logs[i]
+                if self._chunk_start_ns is None:
+                    self._chunk_start_ns = log
+                elif log - self._chunk_start_ns >= self.chunk_period_ns:
+                    self._mcap.flush()  # close the chunk: what a crash may lose is bounded
+                    self._chunk_start_ns = log
+                add(self._channels[names[i]], log, data[i], pubs[i])
+                done += 1
+        except OSError as exc:
+            self._fail(exc, n - done)
+        finally:
+            for name, count in Counter(names[:done]).items():
+                self.counts[name] += count
+            if done:
+                first, last = min(logs[:done]), max(logs[:done])
+                self.start_ns = first if self.start_ns is None else min(self.start_ns, first)
+                self.end_ns = max(self.end_ns, last)
+        self._periodic()
+
+    def _periodic(self) -> None:
+        now = self._clock()
+        if now - self._chunk_wall >= self.chunk_period_s:
+            self._chunk_wall = now
+            self._guard(self._mcap.flush)
+            self._chunk_start_ns = None
+        if now - self._meta_wall >= self.metadata_period_s:
+            self._meta_wall = now
+            self._guard(self._write_metadata)
+
+    # --- closing ------------------------------------------------------------------------
+    def close(self) -> None:
+        """Finish the MCAP (summary, indexes, final ``rosbag2`` record) and metadata.yaml."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.error is None:
+            self._guard(lambda: self._mcap.add_metadata(
+                "rosbag2", {"serialized_metadata": dump_info(self._info())}))
+            self._guard(self._mcap.finish)
+        try:
+            self._fh.close()
+        except OSError as exc:
+            self._fail(exc, 0)
+        self._guard(self._write_metadata)
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- helpers ------------------------------------------------------------------------
+    def _info(self) -> dict:
+        start = self.start_ns if self.start_ns is not None else 0
+        return bag_info_dict(list(self.topics.values()), self.counts, start, self.end_ns,
+                             self.file_name, self.compression, self.custom_data)
+
+    def _write_metadata(self) -> None:
+        write_metadata_yaml(self.dir, self._info())
+
+    def _guard(self, fn: Callable[[], object]) -> None:
+        if self.error is not None:
+            return
+        try:
+            fn()
+        except OSError as exc:
+            self._fail(exc, 0)
+
+    def _fail(self, exc: OSError, lost: int) -> None:
+        if self.error is None:
+            self.error = f"{self.dir}: writing stopped ({exc.strerror or exc})"
+        self.dropped += lost

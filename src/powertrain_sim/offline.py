@@ -1,0 +1,167 @@
+"""Bag in, bag out: the offline twin of the live node, and the synthetic vehicle bags.
+
+``estimate_bag`` reads flywheel samples from a bag, drives the same ``Estimator`` the node
+uses, block by block, and writes a rosbag2 bag with the input topic (raw bytes, original
+log times) and every output topic of ``messages`` stamped with the model time of the
+sample. Deterministic: two runs on one bag give the same message data.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel
+from .bag.cdr import JointStateLayout
+from .estimator import Estimator
+from .messages import JOINT_STATE, OUTPUT_TOPICS, encode_outputs, stamps_ns
+from .params import DrivelineParams
+from .signals import FlywheelTrace
+
+#: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
+SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
+INPUT_TOPIC = "/flywheel/joint_states"
+
+
+def provenance(params: DrivelineParams, extra: dict[str, Any] | None = None) -> dict[str, str]:
+    """custom_data of every bag written: software version and the resolved parameters."""
+    data = {"powertrain_sim.version": __version__,
+            "powertrain_sim.params": json.dumps(params.to_dict(), sort_keys=True)}
+    for k, v in (extra or {}).items():
+        data[f"powertrain_sim.{k}"] = v if isinstance(v, str) else json.dumps(v, sort_keys=True)
+    return data
+
+
+def synth_bag(trace: FlywheelTrace, out: str | Path, joint: str = "flywheel") -> int:
+    """Write a trace as a vehicle would publish it: JointState on /flywheel/joint_states."""
+    layout = JointStateLayout.build((joint,))
+    ns = SYNTH_EPOCH_NS + stamps_ns(trace.t)
+    n = trace.t.size
+    payloads = layout.encode(ns, np.zeros((n, 1)), trace.omega0[:, None], np.zeros((n, 1)))
+    custom = {"powertrain_sim.version": __version__,
+              "powertrain_sim.synthetic": f"{trace.name} trace, {trace.rate_hz:g} Hz"}
+    with BagWriter(out, [Topic(INPUT_TOPIC, JOINT_STATE, SENSOR_DATA)], custom_data=custom) as w:
+        w.write_many([INPUT_TOPIC], ns, payloads)
+    if w.error:
+        raise BagError(w.error)
+    return n
+
+
+@dataclass
+class EstimateResult:
+    summary: dict[str, Any]
+    error: str | None  # a write error; the estimation itself went on to the end
+
+
+def _progress(done: float, total: float) -> None:
+    width = 30
+    frac = min(1.0, done / total) if total > 0 else 1.0
+    sys.stderr.write(f"\r[{'#' * int(frac * width):<{width}}] {frac * 100:5.1f} %")
+    sys.stderr.flush()
+
+
+def estimate_bag(
+    bag: str | Path,
+    out: str | Path,
+    params: DrivelineParams,
+    input_topic: str | None = None,
+    joint: str = "flywheel",
+    output_rate_hz: float | None = None,
+    average: bool = True,
+    block_s: float = 1.0,
+    compression: str = "",
+    progress: Callable[[float, float], None] | None = None,
+) -> EstimateResult:
+    """Run the estimator over a bag and record input and outputs; see the module doc."""
+    t_wall = time.perf_counter()
+    src = read_flywheel(bag, input_topic, joint)
+    if src.t.size < 2:
+        raise BagError(f"{bag}: fewer than two usable samples on {src.topic}")
+    t0_ns = int(np.floor(src.t[0])) * 1_000_000_000  # model time counts from this second
+    t_model = src.t - t0_ns * 1e-9
+    rate_in = float(np.median(1.0 / np.diff(src.t)[np.diff(src.t) > 0]))
+    n_out = 1
+    if output_rate_hz is not None:
+        ratio = output_rate_hz / rate_in
+        n_out = round(ratio)
+        if n_out < 1 or abs(ratio - n_out) > 0.01 * ratio:
+            raise BagError(f"--output-rate-hz {output_rate_hz:g}: must be a whole multiple of the "
+                           f"input rate ({rate_in:.6g} Hz)")
+    est = Estimator(params, n_out=n_out, average=average)
+    in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
+    topics = [Topic(src.topic, src.msgtype, in_qos)]
+    topics += [Topic("/" + name, typ) for name, typ in OUTPUT_TOPICS]
+    custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
+                                 "output_rate_hz": rate_in * n_out, "output_filter":
+                                 "mean over substeps" if average else "none"})
+    writer = BagWriter(out, topics, custom_data=custom, compression=compression)
+    edges = np.searchsorted(t_model, np.arange(t_model[0], t_model[-1] + block_s, block_s))
+    edges = np.unique(np.concatenate([edges, [t_model.size]]))
+    raw_cut = 0
+    out_names = ["/" + name for name, _ in OUTPUT_TOPICS]
+    try:
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            block = est.push(t_model[a:b], src.omega0[a:b])
+            msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
+                                  block.rattle_34, params, t0_ns)
+            end_ns = int(msgs.stamps_ns[-1]) if msgs.stamps_ns.size else -1
+            raw_end = raw_cut + int(np.searchsorted(src.log_ns[raw_cut:], end_ns, side="right"))
+            if b == t_model.size:
+                raw_end = len(src.raw)
+            _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
+            raw_cut = raw_end
+            if progress is not None:
+                progress(t_model[b - 1] - t_model[0], t_model[-1] - t_model[0])
+        writer.custom_data.update(provenance(params, {"input_counts": {**est.counts.as_dict(),
+                                                                       **src.skipped}}))
+    finally:
+        writer.close()
+    wall = time.perf_counter() - t_wall
+    duration = float(t_model[-1] - t_model[0])
+    try:
+        metrics = est.window_metrics().to_json()
+    except ValueError:
+        metrics = {}
+    summary = {
+        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic,
+        "samples": int(src.t.size), "duration_s": duration,
+        "input_counts": {**est.counts.as_dict(), **src.skipped},
+        "resets": est.counts.resets, "messages_written": sum(writer.counts.values()),
+        "messages_dropped": writer.dropped, "metrics": metrics,
+        "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
+    }
+    return EstimateResult(summary, writer.error)
+
+
+def _qos_args(qos: list[dict[str, Any]]) -> dict[str, Any]:
+    p = qos[0] if qos else {}
+    out: dict[str, Any] = {}
+    for key in ("reliability", "durability", "history"):
+        if isinstance(p.get(key), str):
+            out[key] = p[key]
+    if isinstance(p.get("depth"), int):
+        out["depth"] = p["depth"]
+    return out
+
+
+def _write_block(writer: BagWriter, src: Any, a: int, b: int, msgs: Any,
+                 out_names: list[str]) -> None:
+    """Input messages a:b and the block's outputs, merged in log-time order."""
+    n = msgs.stamps_ns.size
+    logs = [src.log_ns[a:b]] + [msgs.stamps_ns] * len(out_names)
+    topics = [src.topic] * (b - a)
+    data = list(src.raw[a:b])
+    for name in out_names:
+        topics += [name] * n
+        data += msgs.payloads[name.lstrip("/")]
+    all_logs = np.concatenate(logs)
+    order = np.argsort(all_logs, kind="stable")
+    writer.write_many([topics[i] for i in order], all_logs[order], [data[i] for i in order])
