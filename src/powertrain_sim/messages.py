@@ -1,13 +1,14 @@
 """The estimator's outputs as ROS 2 messages (CDR bytes), shared by the bag writer and
 the node. No rclpy needed: the bytes come from ``bag.cdr``'s vectorised encoder.
 
-| topic | type | content (SI) |
-|---|---|---|
-| driveline/joint_states | sensor_msgs/JointState | flywheel, clutch_hub, input_shaft, countershaft, output_gear: position (rad), velocity (rad/s) |
-| driveline/clutch | sensor_msgs/JointState | clutch_damper: position theta01 (rad), velocity dtheta01 (rad/s), effort T01 (N m) |
-| driveline/gear_mesh | sensor_msgs/JointState | headset_mesh, unloaded_mesh: position delta (m), velocity (m/s), effort elastic mesh force (N) |
-| driveline/metrics/theta01_dot_pp | std_msgs/Float64 | running peak-to-peak of dtheta01 (rad/s) |
-| driveline/metrics/rattle_23, rattle_34 | std_msgs/Float64 | running rattle metrics, Eqs. (8)-(9) (%) |
+driveline/joint_states (sensor_msgs/JointState): flywheel, clutch_hub, input_shaft,
+    countershaft, output_gear; position (rad), velocity (rad/s)
+driveline/clutch (sensor_msgs/JointState): clutch_damper; position theta01 (rad),
+    velocity dtheta01 (rad/s), effort T01 (N m)
+driveline/gear_mesh (sensor_msgs/JointState): headset_mesh, unloaded_mesh; position
+    delta (m), velocity (m/s), effort elastic mesh force (N)
+driveline/metrics/theta01_dot_pp (std_msgs/Float64): running peak-to-peak of dtheta01 (rad/s)
+driveline/metrics/rattle_23, rattle_34 (std_msgs/Float64): running rattle, Eqs. (8)-(9) (%)
 """
 
 from __future__ import annotations

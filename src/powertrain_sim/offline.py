@@ -13,6 +13,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -108,7 +109,7 @@ def estimate_bag(
     raw_cut = 0
     out_names = ["/" + name for name, _ in OUTPUT_TOPICS]
     try:
-        for a, b in zip(edges[:-1], edges[1:], strict=True):
+        for a, b in pairwise(edges):
             block = est.push(t_model[a:b], src.omega0[a:b])
             msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
                                   block.rattle_34, params, t0_ns)

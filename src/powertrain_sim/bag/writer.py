@@ -92,7 +92,7 @@ class BagWriter:
         self._chunk_start_ns: int | None = None
         self._chunk_wall = self._meta_wall = clock()
         self._closed = False
-        self._guard(lambda: self._mcap.add_metadata("rosbag2", {"serialized_metadata": dump_info(self._info())}))
+        self._guard(self._write_rosbag2_record)
         self._guard(self._write_metadata)
 
     # --- writing ------------------------------------------------------------------------
@@ -160,8 +160,7 @@ class BagWriter:
             return
         self._closed = True
         if self.error is None:
-            self._guard(lambda: self._mcap.add_metadata(
-                "rosbag2", {"serialized_metadata": dump_info(self._info())}))
+            self._guard(self._write_rosbag2_record)
             self._guard(self._mcap.finish)
         try:
             self._fh.close()
@@ -180,6 +179,10 @@ class BagWriter:
         start = self.start_ns if self.start_ns is not None else 0
         return bag_info_dict(list(self.topics.values()), self.counts, start, self.end_ns,
                              self.file_name, self.compression, self.custom_data)
+
+    def _write_rosbag2_record(self) -> None:
+        """The MCAP metadata record rosbag2 writes at open and at close."""
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": dump_info(self._info())})
 
     def _write_metadata(self) -> None:
         write_metadata_yaml(self.dir, self._info())

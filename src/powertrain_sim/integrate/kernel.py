@@ -24,7 +24,7 @@ MODEL_CODES: dict[str, int] = {"4dof": 0, "2dof": 1}
 
 
 @njit(cache=True, error_model="numpy")
-def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):  # noqa: ANN001, PLR0913
+def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):
     """Advance state ``x`` (in place) through samples ``ts, ws``; fill ``out`` with frames.
 
     ``model`` is a code of ``MODEL_CODES``. See ``_advance`` for the result.
@@ -37,7 +37,7 @@ def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, me
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):  # noqa: ANN001, PLR0913
+def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):
     """RK4 through samples ``ts, ws`` with the model functions ``rhs`` and ``write_frame``.
 
     ``out`` receives the instantaneous frame at each output instant. ``mean``, if it has

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..models.fourdof import STAGES, modes
 from ..fsutil import atomic_write_text
+from ..models.fourdof import STAGES, modes
 from ..params import FIELDS, DrivelineParams, ParamError, yaml_load
 
 #: Default plausibility box (SI) for a light/medium-duty manual driveline.

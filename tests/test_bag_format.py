@@ -1,0 +1,167 @@
+"""Bags as rosbag2 Jazzy writes them: schemas, CDR, metadata, read back by rosbags,
+mcap_ros2 and the Go MCAP conformance checker."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from powertrain_sim.bag import SENSOR_DATA, BagError, BagWriter, Topic
+from powertrain_sim.bag.cdr import JointStateLayout, encode_float64
+from powertrain_sim.bag.schemas import schema_text, type_hash
+
+from .conftest import ROOT
+
+JS = "sensor_msgs/msg/JointState"
+
+
+def test_schema_text_has_each_dependency_once() -> None:
+    text = schema_text(JS)
+    assert text.startswith("# This is a message that holds data")  # the .msg text itself
+    assert text.count("MSG: std_msgs/Header\n") == 1
+    assert text.count("MSG: builtin_interfaces/Time\n") == 1
+    assert ("\n" + "=" * 80 + "\nMSG: std_msgs/Header\n") in text
+    assert "MSG:" not in schema_text("std_msgs/msg/Float64")
+    assert type_hash(JS).startswith("RIHS01_") and len(type_hash(JS)) == 71
+
+
+def test_cdr_matches_rclpy() -> None:
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    names = ("flywheel", "clutch_hub", "x")
+    lay = JointStateLayout.build(names)
+    rng = np.random.default_rng(0)
+    st = np.array([1_767_225_600_123_456_789, 7])
+    vals = [rng.normal(size=(2, 3)) for _ in range(3)]
+    for i, raw in enumerate(lay.encode(st, *vals)):
+        msg = deserialize_message(raw, JointState)
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == divmod(int(st[i]), 10**9)
+        assert list(msg.name) == list(names) and msg.header.frame_id == ""
+        for arr, got in zip(vals, (msg.position, msg.velocity, msg.effort), strict=True):
+            np.testing.assert_array_equal(np.array(got), arr[i])
+        assert len(raw) == len(serialize_message(msg))  # same layout, padding aside
+    f = Float64()
+    f.data = -2.5
+    assert encode_float64(np.array([-2.5]))[0] == serialize_message(f)
+
+
+def _write_demo(path: Path, n: int = 3000, **kw: object) -> None:
+    lay = JointStateLayout.build(("flywheel",))
+    ns = (np.arange(n) * 1_000_000 + 1_767_225_600_000_000_000).astype(np.int64)
+    w0 = np.linspace(0, 100, n)
+    topics = [Topic("/flywheel/joint_states", JS, SENSOR_DATA), Topic("/m", "std_msgs/msg/Float64")]
+    with BagWriter(path, topics, custom_data={"k": "v"}, **kw) as w:
+        w.write_many(["/flywheel/joint_states"], ns, lay.encode(ns, w0[:, None] * 0, w0[:, None]))
+        w.write_many(["/m"], ns, encode_float64(w0))
+
+
+@pytest.mark.parametrize("compression", ["", "zstd"])
+def test_round_trip_rosbags_and_mcap_ros2(tmp_path: Path, compression: str) -> None:
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = tmp_path / "demo"
+    _write_demo(bag, compression=compression)
+    assert sorted(os.listdir(bag)) == ["demo_0.mcap", "metadata.yaml"]
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        assert {c.topic: c.msgcount for c in r.connections} == {"/flywheel/joint_states": 3000,
+                                                                "/m": 3000}
+        vals = [r.deserialize(raw, c.msgtype).data for c, _, raw in r.messages()
+                if c.topic == "/m"]
+    np.testing.assert_allclose(vals, np.linspace(0, 100, 3000))
+    decoded = [m for m in read_ros2_messages(str(bag / "demo_0.mcap"))
+               if m.channel.topic == "/flywheel/joint_states"]
+    assert len(decoded) == 3000 and decoded[-1].ros_msg.velocity[0] == pytest.approx(100.0)
+
+
+def test_mcap_records_and_metadata(tmp_path: Path) -> None:
+    bag = tmp_path / "demo"
+    _write_demo(bag, compression="zstd")
+    with (bag / "demo_0.mcap").open("rb") as fh:
+        reader = make_reader(fh)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        assert header.profile == "ros2"
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        ch = {c.topic: c for c in summary.channels.values()}
+        assert ch["/flywheel/joint_states"].message_encoding == "cdr"
+        qos = yaml.safe_load(ch["/flywheel/joint_states"].metadata["offered_qos_profiles"])
+        assert qos[0]["reliability"] == "best_effort" and qos[0]["depth"] == 5
+        assert ch["/m"].metadata["topic_type_hash"] == type_hash("std_msgs/msg/Float64")
+        assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
+        assert all(ci.message_index_offsets for ci in summary.chunk_indexes)
+        records = list(reader.iter_metadata())
+    assert [m.name for m in records] == ["rosbag2", "rosbag2"]  # at open and at close
+    final = yaml.safe_load(records[-1].metadata["serialized_metadata"])
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert final == info
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["ros_distro"] == "jazzy" and info["message_count"] == 6000
+    assert info["duration"]["nanoseconds"] == 2999 * 1_000_000
+    assert info["relative_file_paths"] == ["demo_0.mcap"] and info["compression_format"] == "zstd"
+    t = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
+    meta = t["/flywheel/joint_states"]["topic_metadata"]
+    assert isinstance(meta["offered_qos_profiles"], list) and meta["serialization_format"] == "cdr"
+    assert meta["type_description_hash"] == type_hash(JS)
+    assert info["custom_data"] == {"k": "v"}
+
+
+def test_conformance_checker(tmp_path: Path) -> None:
+    """The Go MCAP library's doctor accepts what we write (built here if go is available)."""
+    tool = Path.home() / ".cache" / "mcapcheck"
+    src = ROOT.parent / "shared" / "tools" / "mcapcheck"
+    if not tool.exists():
+        if shutil.which("go") is None or not src.is_dir():
+            pytest.skip("no go toolchain or no shared/tools/mcapcheck")
+        subprocess.run(["go", "build", "-o", str(tool), "."], cwd=src, check=True, timeout=600,
+                       env={**os.environ, "GOFLAGS": "-mod=mod"}, capture_output=True)
+    bag = tmp_path / "demo"
+    _write_demo(bag, compression="zstd")
+    proc = subprocess.run([str(tool), "doctor", str(bag / "demo_0.mcap")], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and "doctor: OK" in proc.stdout, proc.stdout + proc.stderr
+    for demo in ("startup_demo", "shutdown_demo"):
+        proc = subprocess.run([str(tool), "doctor", str(ROOT / "bags" / demo / f"{demo}_0.mcap")],
+                              capture_output=True, text=True, timeout=120)
+        assert "doctor: OK" in proc.stdout
+
+
+def test_refuses_to_overwrite_and_unwritable_path(tmp_path: Path) -> None:
+    bag = tmp_path / "demo"
+    _write_demo(bag)
+    with pytest.raises(BagError, match="refusing to overwrite"):
+        _write_demo(bag)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        # root ignores permissions: then use a path below a regular file
+        target = bag / "demo_0.mcap" / "sub" if os.access(ro, os.W_OK) else ro / "x"
+        with pytest.raises(BagError, match="cannot create"):
+            BagWriter(target, [Topic("/m", "std_msgs/msg/Float64")])
+    finally:
+        ro.chmod(0o700)
+
+
+def test_disk_full_is_reported_and_writing_goes_on(tmp_path: Path) -> None:
+    """ENOSPC from the OS (the file is swapped for /dev/full): one error, counted drops."""
+    w = BagWriter(tmp_path / "full", [Topic("/m", "std_msgs/msg/Float64")], chunk_period_s=0.001)
+    full = os.open("/dev/full", os.O_WRONLY)
+    os.dup2(full, w._fh.fileno())
+    os.close(full)
+    ns = np.arange(2000, dtype=np.int64) * 1_000_000
+    for i in range(0, 2000, 100):
+        w.write_many(["/m"], ns[i:i + 100], encode_float64(np.zeros(100)))
+    w.close()
+    assert w.error is not None and "writing stopped" in w.error
+    assert w.dropped > 0
