@@ -165,3 +165,45 @@ def test_disk_full_is_reported_and_writing_goes_on(tmp_path: Path) -> None:
     w.close()
     assert w.error is not None and "writing stopped" in w.error
     assert w.dropped > 0
+
+
+def test_vectorised_decoder_handles_mixed_layouts() -> None:
+    """Messages of other layouts fall back to the general decoder; skips are classified."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from powertrain_sim.bag.cdr import decode_joint_velocity
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    js, hdr, tm = (ts.types[n] for n in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
+                                         "builtin_interfaces/msg/Time"))
+
+    def msg(i: int, names: list[str], vel: list[float], frame: str = "") -> bytes:
+        m = js(header=hdr(stamp=tm(sec=i, nanosec=500), frame_id=frame), name=names,
+               position=np.zeros(len(names)), velocity=np.array(vel), effort=np.zeros(0))
+        return bytes(ts.serialize_cdr(m, "sensor_msgs/msg/JointState"))
+
+    raws = [msg(0, ["flywheel"], [1.0]), msg(1, ["flywheel"], [2.0]),
+            msg(2, ["a", "flywheel"], [0.0, 3.0], frame="base"),  # another layout
+            msg(3, ["crank"], [4.0]), msg(4, ["flywheel"], []), msg(5, ["flyWHEEL"], [6.0]),
+            bytes(ts.serialize_cdr(js(header=hdr(stamp=tm(sec=6, nanosec=0), frame_id=""),
+                                      name=["flywheel"], position=np.zeros(1),
+                                      velocity=np.array([7.0]), effort=np.zeros(0)),
+                                   "sensor_msgs/msg/JointState", little_endian=False))]
+    t, w, status = decode_joint_velocity(raws, "flywheel")
+    # 'crank' and 'flyWHEEL' share the length of the first layout but not its bytes, and
+    # the big-endian one is not little-endian CDR: those three go to the general decoder
+    assert status.tolist() == [0, 0, 0, 3, 2, 3, 3]
+    np.testing.assert_allclose(w[:3], [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(t[:3], [0.0000005, 1.0000005, 2.0000005])
+
+    class Reader:  # the general decoder, as the bag reader provides it
+        def deserialize(self, raw: bytes, msgtype: str) -> object:
+            return ts.deserialize_cdr(raw, msgtype)
+
+    from powertrain_sim.bag.reader import _decode
+
+    t, w, skipped = _decode(Reader(), "sensor_msgs/msg/JointState", raws,
+                            np.arange(7, dtype=np.int64), "flywheel")
+    assert skipped == {"wrong_joint": 2, "empty_velocity": 1, "undecodable": 0}
+    np.testing.assert_allclose(w[[0, 1, 2, 6]], [1.0, 2.0, 3.0, 7.0])
+    assert np.isnan(t[[3, 4, 5]]).all()

@@ -45,6 +45,27 @@ def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
     return best, out
 
 
+def run_estimate_bench(params: DrivelineParams, duration_s: float = 60.0) -> dict[str, Any]:
+    """Bag in, bag out on a synthetic ``duration_s`` 1 kHz start-up bag, in a temporary folder:
+    reading, estimation, serialisation and writing, wall-clock."""
+    import tempfile
+    from pathlib import Path
+
+    from .offline import estimate_bag, synth_bag
+
+    with tempfile.TemporaryDirectory(prefix="ptsim-bench-") as tmp:
+        bag = Path(tmp) / "in"
+        synth_bag(startup_trace(duration_s=duration_s), bag)
+        Stepper(params, average=True).step(np.arange(3) * 1e-3, np.ones(3))  # load the kernel
+        res = estimate_bag(bag, Path(tmp) / "out", params)
+        size = sum(f.stat().st_size for f in (Path(tmp) / "out").iterdir())
+    s = res.summary
+    return {"estimate_real_time_factor": s["real_time_factor"], "estimate_wall_s": s["wall_s"],
+            "input_duration_s": s["duration_s"], "messages_written": s["messages_written"],
+            "output_bag_bytes": size,
+            "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}"}
+
+
 def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 5) -> dict[str, Any]:
     """Measure everything in one process; returns the JSON-ready figures.
 

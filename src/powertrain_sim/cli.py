@@ -101,9 +101,13 @@ def cmd_simulate(args: argparse.Namespace) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> None:
-    from .bench import run_bench
+    from .bench import run_bench, run_estimate_bench
 
-    result = run_bench(load_params(args.config), duration_s=args.duration)
+    params = load_params(args.config)
+    if args.estimate:
+        result = run_estimate_bench(params, duration_s=args.duration or 60.0)
+    else:
+        result = run_bench(params, duration_s=args.duration or 30.0)
     if args.json:
         _emit(result)
         return
@@ -256,8 +260,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="real-time factor and speed-up over solve_ivp")
     _config_arg(p)
-    p.add_argument("--duration", type=_positive, default=30.0,
-                   help="simulated seconds for the real-time factor")
+    p.add_argument("--duration", type=_positive,
+                   help="simulated seconds (default 30; 60 with --estimate)")
+    p.add_argument("--estimate", action="store_true",
+                   help="time bag-in/bag-out estimation instead (reading, stepping, writing)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bag.cdr import JointStateLayout, encode_float64
+from .bag.cdr import JointStateLayout, encode_float64_rows
 from .models import frame as F
 from .params import DrivelineParams
 
@@ -42,10 +42,14 @@ _MESH = JointStateLayout.build(("headset_mesh", "unloaded_mesh"))
 
 @dataclass(frozen=True)
 class OutputMessages:
-    """CDR payloads per output topic, all stamped with ``stamps_ns``."""
+    """CDR payloads per output topic, all stamped with ``stamps_ns``: one message per row
+    of each (m, size) uint8 array (``messages(topic)`` gives them as bytes)."""
 
     stamps_ns: np.ndarray
-    payloads: dict[str, list[bytes]]
+    rows: dict[str, np.ndarray]
+
+    def messages(self, topic: str) -> list[bytes]:
+        return [row.tobytes() for row in self.rows[topic]]
 
 
 def stamps_ns(t: np.ndarray) -> np.ndarray:
@@ -63,14 +67,14 @@ def encode_outputs(published: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: 
     vel = fr[:, [F.OMEGA0, F.OMEGA1, F.OMEGA2, F.OMEGA3, F.OMEGA4]]
     d23 = params.r_hi * fr[:, F.OMEGA2] + params.r_ho * fr[:, F.OMEGA3]
     d34 = params.r_ui * fr[:, F.OMEGA3] + params.r_uo * fr[:, F.OMEGA4]
-    payloads = {
-        "driveline/joint_states": _JOINTS.encode(ns, pos, vel),
-        "driveline/clutch": _CLUTCH.encode(ns, fr[:, [F.THETA01]], F.dtheta01(fr)[:, None],
-                                           fr[:, [F.T01]]),
-        "driveline/gear_mesh": _MESH.encode(ns, fr[:, [F.DELTA23, F.DELTA34]],
-                                            np.column_stack([d23, d34]), fr[:, [F.F23, F.F34]]),
-        "driveline/metrics/theta01_dot_pp": encode_float64(pp),
-        "driveline/metrics/rattle_23": encode_float64(r23),
-        "driveline/metrics/rattle_34": encode_float64(r34),
+    rows = {
+        "driveline/joint_states": _JOINTS.encode_rows(ns, pos, vel),
+        "driveline/clutch": _CLUTCH.encode_rows(ns, fr[:, [F.THETA01]], F.dtheta01(fr)[:, None],
+                                                fr[:, [F.T01]]),
+        "driveline/gear_mesh": _MESH.encode_rows(ns, fr[:, [F.DELTA23, F.DELTA34]],
+                                                 np.column_stack([d23, d34]), fr[:, [F.F23, F.F34]]),
+        "driveline/metrics/theta01_dot_pp": encode_float64_rows(pp),
+        "driveline/metrics/rattle_23": encode_float64_rows(r23),
+        "driveline/metrics/rattle_34": encode_float64_rows(r34),
     }
-    return OutputMessages(ns, payloads)
+    return OutputMessages(ns, rows)

@@ -77,7 +77,7 @@ def estimate_bag(
     joint: str = "flywheel",
     output_rate_hz: float | None = None,
     average: bool = True,
-    block_s: float = 1.0,
+    block_s: float = 0.5,
     compression: str = "",
     progress: Callable[[float, float], None] | None = None,
 ) -> EstimateResult:
@@ -118,6 +118,7 @@ def estimate_bag(
             if b == t_model.size:
                 raw_end = len(src.raw)
             _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
+            writer.flush()  # one chunk per block
             raw_cut = raw_end
             if progress is not None:
                 progress(t_model[b - 1] - t_model[0], t_model[-1] - t_model[0])
@@ -155,14 +156,7 @@ def _qos_args(qos: list[dict[str, Any]]) -> dict[str, Any]:
 
 def _write_block(writer: BagWriter, src: Any, a: int, b: int, msgs: Any,
                  out_names: list[str]) -> None:
-    """Input messages a:b and the block's outputs, merged in log-time order."""
-    n = msgs.stamps_ns.size
-    logs = [src.log_ns[a:b]] + [msgs.stamps_ns] * len(out_names)
-    topics = [src.topic] * (b - a)
-    data = list(src.raw[a:b])
+    """Input messages a:b, then each output topic of the block (one batch per topic)."""
+    writer.write_many([src.topic], src.log_ns[a:b], src.raw[a:b])
     for name in out_names:
-        topics += [name] * n
-        data += msgs.payloads[name.lstrip("/")]
-    all_logs = np.concatenate(logs)
-    order = np.argsort(all_logs, kind="stable")
-    writer.write_many([topics[i] for i in order], all_logs[order], [data[i] for i in order])
+        writer.write_many([name], msgs.stamps_ns, msgs.rows[name.lstrip("/")])

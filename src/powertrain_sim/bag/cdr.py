@@ -71,6 +71,11 @@ class JointStateLayout:
     def encode(self, stamps_ns: np.ndarray, position: np.ndarray, velocity: np.ndarray,
                effort: np.ndarray | None = None) -> list[bytes]:
         """Messages for stamps (int64 ns) and (m, n) value arrays."""
+        return [row.tobytes() for row in self.encode_rows(stamps_ns, position, velocity, effort)]
+
+    def encode_rows(self, stamps_ns: np.ndarray, position: np.ndarray, velocity: np.ndarray,
+                    effort: np.ndarray | None = None) -> np.ndarray:
+        """The same messages as rows of one (m, size) uint8 array."""
         m = stamps_ns.shape[0]
         buf = np.tile(np.frombuffer(self.template, dtype=np.uint8), (m, 1))
         sec, nsec = np.divmod(stamps_ns.astype(np.int64), 1_000_000_000)
@@ -80,12 +85,99 @@ class JointStateLayout:
             if off is not None and values is not None:
                 raw = np.ascontiguousarray(values, dtype="<f8").reshape(m, self.n)
                 buf[:, off: off + 8 * self.n] = raw.view(np.uint8).reshape(m, 8 * self.n)
-        return [row.tobytes() for row in buf]
+        return buf
 
 
 def encode_float64(values: np.ndarray) -> list[bytes]:
     """std_msgs/Float64 messages."""
+    return [row.tobytes() for row in encode_float64_rows(values)]
+
+
+def encode_float64_rows(values: np.ndarray) -> np.ndarray:
+    """std_msgs/Float64 messages as rows of one (m, 12) uint8 array."""
     raw = np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(-1, 8)
-    buf = np.concatenate([np.tile(np.frombuffer(ENCAPSULATION, np.uint8), (raw.shape[0], 1)),
-                          raw], axis=1)
-    return [row.tobytes() for row in buf]
+    return np.concatenate([np.tile(np.frombuffer(ENCAPSULATION, np.uint8), (raw.shape[0], 1)),
+                           raw], axis=1)
+
+
+# --- decoding ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _JsLayout:
+    names: tuple[str, ...]
+    vel: tuple[int, int]  # byte offset of velocity[0], count
+    variable: tuple[tuple[int, int], ...]  # byte ranges that may differ between messages
+
+
+def _parse_joint_state(raw: bytes) -> _JsLayout | None:
+    """Layout of one little-endian CDR JointState, or None if it is not one."""
+    if len(raw) < 16 or raw[:2] != b"\x00\x01":
+        return None
+    base, p = 4, 12  # payload starts after the encapsulation; p after stamp sec, nanosec
+
+    def u32(at: int) -> tuple[int, int]:
+        at += -(at - base) % 4
+        return struct.unpack_from("<I", raw, at)[0], at + 4
+
+    try:
+        n, p = u32(p)
+        p += n  # frame_id
+        count, p = u32(p)
+        names = []
+        for _ in range(count):
+            n, p = u32(p)
+            names.append(raw[p: p + n - 1].decode())
+            p += n
+        spans = []
+        for _ in range(3):  # position, velocity, effort
+            n, p = u32(p)
+            if n:
+                p += -(p - base) % 8
+            spans.append((p, n))
+            p += 8 * n
+    except (struct.error, UnicodeDecodeError):
+        return None
+    if p != len(raw):
+        return None
+    variable = ((4, 12), *((a, a + 8 * n) for a, n in spans))
+    return _JsLayout(tuple(names), spans[1], variable)
+
+
+def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stamps (s), velocity of ``joint`` (rad/s) and a status per message, vectorised.
+
+    Messages are grouped by length; a group whose bytes outside the stamp and the float64
+    arrays equal its first message's (same frame_id and names) is decoded in one pass.
+    Status: 0 decoded, 1 joint absent, 2 velocity array too short, 3 needs the general
+    decoder (another layout or not a little-endian JointState).
+    """
+    n = len(raws)
+    t, w = np.full(n, np.nan), np.full(n, np.nan)
+    status = np.full(n, 3, dtype=np.int8)
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
+    for length in np.unique(lengths):
+        idx = np.flatnonzero(lengths == length)
+        lay = _parse_joint_state(raws[idx[0]])
+        if lay is None:
+            continue
+        buf = np.frombuffer(b"".join(raws[i] for i in idx), dtype=np.uint8).reshape(idx.size, length)
+        static = np.ones(length, dtype=bool)
+        for a, b in lay.variable:
+            static[a:b] = False
+        same = np.all(buf[:, static] == buf[0, static], axis=1)
+        rows = idx[same]
+        if joint not in lay.names:
+            status[rows] = 1
+            continue
+        j = lay.names.index(joint)
+        if j >= lay.vel[1]:
+            status[rows] = 2
+            continue
+        sub = buf[same]
+        sec = sub[:, 4:8].copy().view("<i4")[:, 0]
+        nsec = sub[:, 8:12].copy().view("<u4")[:, 0]
+        off = lay.vel[0] + 8 * j
+        t[rows] = sec + nsec * 1e-9
+        w[rows] = sub[:, off: off + 8].copy().view("<f8")[:, 0]
+        status[rows] = 0
+    return t, w, status

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .cdr import decode_joint_velocity
 from .writer import BagError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -105,40 +106,53 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
         msgtype = chosen[0].msgtype
         if msgtype not in INPUT_TYPES:
             raise BagError(f"{path}: topic {topic} is {msgtype}, expected {' or '.join(INPUT_TYPES)}")
-        t, w, logs, raw = [], [], [], []
-        skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0}
+        logs, raw = [], []
         try:
-            for conn, log_ns, data in reader.messages(connections=chosen):
+            for _, log_ns, data in reader.messages(connections=chosen):
                 raw.append(bytes(data))
                 logs.append(log_ns)
-                try:
-                    msg = reader.deserialize(data, conn.msgtype)
-                except Exception:  # a message that does not decode as its type
-                    skipped["undecodable"] += 1
-                    continue
-                if msgtype == FLOAT64:
-                    t.append(log_ns * 1e-9)
-                    w.append(float(msg.data))
-                    continue
-                if joint not in msg.name:
-                    skipped["wrong_joint"] += 1
-                    continue
-                i = list(msg.name).index(joint)
-                if len(msg.velocity) <= i:
-                    skipped["empty_velocity"] += 1
-                    continue
-                t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-                w.append(float(msg.velocity[i]))
-        except BagError:
-            raise
         except Exception as exc:
             raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
-    if not raw:
-        raise BagError(f"{path}: topic {topic} has no messages")
-    if not t:
+        if not raw:
+            raise BagError(f"{path}: topic {topic} has no messages")
+        t, w, skipped = _decode(reader, chosen[0].msgtype, raw, np.array(logs, dtype=np.int64), joint)
+    ok = np.isfinite(t)  # decoded samples (a NaN speed is kept for the input gate to count)
+    if not ok.any():
         raise BagError(f"{path}: topic {topic} has no usable sample ({skipped})")
-    return FlywheelInput(topic, msgtype, np.array(t), np.array(w), np.array(logs, dtype=np.int64),
-                         raw, bag_qos(path, topic), skipped)
+    return FlywheelInput(topic, msgtype, t[ok], w[ok], np.array(logs, dtype=np.int64), raw,
+                         bag_qos(path, topic), skipped)
+
+
+def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
+            joint: str) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+    """Stamps (s, NaN where unusable) and speeds; the vectorised path first, rosbags after."""
+    skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0}
+    if msgtype == FLOAT64:
+        ok = np.array([len(r) == 12 and r[:2] == b"\x00\x01" for r in raw])
+        w = np.full(len(raw), np.nan)
+        if ok.any():
+            w[ok] = np.frombuffer(b"".join(r[4:] for r, k in zip(raw, ok, strict=True) if k), "<f8")
+        skipped["undecodable"] = int((~ok).sum())
+        return np.where(ok, logs * 1e-9, np.nan), w, skipped
+    t, w, status = decode_joint_velocity(raw, joint)
+    skipped["wrong_joint"] = int((status == 1).sum())
+    skipped["empty_velocity"] = int((status == 2).sum())
+    for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
+        try:
+            msg = reader.deserialize(raw[i], msgtype)
+        except Exception:  # a message that does not decode as its type
+            skipped["undecodable"] += 1
+            continue
+        if joint not in msg.name:
+            skipped["wrong_joint"] += 1
+        elif len(msg.velocity) <= list(msg.name).index(joint):
+            skipped["empty_velocity"] += 1
+        else:
+            t[i] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            w[i] = float(msg.velocity[list(msg.name).index(joint)])
+    return t, w, skipped
+
+
 
 
 def bag_summary(path: str | Path) -> dict[str, Any]:

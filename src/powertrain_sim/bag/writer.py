@@ -23,9 +23,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from .. import __version__
+from .mcapfile import McapFile
 from .metadata import RELIABLE, Qos, TopicInfo, bag_info_dict, dump_info, qos_yaml, write_metadata_yaml
 from .schemas import schema_text, type_hash
 
@@ -69,18 +69,16 @@ class BagWriter:
         self.chunk_period_s = chunk_period_s
         self.metadata_period_s = metadata_period_s
         self._clock = clock
-        self._mcap = Writer(self._fh, compression=CompressionType.ZSTD if compression
-                            else CompressionType.NONE, chunk_size=64 * 1024 * 1024)
-        self._mcap.start(profile="ros2", library=f"powertrain_sim/{__version__}")
+        self._mcap = McapFile(self._fh, "ros2", f"powertrain_sim/{__version__}", compression)
         self.topics: dict[str, TopicInfo] = {}
         self._channels: dict[str, int] = {}
         schemas: dict[str, int] = {}
         for t in topics:
             info = TopicInfo(t.name, t.type, t.qos, type_hash(t.type))
             if t.type not in schemas:
-                schemas[t.type] = self._mcap.register_schema(
+                schemas[t.type] = self._mcap.add_schema(
                     t.type, "ros2msg", schema_text(t.type).encode())
-            self._channels[t.name] = self._mcap.register_channel(
+            self._channels[t.name] = self._mcap.add_channel(
                 t.name, "cdr", schemas[t.type],
                 {"offered_qos_profiles": qos_yaml(t.qos), "topic_type_hash": info.type_hash})
             self.topics[t.name] = info
@@ -104,10 +102,11 @@ class BagWriter:
         self,
         topics: Sequence[str],
         log_times_ns: np.ndarray,
-        data: Sequence[bytes],
+        data: Sequence[bytes] | np.ndarray,
         publish_times_ns: np.ndarray | None = None,
     ) -> None:
-        """Messages in the order given (``topics`` one name per message, or one for all)."""
+        """Messages in the order given (``topics`` one name per message, or one for all);
+        ``data`` a list of payloads or the rows of an (m, size) uint8 array."""
         n = len(data)
         if n == 0:
             return
@@ -115,39 +114,47 @@ class BagWriter:
             self.dropped += n
             return
         names = list(topics) if len(topics) == n else [topics[0]] * n
-        unknown = set(names) - set(self._channels)
-        if unknown:
-            raise BagError(f"topic {sorted(unknown)[0]} was not declared for this bag")
-        logs = np.asarray(log_times_ns, dtype=np.int64).tolist()
-        pubs = logs if publish_times_ns is None else np.asarray(publish_times_ns, np.int64).tolist()
-        done = 0
         try:
-            add = self._mcap.add_message
-            for i in range(n):
-                log = logs[i]
+            ids = np.array([self._channels[name] for name in names] if len(topics) == n
+                           else [self._channels[names[0]]] * n, dtype=np.uint16)
+        except KeyError as exc:
+            raise BagError(f"topic {exc.args[0]} was not declared for this bag") from None
+        logs = np.asarray(log_times_ns, dtype=np.int64)
+        pubs = logs if publish_times_ns is None else np.asarray(publish_times_ns, dtype=np.int64)
+        horizon = np.maximum.accumulate(logs)
+        try:
+            i = 0
+            while i < n:  # cut the batch where a chunk reaches its log-time span
                 if self._chunk_start_ns is None:
-                    self._chunk_start_ns = log
-                elif log - self._chunk_start_ns >= self.chunk_period_ns:
-                    self._mcap.flush()  # close the chunk: what a crash may lose is bounded
-                    self._chunk_start_ns = log
-                add(self._channels[names[i]], log, data[i], pubs[i])
-                done += 1
+                    self._chunk_start_ns = int(logs[i])
+                limit = self._chunk_start_ns + self.chunk_period_ns
+                j = i + int(np.searchsorted(horizon[i:], limit, side="left"))
+                if j == i:
+                    self._mcap.flush_chunk()
+                    self._chunk_start_ns = None
+                    continue
+                self._mcap.add_messages(ids[i:j], logs[i:j], pubs[i:j], data[i:j])
+                i = j
         except OSError as exc:
-            self._fail(exc, n - done)
-        finally:
-            for name, count in Counter(names[:done]).items():
-                self.counts[name] += count
-            if done:
-                first, last = min(logs[:done]), max(logs[:done])
-                self.start_ns = first if self.start_ns is None else min(self.start_ns, first)
-                self.end_ns = max(self.end_ns, last)
+            self._fail(exc, n)
+            return
+        for name, count in Counter(names).items():
+            self.counts[name] += count
+        first, last = int(logs.min()), int(logs.max())
+        self.start_ns = first if self.start_ns is None else min(self.start_ns, first)
+        self.end_ns = max(self.end_ns, last)
         self._periodic()
+
+    def flush(self) -> None:
+        """Close the open chunk now (the caller knows a natural boundary)."""
+        self._guard(self._mcap.flush_chunk)
+        self._chunk_start_ns = None
 
     def _periodic(self) -> None:
         now = self._clock()
         if now - self._chunk_wall >= self.chunk_period_s:
             self._chunk_wall = now
-            self._guard(self._mcap.flush)
+            self._guard(self._mcap.flush_chunk)
             self._chunk_start_ns = None
         if now - self._meta_wall >= self.metadata_period_s:
             self._meta_wall = now

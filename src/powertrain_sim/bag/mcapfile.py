@@ -1,0 +1,200 @@
+"""A chunked MCAP writer with a vectorised message path.
+
+mcap-python's ``Writer`` spends ~5 us per message in Python, which alone caps bag-in/
+bag-out estimation at ~20x real time for seven topics at 1 kHz. This writer keeps the
+library's record classes (``mcap.records``) for every record it writes one at a time
+(header, schemas, channels, metadata, chunks, indexes, statistics, summary, footer) and
+builds only the bulk records -- Message and MessageIndex, fixed layouts in the MCAP
+spec -- as numpy structured arrays. The file layout is the library's: magic, header,
+schemas and channels (here before the first chunk, so a truncated file keeps them),
+metadata, chunks each followed by its message indexes, data end, summary (schemas,
+channels, statistics, chunk indexes, metadata indexes), summary offsets, footer, magic.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections import defaultdict
+from collections.abc import Sequence
+from itertools import chain
+from typing import IO
+
+import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE = np.dtype([("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"),
+                     ("log", "<u8"), ("pub", "<u8")])  # packed: 31 bytes
+_INDEX_ENTRY = np.dtype([("log", "<u8"), ("off", "<u8")])
+
+
+class McapFile:
+    """Write an MCAP file to ``fh``; messages go to the open chunk until ``flush_chunk``."""
+
+    def __init__(self, fh: IO[bytes], profile: str, library: str, compression: str = "") -> None:
+        if compression not in ("", "zstd"):
+            raise ValueError(f"unsupported chunk compression {compression!r}")
+        self._fh = fh
+        self._compression = compression
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = defaultdict(int)
+        self._start = self._end = None
+        self._chunk_count = 0
+        self._pending: list[tuple[np.ndarray, bytes]] = []  # (headers, records) per batch
+        self._offset = 0
+        self._write_raw(MAGIC)
+        self._write_record(Header(profile, library))
+
+    # --- one-off records ------------------------------------------------------------------
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self._schemas) + 1
+        self._schemas[sid] = Schema(id=sid, name=name, encoding=encoding, data=data)
+        self._write_record(self._schemas[sid])
+        return sid
+
+    def add_channel(self, topic: str, encoding: str, schema_id: int, metadata: dict[str, str]) -> int:
+        cid = len(self._channels) + 1
+        self._channels[cid] = Channel(id=cid, topic=topic, message_encoding=encoding,
+                                      schema_id=schema_id, metadata=metadata)
+        self._write_record(self._channels[cid])
+        return cid
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record between chunks (the open chunk is closed first)."""
+        self.flush_chunk()
+        start = self._offset
+        self._write_record(Metadata(name=name, metadata=data))
+        self._metadata_indexes.append(MetadataIndex(offset=start, length=self._offset - start, name=name))
+
+    # --- messages -------------------------------------------------------------------------
+    def add_messages(self, channel_ids: np.ndarray, log_ns: np.ndarray, publish_ns: np.ndarray,
+                     data: Sequence[bytes] | np.ndarray) -> None:
+        """Messages to the open chunk; ``data`` a list of payloads, or the rows of one (m, size)
+        uint8 array (equal-size payloads: the records are then built in one numpy pass)."""
+        n = len(data)
+        if n == 0:
+            return
+        head = np.zeros(n, dtype=_MESSAGE)
+        head["op"] = Opcode.MESSAGE
+        if isinstance(data, np.ndarray):
+            head["len"] = 22 + data.shape[1]
+        else:
+            head["len"] = 22 + np.fromiter((len(d) for d in data), dtype=np.uint64, count=n)
+        head["ch"], head["log"], head["pub"] = channel_ids, log_ns, publish_ns
+        if isinstance(data, np.ndarray):
+            rec = np.empty((n, _MESSAGE.itemsize + data.shape[1]), dtype=np.uint8)
+            rec[:, : _MESSAGE.itemsize] = head.view(np.uint8).reshape(n, _MESSAGE.itemsize)
+            rec[:, _MESSAGE.itemsize:] = data
+            self._pending.append((head, rec.tobytes()))
+        else:
+            hb = head.tobytes()
+            size = _MESSAGE.itemsize
+            self._pending.append((head, b"".join(chain.from_iterable(
+                (hb[i * size:(i + 1) * size], d) for i, d in enumerate(data)))))
+
+    def flush_chunk(self) -> None:
+        """Close the open chunk: write it and its message indexes, hand it to the OS."""
+        if not self._pending:
+            return
+        head = np.concatenate([h for h, _ in self._pending])
+        body = b"".join(b for _, b in self._pending)
+        self._pending = []
+        offsets = np.concatenate([[0], np.cumsum(head["len"] + 9)[:-1]]).astype(np.uint64)
+        t0, t1 = int(head["log"].min()), int(head["log"].max())
+        self._start = t0 if self._start is None else min(self._start, t0)
+        self._end = t1 if self._end is None else max(self._end, t1)
+        packed = body
+        if self._compression == "zstd":
+            import zstandard
+
+            packed = zstandard.ZstdCompressor().compress(body)
+        chunk = Chunk(compression=self._compression, data=packed, message_start_time=t0,
+                      message_end_time=t1, uncompressed_crc=zlib.crc32(body),
+                      uncompressed_size=len(body))
+        chunk_start = self._offset
+        self._write_record(chunk)
+        chunk_length = self._offset - chunk_start
+        index_start = self._offset
+        index_offsets: dict[int, int] = {}
+        pieces = []
+        for cid in np.unique(head["ch"]).tolist():
+            sel = head["ch"] == cid
+            entries = np.zeros(int(sel.sum()), dtype=_INDEX_ENTRY)
+            entries["log"], entries["off"] = head["log"][sel], offsets[sel]
+            payload = struct.pack("<HI", cid, entries.nbytes) + entries.tobytes()
+            index_offsets[cid] = index_start + sum(len(p) for p in pieces)
+            pieces.append(struct.pack("<BQ", Opcode.MESSAGE_INDEX, len(payload)) + payload)
+            self._counts[cid] += entries.size
+        self._write_raw(b"".join(pieces))
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_start,
+            chunk_length=chunk_length, message_index_offsets=index_offsets,
+            message_index_length=self._offset - index_start, compression=self._compression,
+            compressed_size=len(packed), uncompressed_size=len(body)))
+        self._chunk_count += 1
+        self._fh.flush()
+
+    # --- end ------------------------------------------------------------------------------
+    def finish(self) -> None:
+        self.flush_chunk()
+        self._write_record(DataEnd(data_section_crc=0))
+        summary_start = self._offset
+        b = RecordBuilder()
+        offsets = []
+        groups = [
+            (Opcode.SCHEMA, list(self._schemas.values())),
+            (Opcode.CHANNEL, list(self._channels.values())),
+            (Opcode.STATISTICS, [Statistics(
+                message_count=sum(self._counts.values()), schema_count=len(self._schemas),
+                channel_count=len(self._channels), attachment_count=0,
+                metadata_count=len(self._metadata_indexes), chunk_count=self._chunk_count,
+                message_start_time=self._start or 0, message_end_time=self._end or 0,
+                channel_message_counts=dict(self._counts))]),
+            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        ]
+        for opcode, records in groups:
+            start = b.count
+            for r in records:
+                r.write(b)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                         group_length=b.count - start))
+        offset_start = summary_start + b.count
+        for o in offsets:
+            o.write(b)
+        summary = b.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), crc)
+        self._write_raw(summary)
+        self._write_record(Footer(summary_start=summary_start, summary_offset_start=offset_start,
+                                  summary_crc=crc))
+        self._write_raw(MAGIC)
+        self._fh.flush()
+
+    # --- helpers --------------------------------------------------------------------------
+    def _write_record(self, record: object) -> None:
+        b = RecordBuilder()
+        record.write(b)  # type: ignore[attr-defined]
+        self._write_raw(b.end())
+
+    def _write_raw(self, data: bytes) -> None:
+        self._fh.write(data)
+        self._offset += len(data)
