@@ -214,6 +214,40 @@ def cmd_estimate(args: argparse.Namespace) -> None:
         raise UsageError(res.error)
 
 
+def cmd_replay(args: argparse.Namespace) -> None:
+    import rclpy
+
+    from .ros.replay import ReplayOptions, parse_remap, replay
+
+    opts = ReplayOptions(rate=args.rate, clock=args.clock, loop=args.loop,
+                         start_offset_s=args.start_offset, topics=tuple(args.topics or ()),
+                         remap=parse_remap(args.remap or ()),
+                         wait_for_subscribers_s=args.wait_for_subscribers)
+    rclpy.init(args=args.ros_args)
+    node = rclpy.create_node("powertrain_replay")
+    try:
+        n = replay(node, args.bag, opts)
+        print(f"{args.bag}: {n} messages published")
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def cmd_node(args: argparse.Namespace) -> None:
+    from .ros.node import main as node_main
+
+    code = node_main(["powertrain-sim", *args.ros_args])
+    if code:
+        raise SystemExit(code)
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    from .ros.demo import run_demo
+
+    run_demo(out_dir=args.out, rate=args.rate, bag=args.bag)
+
+
 # --- parser -------------------------------------------------------------------------------
 
 def _window(text: str) -> float:
@@ -309,6 +343,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_estimate)
+
+    p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
+                       add_help=False)
+    p.set_defaults(func=cmd_node)
+
+    p = sub.add_parser("replay", help="publish a bag with its recorded timing, like ros2 bag play")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--rate", type=_positive, default=1.0, help="playback speed factor")
+    p.add_argument("--clock", action="store_true", help="publish /clock with the bag time")
+    p.add_argument("--loop", action="store_true")
+    p.add_argument("--start-offset", type=_window, default=0.0, help="skip the first S seconds")
+    p.add_argument("--topics", nargs="+", help="only these topics")
+    p.add_argument("--remap", nargs="+", metavar="OLD:=NEW", help="publish OLD as NEW")
+    p.add_argument("--wait-for-subscribers", type=_window, default=0.0,
+                   help="wait up to S seconds for every topic to have a subscriber")
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("demo", help="the main job: node + replay of bags/startup_demo over DDS")
+    p.add_argument("--bag", type=Path, default=DEFAULT_CONFIG.parents[1] / "bags" / "startup_demo")
+    p.add_argument("--out", type=Path, default=DEFAULT_CONFIG.parents[1] / "bags" / "recordings")
+    p.add_argument("--rate", type=_positive, default=1.0)
+    p.set_defaults(func=cmd_demo)
     return ap
 
 
@@ -317,7 +373,13 @@ def _terminate(signum: int, _frame: object) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:  # everything from --ros-args on belongs to ROS
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
     args = build_parser().parse_args(argv)
+    args.ros_args = ros_args
     signal.signal(signal.SIGTERM, _terminate)  # unwind like SIGINT: bags get finalised
     try:
         args.func(args)

@@ -1,0 +1,112 @@
+"""The live monitor around the estimator: rates, margins, thresholds and start-up events.
+
+Everything the node reports that is not ROS plumbing lives here, so it is tested without
+DDS: the node hands in samples and wall-clock times and publishes what comes out.
+Levels follow diagnostic_msgs: OK 0, WARN 1, ERROR 2, STALE 3.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+from .estimator import Block, Estimator, GateConfig
+from .params import DrivelineParams
+from .signals.events import StartupDetector, StartupEvent
+from .signals.inputs import RPM
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """WARN/ERROR limits of the live rattle monitor: dtheta01_pp (rpm), rattle (%)."""
+
+    pp_warn_rpm: float = 400.0
+    pp_error_rpm: float = 800.0
+    rattle_warn_pct: float = 30.0
+    rattle_error_pct: float = 60.0
+    stale_after_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (0 < self.pp_warn_rpm <= self.pp_error_rpm and
+                0 < self.rattle_warn_pct <= self.rattle_error_pct and self.stale_after_s > 0):
+            raise ValueError("thresholds: need 0 < warn <= error and stale_after_s > 0")
+
+
+@dataclass(frozen=True)
+class Status:
+    level: int
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+
+
+class LiveSession:
+    def __init__(self, params: DrivelineParams, thresholds: Thresholds | None = None,
+                 gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
+                 event_window_s: float = 1.5, clock=time.monotonic) -> None:  # noqa: ANN001
+        self.estimator = Estimator(params, model=model, gate=gate, average=average)
+        self.events = StartupDetector(params.b, window=event_window_s)
+        self.thresholds = thresholds or Thresholds()
+        self._clock = clock
+        self._arrivals: deque[float] = deque()
+        self._last_arrival: float | None = None
+        self.busy_s = 0.0  # wall time spent stepping
+        self.model_s = 0.0  # model time advanced
+        self.latency_s = 0.0  # wall time of the last push
+        self.last_event: StartupEvent | None = None
+        self._seen_bad = 0  # rejected + resets at the previous status
+        self.last_values = {"theta01_dot_pp": 0.0, "rattle_23": 0.0, "rattle_34": 0.0}
+
+    def push(self, t: float, omega0: float) -> tuple[Block, list[StartupEvent]]:
+        now = self._clock()
+        self._arrivals.append(now)
+        self._last_arrival = now
+        while self._arrivals and now - self._arrivals[0] > 1.0:
+            self._arrivals.popleft()
+        t_before = self.estimator.stepper.t
+        block = self.estimator.push(t, omega0)
+        events = self.events.update(block.frames)
+        if events:
+            self.last_event = events[-1]
+        if block.frames.shape[0]:
+            self.last_values = {"theta01_dot_pp": float(block.theta01_dot_pp[-1]),
+                                "rattle_23": float(block.rattle_23[-1]),
+                                "rattle_34": float(block.rattle_34[-1])}
+        if t_before is not None and self.estimator.stepper.t is not None:
+            self.model_s += self.estimator.stepper.t - t_before
+        self.latency_s = self._clock() - now
+        self.busy_s += self.latency_s
+        return block, events
+
+    @property
+    def input_rate_hz(self) -> float:
+        return float(len(self._arrivals))  # arrivals within the last second
+
+    def status(self) -> Status:
+        th, c = self.thresholds, self.estimator.counts
+        v = self.last_values
+        pp_rpm = v["theta01_dot_pp"] / RPM
+        rattle = max(v["rattle_23"], v["rattle_34"])
+        margin = self.model_s / self.busy_s if self.busy_s > 0 else float("inf")
+        values = {
+            "theta01_dot_pp_rpm": f"{pp_rpm:.2f}", "rattle_23_pct": f"{v['rattle_23']:.2f}",
+            "rattle_34_pct": f"{v['rattle_34']:.2f}", "input_rate_hz": f"{self.input_rate_hz:.1f}",
+            "real_time_margin": f"{margin:.1f}", "latency_ms": f"{self.latency_s * 1e3:.3f}",
+            **{f"input_{k}": str(n) for k, n in c.as_dict().items()},
+        }
+        if self._last_arrival is None or self._clock() - self._last_arrival > th.stale_after_s:
+            return Status(STALE, "no flywheel input", values)
+        if pp_rpm > th.pp_error_rpm or rattle > th.rattle_error_pct:
+            return Status(ERROR, f"severe clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
+                                 f"rattle {rattle:.1f} %)", values)
+        if pp_rpm > th.pp_warn_rpm or rattle > th.rattle_warn_pct:
+            return Status(WARN, f"clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
+                                f"rattle {rattle:.1f} %)", values)
+        bad = c.rejected + c.resets
+        new, self._seen_bad = bad - self._seen_bad, bad
+        if new > 0:
+            return Status(WARN, f"{new} input samples rejected or model resets since the last "
+                                f"report ({c.rejected} rejected, {c.resets} resets in all)", values)
+        return Status(OK, "running", values)

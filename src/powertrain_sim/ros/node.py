@@ -1,0 +1,289 @@
+"""driveline_estimator: the live node. Wiring only; the logic is ``live.LiveSession``.
+
+Subscribes ``flywheel/joint_states`` (or a Float64), steps the estimator, publishes the
+topics of ``messages`` (CDR bytes from the shared encoder), ``/diagnostics`` and
+``driveline/events``, and records input and outputs with ``bag.BagWriter``.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Topic
+from ..bag.cdr import decode_joint_velocity
+from ..estimator import GateConfig
+from ..live import STALE, LiveSession, Thresholds
+from ..messages import OUTPUT_TOPICS, encode_outputs
+from ..offline import provenance
+from ..params import load_params
+from ..signals.inputs import RPM
+from . import parameters as P
+
+NAME = "driveline_estimator"
+
+
+class DrivelineEstimator(Node):
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(NAME, **kwargs)
+        for name, spec in P.SPECS.items():
+            self.declare_parameter(name, spec.default, P.descriptor(name, spec))
+        bad = [msg for n in P.SPECS if (msg := P.check(n, self.get_parameter(n).value))]
+        if bad:
+            raise ValueError(bad[0])
+        g = self._p
+        self.params = load_params(g("config"))
+        self.session = LiveSession(
+            self.params, self._thresholds({}), model=g("model"), average=g("output_filter") == "mean",
+            gate=GateConfig(max_speed=g("max_speed_rpm") * RPM, max_gap=g("max_gap_s")),
+            event_window_s=g("event_window_s"))
+        # compile (or load from the cache) every kernel before the first sample can arrive
+        LiveSession(self.params, model=g("model"), average=g("output_filter") == "mean").push(
+            np.array([0.0, 1e-3]), np.array([0.0, 1.0]))
+        self.t0_ns: int | None = None  # model time counts from this whole second of the stamps
+        self.skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0, "wrong_type": 0,
+                        "late_ticks": 0, "stale_ticks": 0}
+        self.add_on_set_parameters_callback(self._on_set)
+        self.pubs = {name: self.create_publisher(typ_class(typ), name, 10) for name, typ in OUTPUT_TOPICS}
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", 10)
+        # sensor-data QoS (best effort, volatile) with a deeper queue than its 5, so that a
+        # burst (a chunk written to disk, a GC pause) does not drop samples on our side
+        qos = QoSProfile(depth=1000)
+        if g("input_qos") == "sensor_data":
+            qos.reliability = qos_profile_sensor_data.reliability
+            qos.durability = qos_profile_sensor_data.durability
+        self.float_input = g("input_type") == "float64"
+        self.input_topic = "flywheel/joint_states"
+        self.sub = self.create_subscription(Float64 if self.float_input else JointState,
+                                            self.input_topic, self._on_input, qos, raw=True)
+        self.writer = self._open_recording(g("record_dir"), qos)
+        self.create_timer(g("diagnostics_period_s"), self._on_diagnostics)
+        self.held: float | None = None
+        self.last_input_wall = None
+        self.pending: list[bytes] = []  # input messages received, not yet stepped
+        self.pending_ns: list[int] = []  # their arrival times (node clock, ns)
+        batch = g("batch_period_s")
+        if g("mode") == "input-driven" and batch > 0:
+            self.create_timer(batch, self._drain)
+        if g("mode") == "fixed-rate":
+            self.period = 1.0 / g("rate_hz")
+            self.last_tick = None
+            self.create_timer(self.period, self._on_tick)
+
+    def _p(self, name: str) -> object:
+        return self.get_parameter(name).value
+
+    # --- input ------------------------------------------------------------------------------
+    def _on_input(self, raw: bytes) -> None:
+        self.pending.append(raw)
+        self.pending_ns.append(self.get_clock().now().nanoseconds)
+        self.last_input_wall = self._wall()
+        if self._p("mode") == "input-driven" and self._p("batch_period_s") == 0:
+            self._drain()
+
+    def _drain(self) -> None:
+        """Record, decode and step every pending input message, in arrival order."""
+        if not self.pending:
+            return
+        raws, arrivals = self.pending, np.array(self.pending_ns, dtype=np.int64)
+        self.pending, self.pending_ns = [], []
+        if self.writer is not None:
+            self.writer.write_many([self.writer_input], arrivals, raws)
+        t, w = self._decode(raws, arrivals)
+        if self._p("mode") == "fixed-rate":
+            if w.size:
+                self.held = float(w[-1])
+            return
+        self._step(t, w)
+
+    def _decode(self, raws: list[bytes], arrivals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stamps (s) and speeds (rad/s) of the usable messages; the others counted."""
+        if self.float_input:
+            ok = np.array([len(r) == 12 for r in raws])
+            self._count("undecodable", int((~ok).sum()))
+            w = np.frombuffer(b"".join(r[4:12] for r, k in zip(raws, ok, strict=True) if k), "<f8")
+            scale = RPM if self._p("input_units") == "rpm" else 1.0
+            return arrivals[ok] * 1e-9, w * scale
+        joint = self._p("flywheel_joint")
+        t, w, status = decode_joint_velocity(raws, joint)
+        self._count("wrong_joint", int((status == 1).sum()))
+        self._count("empty_velocity", int((status == 2).sum()))
+        for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
+            try:
+                msg = deserialize_message(raws[i], JointState)
+            except Exception:  # noqa: BLE001 - any undecodable bytes are counted
+                self._count("undecodable", 1)
+                continue
+            if joint not in msg.name:
+                self._count("wrong_joint", 1)
+            elif len(msg.velocity) <= list(msg.name).index(joint):
+                self._count("empty_velocity", 1)
+            else:
+                t[i] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                w[i] = float(msg.velocity[list(msg.name).index(joint)])
+                status[i] = 0
+        keep = status == 0
+        return t[keep], w[keep]
+
+    def _count(self, reason: str, n: int) -> None:
+        if n <= 0:
+            return
+        self.skipped[reason] += n
+        self.get_logger().warning(f"flywheel input skipped: {reason} ({self.skipped[reason]} so far)",
+                                  throttle_duration_sec=5.0)
+
+    # --- stepping and publishing ------------------------------------------------------------
+    def _step(self, t: np.ndarray, w: np.ndarray) -> None:
+        if t.size == 0:
+            return
+        if self.t0_ns is None:
+            finite = t[np.isfinite(t)]
+            if finite.size == 0:
+                self.session.estimator.counts.nonfinite += t.size
+                return
+            self.t0_ns = int(math.floor(finite[0])) * 1_000_000_000
+        block, events = self.session.push(t - self.t0_ns * 1e-9, w)
+        if block.frames.shape[0]:
+            msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
+                                  block.rattle_34, self.params, self.t0_ns)
+            for name, pub in self.pubs.items():
+                for data in msgs.messages(name):
+                    pub.publish(data)
+                if self.writer is not None:
+                    self.writer.write_many([self.writer_names[name]], msgs.stamps_ns, msgs.rows[name])
+        for ev in events:
+            self._publish_event(ev)
+
+    def _on_tick(self) -> None:
+        now = self._wall()
+        if self.last_tick is not None and now - self.last_tick > 1.5 * self.period:
+            self.skipped["late_ticks"] += 1
+        self.last_tick = now
+        if self.last_input_wall is None or now - self.last_input_wall > self._p("stale_after_s"):
+            self.skipped["stale_ticks"] += 1
+        self._drain()  # take the latest input as the held speed
+        if self.held is not None:
+            self._step(np.array([self.get_clock().now().nanoseconds * 1e-9]), np.array([self.held]))
+
+    def _publish_event(self, ev: object) -> None:
+        data = ev.to_json()  # type: ignore[attr-defined]
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: start-up",
+                              message="start-up event", hardware_id="driveline")
+        st.values = [KeyValue(key=k, value=f"{v:.6g}") for k, v in data.items()]
+        self.event_pub.publish(st)
+        self.get_logger().info("start-up event: " + ", ".join(f"{k}={v:.4g}" for k, v in data.items()))
+
+    def _on_diagnostics(self) -> None:
+        self._check_input_type()
+        s = self.session.status()
+        st = DiagnosticStatus(level=bytes([s.level]),
+                              name=f"{self.get_name()}: estimator", message=s.message,
+                              hardware_id="driveline")
+        extra = {f"skipped_{k}": str(v) for k, v in self.skipped.items()}
+        if self.writer is not None:
+            extra["recording"] = str(self.writer.dir)
+            extra["recording_dropped"] = str(self.writer.dropped)
+            if self.writer.error:
+                extra["recording_error"] = self.writer.error
+        st.values = [KeyValue(key=k, value=v) for k, v in {**s.values, **extra}.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+        if s.level != STALE and s.level > 0:
+            self.get_logger().warning(s.message, throttle_duration_sec=10.0)
+
+    def _check_input_type(self) -> None:
+        want = "std_msgs/msg/Float64" if self.float_input else "sensor_msgs/msg/JointState"
+        topic = self.sub.topic_name
+        wrong = [i for i in self.get_publishers_info_by_topic(topic) if i.topic_type != want]
+        if wrong:
+            self.skipped["wrong_type"] = len(wrong)
+            self.get_logger().error(f"{len(wrong)} publisher(s) on {topic} of type "
+                                    f"{wrong[0].topic_type}, expected {want}: ignored",
+                                    throttle_duration_sec=10.0)
+
+    # --- parameters and recording -----------------------------------------------------------
+    def _thresholds(self, changes: dict[str, float]) -> Thresholds:
+        vals = {k: float(changes.get(k, self._p(k))) for k in P.THRESHOLDS}
+        return Thresholds(**vals)
+
+    def _on_set(self, params: list) -> SetParametersResult:  # noqa: ANN001
+        changes = {p.name: p.value for p in params}
+        for name, value in changes.items():
+            why = P.check(name, value)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
+        if any(k in P.THRESHOLDS for k in changes):
+            try:
+                self.session.thresholds = self._thresholds(changes)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _open_recording(self, folder: str, qos: QoSProfile) -> BagWriter | None:
+        if not folder:
+            return None
+        stamp = dt.datetime.now(tz=dt.UTC).strftime("%Y%m%d_%H%M%S_%f")
+        path = Path(folder) / f"driveline_{stamp}"
+        in_type = "std_msgs/msg/Float64" if self.float_input else "sensor_msgs/msg/JointState"
+        self.writer_input = self.resolve_topic_name(self.input_topic)
+        best_effort = qos.reliability == qos_profile_sensor_data.reliability
+        topics = [Topic(self.writer_input, in_type, SENSOR_DATA if best_effort else RELIABLE)]
+        topics += [Topic(self.resolve_topic_name(n), t) for n, t in OUTPUT_TOPICS]
+        self.writer_names = {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
+        writer = BagWriter(path, topics, custom_data=provenance(self.params, {"node": self.get_fully_qualified_name()}))
+        self.get_logger().info(f"recording to {path}")
+        return writer
+
+    def _wall(self) -> float:
+        import time
+
+        return time.monotonic()
+
+    def close(self) -> None:
+        """Step what is pending, then finalise the recording (input counts included)."""
+        self._drain()
+        if self.writer is not None:
+            self.writer.custom_data.update(provenance(self.params, {
+                "input_counts": {**self.session.estimator.counts.as_dict(), **self.skipped}}))
+            self.writer.close()
+            self.get_logger().info(f"recording closed: {self.writer.dir}")
+
+
+def typ_class(type_name: str) -> type:
+    return {"sensor_msgs/msg/JointState": JointState, "std_msgs/msg/Float64": Float64}[type_name]
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point: ``powertrain-sim node [--ros-args ...]`` and ``ros2 run``."""
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = DrivelineEstimator()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f"{NAME}: error: {exc}")
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0

@@ -1,0 +1,95 @@
+"""The node's parameters: declared with descriptions and ranges, validated on change.
+
+SI units (REP-103); rpm only where the name says so. Structural parameters are read-only
+(they shape the model and the topics); thresholds can be changed at run time and are
+validated as a whole before they reach the monitor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+
+from ..params import DEFAULT_CONFIG
+
+
+@dataclass(frozen=True)
+class Spec:
+    default: Any
+    description: str
+    read_only: bool = False
+    range: tuple[float, float] | None = None
+    choices: tuple[str, ...] | None = None
+
+
+SPECS: dict[str, Spec] = {
+    "config": Spec(str(DEFAULT_CONFIG), "vehicle parameter YAML (config/truck_4dof.yaml)", True),
+    "model": Spec("4dof", "driveline model", True, choices=("4dof", "2dof")),
+    "mode": Spec("input-driven", "input-driven: each sample advances the model to its stamp; "
+                 "fixed-rate: a wall-clock timer at rate_hz steps with the latest input held",
+                 True, choices=("input-driven", "fixed-rate")),
+    "rate_hz": Spec(1000.0, "fixed-rate mode: step and publish rate (Hz)", True, (1.0, 10000.0)),
+    "input_type": Spec("joint_state", "flywheel/joint_states as sensor_msgs/JointState, or "
+                       "std_msgs/Float64 (stamped by arrival)", True,
+                       choices=("joint_state", "float64")),
+    "input_units": Spec("rad_s", "units of a Float64 input", True, choices=("rad_s", "rpm")),
+    "input_qos": Spec("sensor_data", "QoS of the input subscription", True,
+                      choices=("sensor_data", "reliable")),
+    "flywheel_joint": Spec("flywheel", "joint name of the flywheel in the JointState input"),
+    "output_filter": Spec("mean", "published states: mean over the substeps of each output "
+                          "interval (anti-aliased) or instantaneous", True, choices=("mean", "none")),
+    "max_speed_rpm": Spec(10000.0, "input gate: faster samples are rejected (rpm)", True,
+                          (1.0, 1e5)),
+    "max_gap_s": Spec(0.05, "input gate: longer gaps re-initialise the model (s)", True,
+                      (1e-4, 60.0)),
+    "pp_warn_rpm": Spec(400.0, "WARN above this running dtheta01 peak-to-peak (rpm)", False,
+                        (0.0, 1e5)),
+    "pp_error_rpm": Spec(800.0, "ERROR above this running dtheta01 peak-to-peak (rpm)", False,
+                         (0.0, 1e5)),
+    "rattle_warn_pct": Spec(30.0, "WARN above this running rattle metric (%)", False, (0.0, 1e3)),
+    "rattle_error_pct": Spec(60.0, "ERROR above this running rattle metric (%)", False, (0.0, 1e3)),
+    "stale_after_s": Spec(1.0, "STALE when no input arrived for this long (s)", False, (0.01, 3600.0)),
+    "event_window_s": Spec(1.5, "start-up event window after leaving rest (s)", True, (0.1, 60.0)),
+    "batch_period_s": Spec(0.01, "input-driven mode: step the samples received every this "
+                           "often, in one block (0: at each sample; same output either way)", True,
+                           (0.0, 1.0)),
+    "diagnostics_period_s": Spec(1.0, "period of /diagnostics (s)", True, (0.05, 60.0)),
+    "record_dir": Spec("bags/recordings", "record input and outputs to a new bag in this folder "
+                       "(empty: no recording)", True),
+}
+
+THRESHOLDS = ("pp_warn_rpm", "pp_error_rpm", "rattle_warn_pct", "rattle_error_pct", "stale_after_s")
+
+
+def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, read_only=spec.read_only)
+    text = spec.description
+    if spec.choices:
+        text += f" (one of: {', '.join(spec.choices)})"
+    d.description = text
+    if isinstance(spec.default, float):
+        d.type = ParameterType.PARAMETER_DOUBLE
+        if spec.range:
+            d.floating_point_range = [FloatingPointRange(from_value=spec.range[0],
+                                                         to_value=spec.range[1], step=0.0)]
+    else:
+        d.type = ParameterType.PARAMETER_STRING
+    return d
+
+
+def check(name: str, value: Any) -> str | None:
+    """Why a value is invalid, or None."""
+    spec = SPECS.get(name)
+    if spec is None:
+        return None
+    if spec.choices and value not in spec.choices:
+        return f"{name} must be one of {spec.choices}, got {value!r}"
+    if spec.range and not (spec.range[0] <= float(value) <= spec.range[1]):
+        return f"{name} must lie in [{spec.range[0]:g}, {spec.range[1]:g}], got {value!r}"
+    return None

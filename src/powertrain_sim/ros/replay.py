@@ -1,0 +1,112 @@
+"""Replay a bag over DDS with its recorded timing, like ``ros2 bag play``.
+
+Serialized bytes are published as recorded (no decode, no re-encode), scheduled on the
+log times against a steady clock, scaled by ``rate``. Reads MCAP and sqlite3 bags through
+rosbags. ``clock`` also publishes ``/clock`` (rosgraph_msgs/Clock) with the bag time, for
+nodes with use_sim_time.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ..bag import BagError, open_bag
+from ..bag.reader import bag_qos
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    rate: float = 1.0
+    clock: bool = False
+    loop: bool = False
+    start_offset_s: float = 0.0
+    topics: tuple[str, ...] = ()
+    remap: tuple[tuple[str, str], ...] = ()
+    wait_for_subscribers_s: float = 0.0
+
+
+def message_class(type_name: str) -> type:
+    pkg, _, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {type_name} is not installed") from None
+
+
+def _qos(profiles: list[dict] | None) -> QoSProfile:
+    p = (profiles or [{}])[0]
+    qos = QoSProfile(depth=int(p.get("depth", 10) or 10))
+    if p.get("reliability") == "best_effort":
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    if p.get("durability") == "transient_local":
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
+
+
+def parse_remap(items: Sequence[str]) -> tuple[tuple[str, str], ...]:
+    out = []
+    for item in items:
+        old, sep, new = item.partition(":=")
+        if not sep or not old or not new:
+            raise ValueError(f"--remap takes OLD:=NEW, got {item!r}")
+        out.append((old, new))
+    return tuple(out)
+
+
+def replay(node: Node, bag: str | Path, opts: ReplayOptions) -> int:
+    """Publish the bag's messages; returns how many were published."""
+    if not opts.rate > 0:
+        raise ValueError(f"--rate must be > 0, got {opts.rate}")
+    bag = Path(bag)
+    remap = dict(opts.remap)
+    count = 0
+    with open_bag(bag) as reader:
+        conns = [c for c in reader.connections if not opts.topics or c.topic in opts.topics]
+        if not conns:
+            raise BagError(f"{bag}: none of the topics {list(opts.topics)} is in the bag")
+        pubs = {}
+        for c in conns:
+            if c.topic not in pubs:
+                pubs[c.topic] = node.create_publisher(message_class(c.msgtype),
+                                                      remap.get(c.topic, c.topic),
+                                                      _qos(bag_qos(bag, c.topic)))
+        clock_pub = None
+        if opts.clock:
+            from rosgraph_msgs.msg import Clock
+
+            clock_pub = node.create_publisher(Clock, "/clock", 10)
+        deadline = time.monotonic() + opts.wait_for_subscribers_s
+        waited = False
+        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
+            waited = True
+            time.sleep(0.05)
+        if waited:
+            time.sleep(0.5)  # discovery is two-sided: let the subscriber match us too
+        start_ns = reader.start_time + int(opts.start_offset_s * 1e9)
+        while True:
+            t_wall0 = time.monotonic()
+            for conn, log_ns, data in reader.messages(connections=conns, start=start_ns):
+                target = t_wall0 + (log_ns - start_ns) * 1e-9 / opts.rate
+                delay = target - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                if clock_pub is not None:
+                    from rosgraph_msgs.msg import Clock
+
+                    msg = Clock()
+                    msg.clock.sec, msg.clock.nanosec = divmod(int(log_ns), 1_000_000_000)
+                    clock_pub.publish(msg)
+                pubs[conn.topic].publish(bytes(data))
+                count += 1
+                if not rclpy.ok():
+                    return count
+            if not opts.loop:
+                return count

@@ -1,0 +1,97 @@
+"""Start-up events: the flywheel rising from rest through idle, and their summaries.
+
+An event starts at the last frame at rest (speed below ``rest_speed``) before the speed
+crosses ``idle_speed``; it ends ``window`` seconds later (the paper's 0-1.5 s start-up
+window). Its summary is the paper's Table 2 quantities and the rattle metrics of Eqs.
+(8)-(9) over the event window, from the same streaming accumulator as the running metrics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..models import frame as F
+from .inputs import RPM
+from .metrics import RunningMetrics, TransientMetrics
+
+
+@dataclass(frozen=True)
+class StartupEvent:
+    """A finished start-up: window [t_start, t_end] (s, model time) and its metrics."""
+
+    t_start: float
+    t_end: float
+    metrics: TransientMetrics
+
+    def to_json(self) -> dict[str, float | int]:
+        return {"t_start_s": self.t_start, "t_end_s": self.t_end, **self.metrics.to_json()}
+
+
+class StartupDetector:
+    """Feed frames in time order; ``update`` returns the events that finished."""
+
+    def __init__(self, b: float, rest_speed: float = 50 * RPM, idle_speed: float = 600 * RPM,
+                 window: float = 1.5) -> None:
+        if not (0 <= rest_speed < idle_speed and window > 0):
+            raise ValueError("need 0 <= rest_speed < idle_speed and window > 0")
+        self.rest_speed, self.idle_speed, self.window = rest_speed, idle_speed, window
+        self._metrics = RunningMetrics(b)
+        self._last_rest: float | None = None  # time of the last frame at rest
+        self._start: float | None = None  # start of the event in progress
+        self._buffer: list[np.ndarray] = []  # frames since the last rest, before the crossing
+
+    @property
+    def active(self) -> bool:
+        return self._start is not None
+
+    def update(self, frames: np.ndarray) -> list[StartupEvent]:
+        done: list[StartupEvent] = []
+        i = 0
+        n = frames.shape[0]
+        while i < n:
+            if self._start is None:
+                i = self._seek(frames, i)
+                continue
+            t = frames[i:, F.T]
+            end = i + int(np.searchsorted(t, self._start + self.window, side="right"))
+            self._metrics.update(frames[i:end])
+            i = end
+            if i < n:  # the window is complete (an empty one, after a long gap, is dropped)
+                if self._metrics.n:
+                    done.append(StartupEvent(self._start, self._start + self.window,
+                                             self._metrics.value()))
+                self._start = None
+                self._last_rest = None
+        return done
+
+    def _seek(self, frames: np.ndarray, i: int) -> int:
+        """Look for rest, then the idle crossing; returns where to continue."""
+        w = frames[i:, F.OMEGA0]
+        rest = np.flatnonzero(w < self.rest_speed)
+        above = np.flatnonzero(w >= self.idle_speed)
+        if self._last_rest is None:
+            if rest.size == 0:
+                return frames.shape[0]
+            self._buffer = []
+            j = i + int(rest[0])
+            self._last_rest = float(frames[j, F.T])
+            return j + 1
+        # at rest before: a new rest moves the start, a crossing of idle starts the event
+        first_above = int(above[0]) if above.size else None
+        rest_before = rest[rest < first_above] if first_above is not None else rest
+        if rest_before.size:
+            j = i + int(rest_before[-1])
+            self._last_rest = float(frames[j, F.T])
+            self._buffer = [frames[j: i + (first_above if first_above is not None else w.size)]]
+        else:
+            self._buffer.append(frames[i: i + (first_above if first_above is not None else w.size)])
+        if first_above is None:
+            return frames.shape[0]
+        self._start = self._last_rest
+        self._metrics.reset()
+        for part in self._buffer:  # the rise, from rest to the crossing
+            self._metrics.update(part[part[:, F.T] <= self._start + self.window])
+        self._buffer = []
+        return i + first_above
