@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/powertrain-sim simulate --input startup
+	$(BIN)/powertrain-sim demo
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests

@@ -45,7 +45,7 @@ class Status:
 class LiveSession:
     def __init__(self, params: DrivelineParams, thresholds: Thresholds | None = None,
                  gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
-                 event_window_s: float = 1.5, clock=time.monotonic) -> None:  # noqa: ANN001
+                 event_window_s: float = 1.5, clock=time.monotonic) -> None:
         self.estimator = Estimator(params, model=model, gate=gate, average=average)
         self.events = StartupDetector(params.b, window=event_window_s)
         self.thresholds = thresholds or Thresholds()

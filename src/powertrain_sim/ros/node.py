@@ -123,7 +123,7 @@ class DrivelineEstimator(Node):
         for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
             try:
                 msg = deserialize_message(raws[i], JointState)
-            except Exception:  # noqa: BLE001 - any undecodable bytes are counted
+            except Exception:
                 self._count("undecodable", 1)
                 continue
             if joint not in msg.name:
@@ -219,7 +219,7 @@ class DrivelineEstimator(Node):
         vals = {k: float(changes.get(k, self._p(k))) for k in P.THRESHOLDS}
         return Thresholds(**vals)
 
-    def _on_set(self, params: list) -> SetParametersResult:  # noqa: ANN001
+    def _on_set(self, params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
         for name, value in changes.items():
             why = P.check(name, value)

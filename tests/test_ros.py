@@ -1,0 +1,253 @@
+"""The live node over real DDS (Fast DDS from the ros-jazzy wheels), no mocks.
+
+Each test module run gets its own ROS_DOMAIN_ID and localhost-only discovery.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ["ROS_DOMAIN_ID"] = str(40 + os.getpid() % 150)
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from powertrain_sim.bag import bag_summary  # noqa: E402
+from powertrain_sim.offline import estimate_bag  # noqa: E402
+
+from .conftest import ROOT  # noqa: E402
+
+DEMO = ROOT / "bags" / "startup_demo"
+
+
+def spawn(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> str:
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=60)
+    return out
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    node = rclpy.create_node("powertrain_test")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def spin_until(node, cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if cond():
+            return True
+    return False
+
+
+def mcap_data(bag: Path) -> dict[str, list[bytes]]:
+    from mcap.reader import make_reader
+
+    out: dict[str, list[bytes]] = {}
+    with next(bag.glob("*.mcap")).open("rb") as fh:
+        for _, ch, m in make_reader(fh).iter_messages():
+            out.setdefault(ch.topic, []).append(m.data)
+    return out
+
+
+def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
+    rec = tmp / f"rec_{rate:g}"
+    events: list[DiagnosticStatus] = []
+    sub = ros.create_subscription(DiagnosticStatus, "driveline/events", events.append, 10)
+    node = spawn("node", "--ros-args", "-p", f"record_dir:={rec}", *node_args)
+    try:
+        replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(DEMO), "--rate",
+                                 str(rate), "--wait-for-subscribers", "60"], capture_output=True,
+                                text=True, timeout=180)
+        assert replay.returncode == 0, replay.stdout + replay.stderr
+        spin_until(ros, lambda: bool(events), 10.0)
+        time.sleep(1.0)
+    finally:
+        log = stop(node)
+    ros.destroy_subscription(sub)
+    bags = sorted(rec.iterdir())
+    assert len(bags) == 1, log
+    return bags[0], events, log
+
+
+def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
+    """Replayed over DDS at 1x and at 3x, the node records exactly what `estimate` writes."""
+    ref = tmp_path / "ref"
+    estimate_bag(DEMO, ref, params)
+    want = mcap_data(ref)
+    for rate in (1.0, 3.0):
+        bag, events, log = run_node_with_replay(tmp_path, ros, rate)
+        got = mcap_data(bag)
+        assert set(got) == set(want), log
+        for topic in want:
+            assert got[topic] == want[topic], (rate, topic, len(got[topic]), len(want[topic]))
+        assert len(events) == 1
+        vals = {kv.key: float(kv.value) for kv in events[0].values}
+        assert 0.3 < vals["t_max_s"] < 0.6 and vals["theta01_dot_pp_rpm"] > 200
+        assert bag_summary(bag)["custom_data"]["powertrain_sim.version"]
+
+
+def _js(t: float, names: list[str], vel: list[float]) -> JointState:
+    m = JointState()
+    m.header.stamp.sec = int(math.floor(t))
+    m.header.stamp.nanosec = int(round((t - math.floor(t)) * 1e9))
+    m.name = names
+    m.velocity = vel
+    return m
+
+
+def _diag_values(msgs: list[DiagnosticArray]) -> dict[str, str]:
+    st = [s for a in msgs for s in a.status if s.name.endswith("estimator")]
+    return {kv.key: kv.value for kv in st[-1].values} if st else {}
+
+
+WRONG_TYPE = """
+import time, rclpy
+from std_msgs.msg import Float64
+rclpy.init()
+n = rclpy.create_node('wrong_type_publisher')
+p = n.create_publisher(Float64, 'flywheel/joint_states', 10)
+end = time.monotonic() + 60
+while time.monotonic() < end:
+    p.publish(Float64(data=1.0))
+    rclpy.spin_once(n, timeout_sec=0.1)
+"""
+
+
+def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
+    diags: list[DiagnosticArray] = []
+    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.create_publisher(JointState, "flywheel/joint_states", 50)
+    wrong = subprocess.Popen([sys.executable, "-c", WRONG_TYPE])  # another process: DDS refuses
+    node = spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
+    try:
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        time.sleep(0.5)
+        t = 100.0
+        sent = []
+        for i in range(200):
+            t += 1e-3
+            sent.append(_js(t, ["flywheel"], [80.0]))
+        sent[20] = _js(t, ["flywheel"], [float("nan")])
+        sent[30].velocity = [-5.0]
+        sent[40] = _js(100.0, ["flywheel"], [80.0])  # stamp far back
+        sent[50] = _js(sent[49].header.stamp.sec + sent[49].header.stamp.nanosec * 1e-9,
+                       ["flywheel"], [80.0])  # repeated stamp
+        sent[60].name = ["crankshaft"]
+        sent[70].velocity = []
+        sent[80].velocity = [1e6]
+        for m in sent:
+            pub.publish(m)
+            time.sleep(0.0005)
+        def done() -> bool:
+            v = _diag_values(diags)
+            return int(v.get("input_accepted", 0)) >= 190 and int(v.get("skipped_wrong_type", 0)) >= 1
+        assert spin_until(ros, done, 15), _diag_values(diags)
+        v = _diag_values(diags)
+        assert v["input_nonfinite"] == "1" and v["input_negative"] == "1" and v["input_absurd"] == "1"
+        assert v["input_backwards"] == "1" and v["input_repeated"] == "1"
+        assert v["skipped_wrong_joint"] == "1" and v["skipped_empty_velocity"] == "1"
+        assert v["input_accepted"] == str(200 - 7)
+        assert node.poll() is None  # still running
+    finally:
+        log = stop(node)
+        ros.destroy_publisher(pub)
+        wrong.kill()
+        wrong.wait()
+        ros.destroy_subscription(sub)
+    assert "Traceback" not in log
+
+
+def _set(ros, name: str, value: object):
+    cli = ros.create_client(SetParameters, "/driveline_estimator/set_parameters")
+    assert cli.wait_for_service(timeout_sec=30)
+    pv = ParameterValue()
+    if isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, str(value)
+    fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    rclpy.spin_until_future_complete(ros, fut, timeout_sec=10)
+    ros.destroy_client(cli)
+    return fut.result().results[0]
+
+
+def test_runtime_parameters_validated(ros) -> None:
+    node = spawn("node", "--ros-args", "-p", "record_dir:=''")
+    try:
+        ok = _set(ros, "rattle_warn_pct", 20.0)
+        assert ok.successful
+        bad = _set(ros, "rattle_warn_pct", 90.0)  # above rattle_error_pct (60)
+        assert not bad.successful and "warn <= error" in bad.reason
+        assert not _set(ros, "pp_warn_rpm", -3.0).successful  # outside its range
+        ro = _set(ros, "model", "2dof")  # structural: read-only
+        assert not ro.successful
+    finally:
+        stop(node)
+
+
+def test_fixed_rate_mode_and_sigterm(tmp_path: Path, ros) -> None:
+    rec = tmp_path / "hil"
+    got: list[Float64] = []
+    sub = ros.create_subscription(Float64, "driveline/metrics/rattle_23", got.append, 1000)
+    pub = ros.create_publisher(Float64, "flywheel/joint_states", 10)
+    node = spawn("node", "--ros-args", "-p", "mode:=fixed-rate", "-p", "rate_hz:=200.0",
+                 "-p", "input_type:=float64", "-p", "input_units:=rpm", "-p", f"record_dir:={rec}")
+    try:
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        for _ in range(20):
+            pub.publish(Float64(data=800.0))
+            spin_until(ros, lambda: False, 0.05)
+        spin_until(ros, lambda: False, 1.0)
+    finally:
+        log = stop(node, signal.SIGTERM)
+        ros.destroy_subscription(sub)
+        ros.destroy_publisher(pub)
+    assert len(got) > 100, log  # published every tick, input held after it stopped
+    bag = next(rec.iterdir())
+    info = bag_summary(bag)  # finalised on SIGTERM: readable with its summary
+    counts = {t["topic"]: t["count"] for t in info["topics"]}
+    assert counts["/driveline/metrics/rattle_23"] > 100 and counts["/flywheel/joint_states"] >= 1
+
+
+def test_namespace_and_remap(ros) -> None:
+    got: list[Float64] = []
+    sub = ros.create_subscription(Float64, "/truck/driveline/metrics/theta01_dot_pp", got.append, 100)
+    pub = ros.create_publisher(JointState, "/truck/sensors/flywheel", 10)
+    node = spawn("node", "--ros-args", "-r", "__ns:=/truck", "-r",
+                 "flywheel/joint_states:=sensors/flywheel", "-p", "record_dir:=''")
+    try:
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        time.sleep(0.5)
+        for i in range(50):
+            pub.publish(_js(10.0 + i * 1e-3, ["flywheel"], [50.0]))
+            time.sleep(0.002)
+        assert spin_until(ros, lambda: len(got) >= 49, 10)
+    finally:
+        stop(node)
+        ros.destroy_subscription(sub)
+        ros.destroy_publisher(pub)
+    assert np.all(np.isfinite([m.data for m in got]))
