@@ -112,8 +112,8 @@ def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
 
 def _js(t: float, names: list[str], vel: list[float]) -> JointState:
     m = JointState()
-    m.header.stamp.sec = int(math.floor(t))
-    m.header.stamp.nanosec = int(round((t - math.floor(t)) * 1e9))
+    m.header.stamp.sec = math.floor(t)
+    m.header.stamp.nanosec = round((t - math.floor(t)) * 1e9)
     m.name = names
     m.velocity = vel
     return m
@@ -148,7 +148,7 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         time.sleep(0.5)
         t = 100.0
         sent = []
-        for i in range(200):
+        for _ in range(200):
             t += 1e-3
             sent.append(_js(t, ["flywheel"], [80.0]))
         sent[20] = _js(t, ["flywheel"], [float("nan")])
@@ -251,3 +251,44 @@ def test_namespace_and_remap(ros) -> None:
         ros.destroy_subscription(sub)
         ros.destroy_publisher(pub)
     assert np.all(np.isfinite([m.data for m in got]))
+
+
+def test_params_file_lists_every_declared_parameter() -> None:
+    import yaml
+
+    from powertrain_sim.ros.parameters import SPECS
+
+    doc = yaml.safe_load((ROOT / "config" / "driveline_estimator.yaml").read_text())
+    values = doc["driveline_estimator"]["ros__parameters"]
+    assert set(values) == set(SPECS)
+    for name, spec in SPECS.items():
+        if name != "config":
+            assert values[name] == spec.default, name
+
+
+def test_colcon_package_installs_a_working_node(tmp_path: Path, ros) -> None:
+    """ros_ws/ builds with colcon (from PyPI) and the installed entry point runs the node."""
+    colcon = Path(sys.executable).with_name("colcon")
+    if not colcon.exists():
+        pytest.skip("colcon-common-extensions not installed")
+    build = subprocess.run([str(colcon), "build", "--base-paths", str(ROOT / "ros_ws" / "src"),
+                            "--build-base", str(tmp_path / "build"), "--install-base",
+                            str(tmp_path / "install")], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=300)
+    assert build.returncode == 0, build.stdout + build.stderr
+    exe = tmp_path / "install" / "powertrain_sim_ros" / "lib" / "powertrain_sim_ros" / "driveline_estimator"
+    assert exe.exists()
+    params = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros" / "config"
+    diags: list[DiagnosticArray] = []
+    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    cmd = (f"source {tmp_path / 'install' / 'setup.bash'} && exec {exe} --ros-args --params-file "
+           f"{params / 'driveline_estimator.yaml'} -p \"record_dir:=''\"")
+    proc = subprocess.Popen(["bash", "-c", cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, cwd=tmp_path)
+    try:
+        assert spin_until(ros, lambda: any(s.name == "driveline_estimator: estimator"
+                                           for a in diags for s in a.status), 60)
+    finally:
+        out = stop(proc)
+        ros.destroy_subscription(sub)
+    assert proc.returncode == 0, out

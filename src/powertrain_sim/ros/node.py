@@ -27,7 +27,7 @@ from ..estimator import GateConfig
 from ..live import STALE, LiveSession, Thresholds
 from ..messages import OUTPUT_TOPICS, encode_outputs
 from ..offline import provenance
-from ..params import load_params
+from ..params import DEFAULT_CONFIG, load_params
 from ..signals.inputs import RPM
 from . import parameters as P
 
@@ -43,7 +43,7 @@ class DrivelineEstimator(Node):
         if bad:
             raise ValueError(bad[0])
         g = self._p
-        self.params = load_params(g("config"))
+        self.params = load_params(_resolve(g("config")))
         self.session = LiveSession(
             self.params, self._thresholds({}), model=g("model"), average=g("output_filter") == "mean",
             gate=GateConfig(max_speed=g("max_speed_rpm") * RPM, max_gap=g("max_gap_s")),
@@ -153,7 +153,7 @@ class DrivelineEstimator(Node):
             if finite.size == 0:
                 self.session.estimator.counts.nonfinite += t.size
                 return
-            self.t0_ns = int(math.floor(finite[0])) * 1_000_000_000
+            self.t0_ns = math.floor(finite[0]) * 1_000_000_000
         block, events = self.session.push(t - self.t0_ns * 1e-9, w)
         if block.frames.shape[0]:
             msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
@@ -243,7 +243,8 @@ class DrivelineEstimator(Node):
         topics = [Topic(self.writer_input, in_type, SENSOR_DATA if best_effort else RELIABLE)]
         topics += [Topic(self.resolve_topic_name(n), t) for n, t in OUTPUT_TOPICS]
         self.writer_names = {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
-        writer = BagWriter(path, topics, custom_data=provenance(self.params, {"node": self.get_fully_qualified_name()}))
+        custom = provenance(self.params, {"node": self.get_fully_qualified_name()})
+        writer = BagWriter(path, topics, custom_data=custom)
         self.get_logger().info(f"recording to {path}")
         return writer
 
@@ -262,6 +263,14 @@ class DrivelineEstimator(Node):
             self.get_logger().info(f"recording closed: {self.writer.dir}")
 
 
+def _resolve(path: str) -> Path:
+    """A relative config path: against the working directory, else the project root."""
+    p = Path(path)
+    if p.is_absolute() or p.exists():
+        return p
+    return DEFAULT_CONFIG.parents[1] / p
+
+
 def typ_class(type_name: str) -> type:
     return {"sensor_msgs/msg/JointState": JointState, "std_msgs/msg/Float64": Float64}[type_name]
 
@@ -270,7 +279,11 @@ def main(args: list[str] | None = None) -> int:
     """Entry point: ``powertrain-sim node [--ros-args ...]`` and ``ros2 run``."""
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # rclpy reports bad --ros-args as RCLError
+        print(f"{NAME}: error: {str(exc).splitlines()[0]}")
+        return 2
     node = None
     try:
         node = DrivelineEstimator()

@@ -1,0 +1,48 @@
+# Parameters of the driveline_estimator node (powertrain-sim node / ros2 run
+# powertrain_sim_ros driveline_estimator), with their defaults. Load with
+#   --ros-args --params-file config/driveline_estimator.yaml
+# SI units (REP-103); rpm only where the name says so. The vehicle's parameter set is
+# the file named by `config` (relative paths: to the working directory, else to the
+# project root).
+driveline_estimator:
+  ros__parameters:
+    # vehicle parameter YAML (config/truck_4dof.yaml); read-only
+    config: "config/truck_4dof.yaml"
+    # driveline model (4dof, 2dof); read-only
+    model: "4dof"
+    # input-driven: each sample advances the model to its stamp; fixed-rate: a wall-clock timer at rate_hz steps with the latest input held (input-driven, fixed-rate); read-only
+    mode: "input-driven"
+    # fixed-rate mode: step and publish rate (Hz) [1, 10000]; read-only
+    rate_hz: 1000.0
+    # flywheel/joint_states as sensor_msgs/JointState, or std_msgs/Float64 (stamped by arrival) (joint_state, float64); read-only
+    input_type: "joint_state"
+    # units of a Float64 input (rad_s, rpm); read-only
+    input_units: "rad_s"
+    # QoS of the input subscription (sensor_data, reliable); read-only
+    input_qos: "sensor_data"
+    # joint name of the flywheel in the JointState input
+    flywheel_joint: "flywheel"
+    # published states: mean over the substeps of each output interval (anti-aliased) or instantaneous (mean, none); read-only
+    output_filter: "mean"
+    # input gate: faster samples are rejected (rpm) [1, 100000]; read-only
+    max_speed_rpm: 10000.0
+    # input gate: longer gaps re-initialise the model (s) [0.0001, 60]; read-only
+    max_gap_s: 0.05
+    # WARN above this running dtheta01 peak-to-peak (rpm) [0, 100000]
+    pp_warn_rpm: 400.0
+    # ERROR above this running dtheta01 peak-to-peak (rpm) [0, 100000]
+    pp_error_rpm: 800.0
+    # WARN above this running rattle metric (%) [0, 1000]
+    rattle_warn_pct: 30.0
+    # ERROR above this running rattle metric (%) [0, 1000]
+    rattle_error_pct: 60.0
+    # STALE when no input arrived for this long (s) [0.01, 3600]
+    stale_after_s: 1.0
+    # start-up event window after leaving rest (s) [0.1, 60]; read-only
+    event_window_s: 1.5
+    # input-driven mode: step the samples received every this often, in one block (0: at each sample; same output either way) [0, 1]; read-only
+    batch_period_s: 0.01
+    # period of /diagnostics (s) [0.05, 60]; read-only
+    diagnostics_period_s: 1.0
+    # record input and outputs to a new bag in this folder (empty: no recording); read-only
+    record_dir: "bags/recordings"

@@ -1,0 +1,15 @@
+"""Entry points for ``ros2 run powertrain_sim_ros driveline_estimator`` and ``... replay``."""
+
+import sys
+
+
+def main() -> int:
+    from powertrain_sim.ros.node import main as node_main
+
+    return node_main(sys.argv)
+
+
+def replay() -> int:
+    from powertrain_sim.cli import main as cli_main
+
+    return cli_main(["replay", *sys.argv[1:]])
