@@ -148,10 +148,11 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         time.sleep(0.5)
         t = 100.0
         sent = []
-        for _ in range(200):
-            t += 1e-3
+        for i in range(200):
+            t += 0.2 if i == 150 else 1e-3  # one long gap: the model is re-initialised
             sent.append(_js(t, ["flywheel"], [80.0]))
-        sent[20] = _js(t, ["flywheel"], [float("nan")])
+        sent[20] = _js(100.021, ["flywheel"], [float("nan")])
+        sent[25] = _js(100.026, ["flywheel"], [float("inf")])
         sent[30].velocity = [-5.0]
         sent[40] = _js(100.0, ["flywheel"], [80.0])  # stamp far back
         sent[50] = _js(sent[49].header.stamp.sec + sent[49].header.stamp.nanosec * 1e-9,
@@ -167,10 +168,11 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
             return int(v.get("input_accepted", 0)) >= 190 and int(v.get("skipped_wrong_type", 0)) >= 1
         assert spin_until(ros, done, 15), _diag_values(diags)
         v = _diag_values(diags)
-        assert v["input_nonfinite"] == "1" and v["input_negative"] == "1" and v["input_absurd"] == "1"
+        assert v["input_nonfinite"] == "2" and v["input_negative"] == "1" and v["input_absurd"] == "1"
+        assert v["input_gaps"] == "1"
         assert v["input_backwards"] == "1" and v["input_repeated"] == "1"
         assert v["skipped_wrong_joint"] == "1" and v["skipped_empty_velocity"] == "1"
-        assert v["input_accepted"] == str(200 - 7)
+        assert v["input_accepted"] == str(200 - 8)
         assert node.poll() is None  # still running
     finally:
         log = stop(node)

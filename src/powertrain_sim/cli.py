@@ -103,6 +103,16 @@ def cmd_simulate(args: argparse.Namespace) -> None:
 def cmd_bench(args: argparse.Namespace) -> None:
     from .bench import run_bench, run_estimate_bench
 
+    if args.node:
+        from .ros.bench_node import run_node_bench
+
+        result = run_node_bench(seconds=args.duration or 4.0, batch_period_s=args.batch_period)
+        if args.json:
+            _emit(result)
+        else:
+            for k, v in result.items():
+                print(f"{k:34s} {v}")
+        return
     params = load_params(args.config)
     if args.estimate:
         result = run_estimate_bench(params, duration_s=args.duration or 60.0)
@@ -298,6 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated seconds (default 30; 60 with --estimate)")
     p.add_argument("--estimate", action="store_true",
                    help="time bag-in/bag-out estimation instead (reading, stepping, writing)")
+    p.add_argument("--node", action="store_true",
+                   help="the live node over DDS: latency p50/p99, rate without drops, CPU")
+    p.add_argument("--batch-period", type=_window, default=0.001,
+                   help="--node: the node's batch_period_s (s)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -1,0 +1,140 @@
+"""Benchmark of the live node over real DDS: latency, sustained rate without drops, CPU.
+
+Spawns the node, publishes JointState samples stamped with the wall clock (CLOCK_REALTIME,
+the node's clock) at a fixed rate from a busy-waiting thread, and measures on
+``driveline/clutch``: latency = arrival wall time - output stamp (which is the input
+stamp), and the node's own count of accepted samples (``/diagnostics``) against the sent
+count (drops). CPU is the node process's user + system time over the 1 kHz run.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+
+
+def _cpu_s(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+PUBLISHER = """
+import sys, time, numpy as np, rclpy
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from powertrain_sim.bag.cdr import JointStateLayout
+rate, n = float(sys.argv[1]), int(sys.argv[2])
+lay = JointStateLayout.build(("flywheel",))
+rclpy.init()
+node = rclpy.create_node("powertrain_bench_publisher")
+qos = QoSProfile(depth=10)
+qos.reliability = qos_profile_sensor_data.reliability
+pub = node.create_publisher(JointState, "flywheel/joint_states", qos)
+while pub.get_subscription_count() == 0:
+    rclpy.spin_once(node, timeout_sec=0.05)
+time.sleep(1.0)
+period, t_next = 1.0 / rate, time.perf_counter()
+for i in range(n):
+    delay = t_next - time.perf_counter()
+    if delay > 0:
+        time.sleep(delay)
+    now = time.time_ns()
+    pub.publish(lay.encode(np.array([now]), np.zeros((1, 1)), np.array([[80.0 + i % 50]]),
+                           np.zeros((1, 1)))[0])
+    t_next += period
+print(n, flush=True)
+"""
+
+
+def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list) -> dict:
+    n = int(rate * seconds)
+    spin_for(node, 0.5)
+    start_acc = accepted[-1] if accepted else 0
+    lat.clear()
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n)],
+                            stdout=subprocess.PIPE, text=True)
+    while proc.poll() is None:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the benchmark publisher failed with {proc.returncode}")
+    spin_for(node, 2.0)
+    got = (accepted[-1] if accepted else 0) - start_acc
+    arr = np.array(lat) * 1e3
+    return {"rate_hz": rate, "sent": n, "accepted_by_node": got, "drops": n - got,
+            "latency_p50_ms": float(np.percentile(arr, 50)) if arr.size else None,
+            "latency_p99_ms": float(np.percentile(arr, 99)) if arr.size else None}
+
+
+def spin_for(node: Any, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.02)
+
+
+def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
+                   seconds: float = 4.0, batch_period_s: float = 0.001) -> dict[str, Any]:
+    os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", "node", "--ros-args", "-p",
+                             "record_dir:=''", "-p", f"batch_period_s:={batch_period_s}",
+                             "-p", "diagnostics_period_s:=0.2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node("powertrain_bench")
+    lat: list[float] = []
+    accepted: list[int] = []
+
+    def on_out(raw: bytes) -> None:
+        now = time.time_ns()
+        sec, nsec = np.frombuffer(raw[4:12], dtype="<i4")[0], np.frombuffer(raw[8:12], "<u4")[0]
+        lat.append((now - (int(sec) * 1_000_000_000 + int(nsec))) * 1e-9)
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.endswith("estimator"):
+                vals = {kv.key: kv.value for kv in st.values}
+                accepted.append(int(vals["input_accepted"]))
+
+    node.create_subscription(JointState, "driveline/clutch", on_out, QoSProfile(depth=10000), raw=True)
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        end = time.monotonic() + 60
+        while not accepted:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() > end:
+                raise RuntimeError("the node did not come up within 60 s")
+        results = []
+        cpu = None
+        for rate in rates:
+            c0, w0 = _cpu_s(proc.pid), time.monotonic()
+            results.append(_run_rate(node, rate, seconds, lat, accepted))
+            if rate == 1000.0:
+                cpu = (_cpu_s(proc.pid) - c0) / (time.monotonic() - w0) * 100
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+    no_drop = [r["rate_hz"] for r in results if r["drops"] == 0]
+    at_1k = next((r for r in results if r["rate_hz"] == 1000.0), results[0])
+    return {
+        "latency_p50_ms_at_1kHz": at_1k["latency_p50_ms"],
+        "latency_p99_ms_at_1kHz": at_1k["latency_p99_ms"],
+        "max_rate_without_drops_hz": max(no_drop) if no_drop else 0.0,
+        "cpu_percent_of_one_core_at_1kHz": cpu,
+        "batch_period_s": batch_period_s,
+        "runs": results,
+        "note": "the node, a publisher process and this probe share the 2-core VM; cpu is "
+                "averaged over the 1 kHz run including 1 s of start-up and 2 s of draining",
+    }
