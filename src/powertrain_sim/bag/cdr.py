@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little-endian
 
@@ -77,15 +78,38 @@ class JointStateLayout:
                     effort: np.ndarray | None = None) -> np.ndarray:
         """The same messages as rows of one (m, size) uint8 array."""
         m = stamps_ns.shape[0]
-        buf = np.tile(np.frombuffer(self.template, dtype=np.uint8), (m, 1))
-        sec, nsec = np.divmod(stamps_ns.astype(np.int64), 1_000_000_000)
-        buf[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(m, 4)
-        buf[:, 8:12] = nsec.astype("<u4").view(np.uint8).reshape(m, 4)
+        blocks, offsets = [], []
         for off, values in zip(self.fields, (position, velocity, effort), strict=True):
             if off is not None and values is not None:
-                raw = np.ascontiguousarray(values, dtype="<f8").reshape(m, self.n)
-                buf[:, off: off + 8 * self.n] = raw.view(np.uint8).reshape(m, 8 * self.n)
-        return buf
+                blocks.append(np.asarray(values, dtype=np.float64).reshape(m, self.n))
+                offsets.append(off)
+        values = np.ascontiguousarray(np.concatenate(blocks, axis=1) if blocks else np.empty((m, 0)))
+        out = np.empty((m, len(self.template)), dtype=np.uint8)
+        _fill_rows(self._template_array, np.ascontiguousarray(stamps_ns, dtype=np.int64),
+                   np.array(offsets, dtype=np.int64), values, self.n, out)
+        return out
+
+    @property
+    def _template_array(self) -> np.ndarray:
+        return np.frombuffer(self.template, dtype=np.uint8)
+
+
+@njit(cache=True)
+def _fill_rows(template: np.ndarray, stamps_ns: np.ndarray, offsets: np.ndarray,
+               values: np.ndarray, n: int, out: np.ndarray) -> None:
+    """Rows = template with the stamp (int32 sec, uint32 nanosec, little-endian) and blocks
+    of n float64 from ``values`` written at ``offsets``."""
+    for i in range(out.shape[0]):
+        out[i, :] = template
+        sec = stamps_ns[i] // 1_000_000_000
+        nsec = stamps_ns[i] - sec * 1_000_000_000
+        for k in range(4):
+            out[i, 4 + k] = (sec >> (8 * k)) & 0xFF
+            out[i, 8 + k] = (nsec >> (8 * k)) & 0xFF
+        raw = values[i].view(np.uint8)
+        for f in range(offsets.shape[0]):
+            a = offsets[f]
+            out[i, a: a + 8 * n] = raw[8 * n * f: 8 * n * (f + 1)]
 
 
 def encode_float64(values: np.ndarray) -> list[bytes]:

@@ -5,7 +5,7 @@
 - ``backlash``: the gear mesh with backlash, Eqs. (6)-(7).
 """
 
-from .backlash import contact_loss, mesh_force
+from .backlash import contact_loss, departure, mesh_force
 from .damper import damper_stage, damper_torque, hysteresis_torque, spring_torque
 from .smoothing import smooth_sign, smooth_step
 
@@ -13,6 +13,7 @@ __all__ = [
     "contact_loss",
     "damper_stage",
     "damper_torque",
+    "departure",
     "hysteresis_torque",
     "mesh_force",
     "smooth_sign",

@@ -23,14 +23,24 @@ def mesh_force(delta: float, Kg: float, b: float) -> float:
     return 0.0
 
 
-def contact_loss(delta: np.ndarray, flank: float, b: float) -> np.ndarray:
+@njit(cache=True, inline="always", error_model="numpy")
+def departure(delta: float, flank: float, b: float) -> float:
     """Deviation (m) from the nominal flank when the pair has left it, else 0.
 
     ``flank`` is +1 for a pair nominally on its +b/2 flank (headset, 2-3) and -1 for one
     on -b/2 (unloaded, 3-4). Contact is lost when delta < b/2 (resp. > -b/2); the value is
     then delta - delta_c, the (delta_loss - delta_c) of Eqs. (8)-(9).
     """
-    delta_c = 0.5 * b * flank
-    dev = np.asarray(delta, dtype=np.float64) - delta_c
-    lost = dev < 0.0 if flank > 0 else dev > 0.0
-    return np.where(lost, dev, 0.0)
+    dev = delta - 0.5 * b * flank
+    if (flank > 0.0 and dev < 0.0) or (flank < 0.0 and dev > 0.0):
+        return dev
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def contact_loss(delta: np.ndarray, flank: float, b: float) -> np.ndarray:
+    """``departure`` over an array of delta."""
+    out = np.empty(delta.shape[0])
+    for i in range(delta.shape[0]):
+        out[i] = departure(delta[i], flank, b)
+    return out

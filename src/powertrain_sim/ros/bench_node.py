@@ -88,7 +88,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", "node", "--ros-args", "-p",
                              "record_dir:=''", "-p", f"batch_period_s:={batch_period_s}",
-                             "-p", "diagnostics_period_s:=0.2"],
+                             "-p", "diagnostics_period_s:=1.0"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node("powertrain_bench")
@@ -114,6 +114,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() > end:
                 raise RuntimeError("the node did not come up within 60 s")
+        _run_rate(node, 1000.0, 1.0, lat, accepted)  # warm-up, discarded
         results = []
         cpu = None
         for rate in rates:

@@ -8,6 +8,7 @@ topics of ``messages`` (CDR bytes from the shared encoder), ``/diagnostics`` and
 from __future__ import annotations
 
 import datetime as dt
+import gc
 import math
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
@@ -53,11 +55,17 @@ class DrivelineEstimator(Node):
             np.array([0.0, 1e-3]), np.array([0.0, 1.0]))
         self.t0_ns: int | None = None  # model time counts from this whole second of the stamps
         self.skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0, "wrong_type": 0,
-                        "late_ticks": 0, "stale_ticks": 0}
+                        "lost_in_dds": 0, "late_ticks": 0, "stale_ticks": 0}
         self.add_on_set_parameters_callback(self._on_set)
-        self.pubs = {name: self.create_publisher(typ_class(typ), name, 10) for name, typ in OUTPUT_TOPICS}
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", 10)
+        # No QoS-event handlers on the publishers: each one is a waitable that the executor
+        # rebuilds into its wait set for every message received (~0.5 ms per message here)
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self.pubs = {name: self.create_publisher(typ_class(typ), name, 10, event_callbacks=quiet)
+                     for name, typ in OUTPUT_TOPICS}
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
+                                              event_callbacks=quiet)
+        self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", 10,
+                                               event_callbacks=quiet)
         # sensor-data QoS (best effort, volatile) with a deeper queue than its 5, so that a
         # burst (a chunk written to disk, a GC pause) does not drop samples on our side
         qos = QoSProfile(depth=1000)
@@ -66,17 +74,23 @@ class DrivelineEstimator(Node):
             qos.durability = qos_profile_sensor_data.durability
         self.float_input = g("input_type") == "float64"
         self.input_topic = "flywheel/joint_states"
+        events = SubscriptionEventCallbacks(
+            incompatible_type=lambda _s: self._count("wrong_type", 1),
+            message_lost=lambda s: self._count("lost_in_dds", s.total_count_change),
+            use_default_callbacks=False)
         self.sub = self.create_subscription(Float64 if self.float_input else JointState,
-                                            self.input_topic, self._on_input, qos, raw=True)
+                                            self.input_topic, self._on_input, qos, raw=True,
+                                            event_callbacks=events)
         self.writer = self._open_recording(g("record_dir"), qos)
         self.create_timer(g("diagnostics_period_s"), self._on_diagnostics)
         self.held: float | None = None
         self.last_input_wall = None
         self.pending: list[bytes] = []  # input messages received, not yet stepped
         self.pending_ns: list[int] = []  # their arrival times (node clock, ns)
-        batch = g("batch_period_s")
-        if g("mode") == "input-driven" and batch > 0:
-            self.create_timer(batch, self._drain)
+        self.input_driven = g("mode") == "input-driven"
+        self.batch_period = g("batch_period_s")
+        if self.input_driven and self.batch_period > 0:
+            self.create_timer(self.batch_period, self._drain)
         if g("mode") == "fixed-rate":
             self.period = 1.0 / g("rate_hz")
             self.last_tick = None
@@ -90,7 +104,7 @@ class DrivelineEstimator(Node):
         self.pending.append(raw)
         self.pending_ns.append(self.get_clock().now().nanoseconds)
         self.last_input_wall = self._wall()
-        if self._p("mode") == "input-driven" and self._p("batch_period_s") == 0:
+        if self.input_driven and self.batch_period == 0:
             self._drain()
 
     def _drain(self) -> None:
@@ -287,6 +301,10 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = DrivelineEstimator()
+        gc.collect()
+        gc.freeze()  # start-up objects out of the collector's way: fewer long pauses later
+        # The single-threaded executor: rclpy's EventsExecutor costs less CPU per message
+        # but dropped samples at 1 kHz and stalled for ~0.1 s in our benchmark.
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

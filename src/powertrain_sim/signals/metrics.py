@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from ..elements.backlash import contact_loss
+from ..elements.backlash import contact_loss, departure
 from ..models import frame as F
 from .inputs import RPM
 
@@ -75,8 +75,8 @@ def _window(frames: np.ndarray, window: tuple[float, float] | None) -> np.ndarra
 def _departures(frames: np.ndarray, b: float) -> np.ndarray:
     """(n, 2) departures from nominal contact of the pairs 2-3 and 3-4 (m)."""
     return np.column_stack([
-        contact_loss(frames[:, F.DELTA23], +1.0, b),
-        contact_loss(frames[:, F.DELTA34], -1.0, b),
+        contact_loss(np.ascontiguousarray(frames[:, F.DELTA23]), +1.0, b),
+        contact_loss(np.ascontiguousarray(frames[:, F.DELTA34]), -1.0, b),
     ])
 
 
@@ -105,21 +105,32 @@ def transient_metrics(
     )
 
 
-@njit(cache=True)
-def _accumulate(w: np.ndarray, dev: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
+@njit(cache=True, error_model="numpy")
+def _accumulate(frames: np.ndarray, b: float, state: np.ndarray, out: np.ndarray) -> None:
     """Sequential update, so that any split of the samples into blocks gives the same bits.
 
-    state = [max, min, sum_sq23, sum_sq34]; out rows = [max, min, sum_sq23, sum_sq34].
+    state = [max, min, sum_sq23, sum_sq34, n, n_loss23, n_loss34, |w|max, t_max];
+    out rows = running [max - min, rattle_23, rattle_34] after each frame.
     """
-    for i in range(w.shape[0]):
-        if w[i] > state[0]:
-            state[0] = w[i]
-        if w[i] < state[1]:
-            state[1] = w[i]
-        state[2] += dev[i, 0] * dev[i, 0]
-        state[3] += dev[i, 1] * dev[i, 1]
-        for j in range(4):
-            out[i, j] = state[j]
+    for i in range(frames.shape[0]):
+        w = frames[i, F.OMEGA0] - frames[i, F.OMEGA1]
+        d23 = departure(frames[i, F.DELTA23], 1.0, b)
+        d34 = departure(frames[i, F.DELTA34], -1.0, b)
+        state[0] = max(state[0], w)
+        state[1] = min(state[1], w)
+        state[2] += d23 * d23
+        state[3] += d34 * d34
+        state[4] += 1.0
+        state[5] += d23 != 0.0
+        state[6] += d34 != 0.0
+        if abs(w) > state[7]:
+            state[7], state[8] = abs(w), frames[i, F.T]
+        out[i, 0] = state[0] - state[1]
+        if b > 0.0:
+            out[i, 1] = np.sqrt(state[2] / state[4]) / b * 100.0  # Eq. (8)
+            out[i, 2] = np.sqrt(state[3] / state[4]) / b * 100.0  # Eq. (9)
+        else:
+            out[i, 1] = out[i, 2] = 0.0
 
 
 class RunningMetrics:
@@ -130,35 +141,24 @@ class RunningMetrics:
         self.reset()
 
     def reset(self) -> None:
-        self.n = 0
-        self._state = np.array([-np.inf, np.inf, 0.0, 0.0])
-        self.t_max, self._abs_max = float("nan"), -np.inf
-        self.n_loss = np.zeros(2, dtype=np.int64)
+        self._state = np.array([-np.inf, np.inf, 0.0, 0.0, 0.0, 0.0, 0.0, -np.inf, np.nan])
+
+    @property
+    def n(self) -> int:
+        return int(self._state[4])
 
     def update(self, frames: np.ndarray) -> dict[str, np.ndarray]:
         """Take frame rows; return the running values after each row (for publishing)."""
-        w = frames[:, F.OMEGA0] - frames[:, F.OMEGA1]
-        dev = _departures(frames, self.b)
-        run = np.empty((w.size, 4))
-        _accumulate(w, dev, self._state, run)
-        if w.size:
-            i = int(np.argmax(np.abs(w)))
-            if abs(w[i]) > self._abs_max:
-                self._abs_max, self.t_max = float(abs(w[i])), float(frames[i, F.T])
-        self.n_loss += np.count_nonzero(dev, axis=0)
-        count = self.n + np.arange(1, w.size + 1)
-        self.n += w.size
-        rattle = _rattle(run[:, 2:], count[:, None], self.b)
-        return {"theta01_dot_pp": run[:, 0] - run[:, 1],
-                "rattle_23": rattle[:, 0], "rattle_34": rattle[:, 1]}
+        run = np.empty((frames.shape[0], 3))
+        _accumulate(frames, self.b, self._state, run)
+        return {"theta01_dot_pp": run[:, 0], "rattle_23": run[:, 1], "rattle_34": run[:, 2]}
 
     def value(self) -> TransientMetrics:
+        s = self._state
         if self.n == 0:
             raise ValueError("no samples in the metrics window")
-        w_max, w_min = float(self._state[0]), float(self._state[1])
-        rattle = _rattle(self._state[2:], self.n, self.b)
-        loss = self.n_loss / self.n
+        rattle = _rattle(s[2:4], self.n, self.b)
         return TransientMetrics(
-            w_max, w_min, w_max - w_min, self.t_max,
-            float(rattle[0]), float(rattle[1]), float(loss[0]), float(loss[1]), self.n,
+            float(s[0]), float(s[1]), float(s[0] - s[1]), float(s[8]),
+            float(rattle[0]), float(rattle[1]), float(s[5] / s[4]), float(s[6] / s[4]), self.n,
         )
