@@ -294,3 +294,29 @@ def test_colcon_package_installs_a_working_node(tmp_path: Path, ros) -> None:
         out = stop(proc)
         ros.destroy_subscription(sub)
     assert proc.returncode == 0, out
+
+
+def test_replay_options(ros) -> None:
+    """--topics, --remap, --start-offset and --clock, received over DDS."""
+    from rosgraph_msgs.msg import Clock
+
+    got: list[bytes] = []
+    clocks: list[Clock] = []
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    best_effort = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)  # as recorded
+    sub = ros.create_subscription(JointState, "/replayed/flywheel", got.append, best_effort, raw=True)
+    csub = ros.create_subscription(Clock, "/clock", clocks.append, 5000)
+    proc = spawn("replay", str(DEMO), "--topics", "/flywheel/joint_states", "--remap",
+                 "/flywheel/joint_states:=/replayed/flywheel", "--start-offset", "3.0", "--rate", "2",
+                 "--clock", "--wait-for-subscribers", "30")
+    try:
+        spin_until(ros, lambda: proc.poll() is not None, 60)
+        spin_until(ros, lambda: False, 1.0)
+    finally:
+        out = proc.communicate(timeout=30)[0]
+        ros.destroy_subscription(sub)
+        ros.destroy_subscription(csub)
+    assert "1001 messages published" in out  # 3.0 s .. 4.0 s of a 1 kHz bag
+    assert len(got) >= 990
+    assert clocks and clocks[0].clock.sec == 1_767_225_603  # the bag's clock, from 3 s on
