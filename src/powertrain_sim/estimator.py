@@ -23,6 +23,7 @@ from itertools import pairwise
 import numpy as np
 
 from .integrate import DEFAULT_H_MAX, Divergence, Stepper
+from .integrate.stepper import as_samples
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.inputs import RPM
@@ -99,10 +100,7 @@ class Estimator:
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> Block:
         """Take samples: stamps t (s) and flywheel speeds omega0 (rad/s), in arrival order."""
-        ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        ws = np.atleast_1d(np.asarray(omega0, dtype=np.float64))
-        if ts.shape != ws.shape or ts.ndim != 1:
-            raise ValueError("t and omega0 must be 1-D and of equal length")
+        ts, ws = as_samples(t, omega0)
         pieces: list[np.ndarray] = []
         means: list[np.ndarray] = []
         resets: list[Divergence] = []

@@ -21,6 +21,15 @@ from .kernel import MODEL_CODES, advance
 DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (see README)
 
 
+def as_samples(t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps and speeds as two float64 arrays of one length (scalars become one sample)."""
+    ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    ws = np.atleast_1d(np.asarray(omega0, dtype=np.float64))
+    if ts.shape != ws.shape or ts.ndim != 1:
+        raise ValueError("t and omega0 must be 1-D and of equal length")
+    return ts, ws
+
+
 @dataclass(frozen=True)
 class Divergence:
     """A reset of the model: at sample time ``t`` (s) the state left its bounds."""
@@ -93,10 +102,7 @@ class Stepper:
 
         The first sample ever taken only sets the initial equilibrium and yields its frame.
         """
-        ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        ws = np.atleast_1d(np.asarray(omega0, dtype=np.float64))
-        if ts.shape != ws.shape or ts.ndim != 1:
-            raise ValueError("t and omega0 must be 1-D and of equal length")
+        ts, ws = as_samples(t, omega0)
         chunks: list[np.ndarray] = []
         means: list[np.ndarray] = []
         resets: list[Divergence] = []
