@@ -83,7 +83,7 @@ def spin_for(node: Any, seconds: float) -> None:
 
 
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
-                   seconds: float = 4.0, batch_period_s: float = 0.001) -> dict[str, Any]:
+                   seconds: float = 4.0, batch_period_s: float = 0.01) -> dict[str, Any]:
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", "node", "--ros-args", "-p",

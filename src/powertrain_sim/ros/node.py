@@ -51,8 +51,12 @@ class DrivelineEstimator(Node):
             gate=GateConfig(max_speed=g("max_speed_rpm") * RPM, max_gap=g("max_gap_s")),
             event_window_s=g("event_window_s"))
         # compile (or load from the cache) every kernel before the first sample can arrive
-        LiveSession(self.params, model=g("model"), average=g("output_filter") == "mean").push(
-            np.array([0.0, 1e-3]), np.array([0.0, 1.0]))
+        warm, _ = LiveSession(self.params, model=g("model"), average=g("output_filter") == "mean"
+                              ).push(np.array([0.0, 1e-3]), np.array([0.0, 1.0]))
+        encode_outputs(warm.published, warm.theta01_dot_pp, warm.rattle_23, warm.rattle_34, self.params)
+        decode_joint_velocity(encode_outputs(warm.published, warm.theta01_dot_pp, warm.rattle_23,
+                                             warm.rattle_34, self.params).messages("driveline/clutch"),
+                              "clutch_damper")
         self.t0_ns: int | None = None  # model time counts from this whole second of the stamps
         self.skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0, "wrong_type": 0,
                         "lost_in_dds": 0, "late_ticks": 0, "stale_ticks": 0}
@@ -95,6 +99,11 @@ class DrivelineEstimator(Node):
             self.period = 1.0 / g("rate_hz")
             self.last_tick = None
             self.create_timer(self.period, self._on_tick)
+        self._warned: dict[str, float] = {}
+        # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
+        # the middle of a stream
+        self.get_logger().info(f"ready: {g('mode')}, input {self.sub.topic_name}, "
+                               f"model {g('model')}")
 
     def _p(self, name: str) -> object:
         return self.get_parameter(name).value
@@ -155,8 +164,16 @@ class DrivelineEstimator(Node):
         if n <= 0:
             return
         self.skipped[reason] += n
-        self.get_logger().warning(f"flywheel input skipped: {reason} ({self.skipped[reason]} so far)",
-                                  throttle_duration_sec=5.0)
+        self._warn(reason, f"flywheel input skipped: {reason} ({self.skipped[reason]} so far)")
+
+    def _warn(self, key: str, text: str, every_s: float = 5.0, error: bool = False) -> None:
+        """A throttled log line. Throttled here: rclpy's own throttle still costs ~1.4 ms a
+        call (it inspects the caller's frame) even when it prints nothing."""
+        now = self._wall()
+        if now - self._warned.get(key, -math.inf) < every_s:
+            return
+        self._warned[key] = now
+        (self.get_logger().error if error else self.get_logger().warning)(text)
 
     # --- stepping and publishing ------------------------------------------------------------
     def _step(self, t: np.ndarray, w: np.ndarray) -> None:
@@ -216,7 +233,7 @@ class DrivelineEstimator(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
         if s.level != STALE and s.level > 0:
-            self.get_logger().warning(s.message, throttle_duration_sec=10.0)
+            self._warn("status", s.message, every_s=10.0)
 
     def _check_input_type(self) -> None:
         want = "std_msgs/msg/Float64" if self.float_input else "sensor_msgs/msg/JointState"
@@ -224,9 +241,8 @@ class DrivelineEstimator(Node):
         wrong = [i for i in self.get_publishers_info_by_topic(topic) if i.topic_type != want]
         if wrong:
             self.skipped["wrong_type"] = len(wrong)
-            self.get_logger().error(f"{len(wrong)} publisher(s) on {topic} of type "
-                                    f"{wrong[0].topic_type}, expected {want}: ignored",
-                                    throttle_duration_sec=10.0)
+            self._warn("wrong_type_publisher", f"{len(wrong)} publisher(s) on {topic} of type "
+                       f"{wrong[0].topic_type}, expected {want}: ignored", 10.0, error=True)
 
     # --- parameters and recording -----------------------------------------------------------
     def _thresholds(self, changes: dict[str, float]) -> Thresholds:
