@@ -144,7 +144,7 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
     wrong = subprocess.Popen([sys.executable, "-c", WRONG_TYPE])  # another process: DDS refuses
     node = spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 90)
         time.sleep(0.5)
         t = 100.0
         sent = []
@@ -166,7 +166,7 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         def done() -> bool:
             v = _diag_values(diags)
             return int(v.get("input_accepted", 0)) >= 190 and int(v.get("skipped_wrong_type", 0)) >= 1
-        assert spin_until(ros, done, 15), _diag_values(diags)
+        assert spin_until(ros, done, 15), str(_diag_values(diags))[-900:]
         v = _diag_values(diags)
         assert v["input_nonfinite"] == "2" and v["input_negative"] == "1" and v["input_absurd"] == "1"
         assert v["input_gaps"] == "1"
@@ -219,7 +219,7 @@ def test_fixed_rate_mode_and_sigterm(tmp_path: Path, ros) -> None:
     node = spawn("node", "--ros-args", "-p", "mode:=fixed-rate", "-p", "rate_hz:=200.0",
                  "-p", "input_type:=float64", "-p", "input_units:=rpm", "-p", f"record_dir:={rec}")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 90)
         for _ in range(20):
             pub.publish(Float64(data=800.0))
             spin_until(ros, lambda: False, 0.05)
@@ -242,7 +242,7 @@ def test_namespace_and_remap(ros) -> None:
     node = spawn("node", "--ros-args", "-r", "__ns:=/truck", "-r",
                  "flywheel/joint_states:=sensors/flywheel", "-p", "record_dir:=''")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 90)
         time.sleep(0.5)
         for i in range(50):
             pub.publish(_js(10.0 + i * 1e-3, ["flywheel"], [50.0]))

@@ -173,7 +173,10 @@ class DrivelineEstimator(Node):
         if now - self._warned.get(key, -math.inf) < every_s:
             return
         self._warned[key] = now
-        (self.get_logger().error if error else self.get_logger().warning)(text)
+        if error:  # two call sites: rclpy refuses one site logging at two severities
+            self.get_logger().error(text)
+        else:
+            self.get_logger().warning(text)
 
     # --- stepping and publishing ------------------------------------------------------------
     def _step(self, t: np.ndarray, w: np.ndarray) -> None:
