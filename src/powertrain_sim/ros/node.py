@@ -59,7 +59,7 @@ class DrivelineEstimator(Node):
                               "clutch_damper")
         self.t0_ns: int | None = None  # model time counts from this whole second of the stamps
         self.skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0, "wrong_type": 0,
-                        "lost_in_dds": 0, "late_ticks": 0, "stale_ticks": 0}
+                        "lost_in_dds": 0, "late_ticks": 0, "stale_ticks": 0, "internal_errors": 0}
         self.add_on_set_parameters_callback(self._on_set)
         # No QoS-event handlers on the publishers: each one is a waitable that the executor
         # rebuilds into its wait set for every message received (~0.5 ms per message here)
@@ -83,10 +83,11 @@ class DrivelineEstimator(Node):
             message_lost=lambda s: self._count("lost_in_dds", s.total_count_change),
             use_default_callbacks=False)
         self.sub = self.create_subscription(Float64 if self.float_input else JointState,
-                                            self.input_topic, self._on_input, qos, raw=True,
+                                            self.input_topic, self._guarded(self._on_input), qos,
+                                            raw=True,
                                             event_callbacks=events)
         self.writer = self._open_recording(g("record_dir"), qos)
-        self.create_timer(g("diagnostics_period_s"), self._on_diagnostics)
+        self.create_timer(g("diagnostics_period_s"), self._guarded(self._on_diagnostics))
         self.held: float | None = None
         self.last_input_wall = None
         self.pending: list[bytes] = []  # input messages received, not yet stepped
@@ -94,16 +95,29 @@ class DrivelineEstimator(Node):
         self.input_driven = g("mode") == "input-driven"
         self.batch_period = g("batch_period_s")
         if self.input_driven and self.batch_period > 0:
-            self.create_timer(self.batch_period, self._drain)
+            self.create_timer(self.batch_period, self._guarded(self._drain))
         if g("mode") == "fixed-rate":
             self.period = 1.0 / g("rate_hz")
             self.last_tick = None
-            self.create_timer(self.period, self._on_tick)
+            self.create_timer(self.period, self._guarded(self._on_tick))
         self._warned: dict[str, float] = {}
         # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
         # the middle of a stream
         self.get_logger().info(f"ready: {g('mode')}, input {self.sub.topic_name}, "
                                f"model {g('model')}")
+
+    def _guarded(self, callback):
+        """A callback that logs and counts an unexpected error instead of ending the node."""
+
+        def run(*args: object) -> None:
+            try:
+                callback(*args)
+            except Exception as exc:  # the node must outlive a bug met by one message
+                self.skipped["internal_errors"] += 1
+                self._warn("internal", f"internal error in {callback.__name__}: {exc!r}",
+                           error=True)
+
+        return run
 
     def _p(self, name: str) -> object:
         return self.get_parameter(name).value
