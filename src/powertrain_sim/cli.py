@@ -201,10 +201,10 @@ def cmd_bag_recover(args: argparse.Namespace) -> None:
 
 
 def cmd_estimate(args: argparse.Namespace) -> None:
-    from .offline import _progress, estimate_bag
+    from .offline import estimate_bag, progress_bar
 
     params = load_params(args.config)
-    progress = _progress if sys.stderr.isatty() and not args.json else None
+    progress = progress_bar if sys.stderr.isatty() and not args.json else None
     res = estimate_bag(args.bag, args.out, params, input_topic=args.input_topic,
                        joint=args.joint, output_rate_hz=args.output_rate_hz,
                        average=args.output_filter == "mean", compression=args.compression,

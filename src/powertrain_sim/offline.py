@@ -62,7 +62,8 @@ class EstimateResult:
     error: str | None  # a write error; the estimation itself went on to the end
 
 
-def _progress(done: float, total: float) -> None:
+def progress_bar(done: float, total: float) -> None:
+    """A one-line progress bar on stderr (for terminals)."""
     width = 30
     frac = min(1.0, done / total) if total > 0 else 1.0
     sys.stderr.write(f"\r[{'#' * int(frac * width):<{width}}] {frac * 100:5.1f} %")
