@@ -94,6 +94,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
     node = rclpy.create_node("powertrain_bench")
     lat: list[float] = []
     accepted: list[int] = []
+    node_side: dict[str, float] = {}
 
     def on_out(raw: bytes) -> None:
         now = time.time_ns()
@@ -105,6 +106,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
             if st.name.endswith("estimator"):
                 vals = {kv.key: kv.value for kv in st.values}
                 accepted.append(int(vals["input_accepted"]))
+                node_side.update({k: float(v) for k, v in vals.items() if k.startswith("stamp_to")})
 
     node.create_subscription(JointState, "driveline/clutch", on_out, QoSProfile(depth=10000), raw=True)
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
@@ -120,6 +122,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
         for rate in rates:
             c0, w0 = _cpu_s(proc.pid), time.monotonic()
             results.append(_run_rate(node, rate, seconds, lat, accepted))
+            results[-1].update({f"node_{k}": v for k, v in node_side.items()})
             if rate == 1000.0:
                 cpu = (_cpu_s(proc.pid) - c0) / (time.monotonic() - w0) * 100
     finally:
@@ -130,6 +133,8 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
     no_drop = [r["rate_hz"] for r in results if r["drops"] == 0]
     at_1k = next((r for r in results if r["rate_hz"] == 1000.0), results[0])
     return {
+        "stamp_to_publish_p50_ms_at_1kHz": at_1k.get("node_stamp_to_publish_p50_ms"),
+        "stamp_to_publish_p99_ms_at_1kHz": at_1k.get("node_stamp_to_publish_p99_ms"),
         "latency_p50_ms_at_1kHz": at_1k["latency_p50_ms"],
         "latency_p99_ms_at_1kHz": at_1k["latency_p99_ms"],
         "max_rate_without_drops_hz": max(no_drop) if no_drop else 0.0,

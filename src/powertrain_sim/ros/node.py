@@ -10,6 +10,7 @@ from __future__ import annotations
 import datetime as dt
 import gc
 import math
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +102,7 @@ class DrivelineEstimator(Node):
             self.last_tick = None
             self.create_timer(self.period, self._guarded(self._on_tick))
         self._warned: dict[str, float] = {}
+        self.stamp_latency: deque[float] = deque(maxlen=10_000)  # s, the last samples published
         # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
         # the middle of a stream
         self.get_logger().info(f"ready: {g('mode')}, input {self.sub.topic_name}, "
@@ -209,7 +211,11 @@ class DrivelineEstimator(Node):
             for name, pub in self.pubs.items():
                 for data in msgs.messages(name):
                     pub.publish(data)
-                if self.writer is not None:
+            # input stamp -> publish, meaningful when the stamps are this machine's clock
+            self.stamp_latency.extend(((self.get_clock().now().nanoseconds - msgs.stamps_ns)
+                                       * 1e-9).tolist())
+            if self.writer is not None:
+                for name in self.pubs:
                     self.writer.write_many([self.writer_names[name]], msgs.stamps_ns, msgs.rows[name])
         for ev in events:
             self._publish_event(ev)
@@ -240,6 +246,10 @@ class DrivelineEstimator(Node):
                               name=f"{self.get_name()}: estimator", message=s.message,
                               hardware_id="driveline")
         extra = {f"skipped_{k}": str(v) for k, v in self.skipped.items()}
+        if self.stamp_latency:
+            lat = np.array(self.stamp_latency) * 1e3
+            extra["stamp_to_publish_p50_ms"] = f"{np.percentile(lat, 50):.3f}"
+            extra["stamp_to_publish_p99_ms"] = f"{np.percentile(lat, 99):.3f}"
         if self.writer is not None:
             extra["recording"] = str(self.writer.dir)
             extra["recording_dropped"] = str(self.writer.dropped)
