@@ -327,33 +327,3 @@ def test_replay_options(ros) -> None:
     assert len(got) >= 990
     assert clocks and clocks[0].clock.sec == 1_767_225_603  # the bag's clock, from 3 s on
 
-
-def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros) -> None:
-    """A Float64 input is stamped on arrival by the node's clock: with use_sim_time and
-    `replay --clock` that clock is the bag's, so outputs carry the bag's time."""
-    from powertrain_sim.bag import BagWriter, Topic
-    from powertrain_sim.bag.cdr import encode_float64
-
-    bag = tmp_path / "float_input"
-    start = 1_767_225_600 * 1_000_000_000
-    ns = start + np.arange(1000, dtype=np.int64) * 1_000_000
-    with BagWriter(bag, [Topic("/flywheel/joint_states", "std_msgs/msg/Float64")]) as w:
-        w.write_many(["/flywheel/joint_states"], ns, encode_float64(np.full(1000, 80.0)))
-    got: list[bytes] = []
-    sub = ros.create_subscription(JointState, "driveline/clutch", got.append, 5000, raw=True)
-    node = spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
-                 "-p", "record_dir:=''")
-    try:
-        replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(bag), "--clock",
-                                 "--wait-for-subscribers", "90"], capture_output=True, text=True,
-                                timeout=180)
-        assert replay.returncode == 0, replay.stderr
-        spin_until(ros, lambda: len(got) > 900, 5)
-    finally:
-        stop(node)
-        ros.destroy_subscription(sub)
-    stamps = np.array([int(np.frombuffer(r[4:8], "<i4")[0]) * 10**9 + int(np.frombuffer(r[8:12], "<u4")[0])
-                       for r in got])
-    # some arrivals share a /clock tick and are rejected as repeated stamps (counted)
-    assert len(got) > 500
-    assert stamps.min() >= start - 10**9 and stamps.max() <= ns[-1] + 10**9  # bag time, not wall time

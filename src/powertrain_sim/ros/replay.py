@@ -85,7 +85,8 @@ def replay(node: Node, bag: str | Path, opts: ReplayOptions) -> int:
             clock_pub = node.create_publisher(Clock, "/clock", 10)
         deadline = time.monotonic() + opts.wait_for_subscribers_s
         waited = False
-        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
+        watched = [*pubs.values(), *([clock_pub] if clock_pub is not None else [])]
+        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in watched):
             waited = True
             time.sleep(0.05)
         if waited:
