@@ -8,7 +8,7 @@ integrator drive any of them: ``NSTATE``, the compiled ``rhs(x, omega0, p, dx)``
 
 from types import ModuleType
 
-from . import fourdof, frame, twodof
+from . import fourdof, frame, sdof, twodof
 
 MODELS: dict[str, ModuleType] = {"4dof": fourdof, "2dof": twodof}
 
@@ -21,4 +21,4 @@ def get_model(name: str) -> ModuleType:
         raise ValueError(f"unknown model '{name}', expected one of {sorted(MODELS)}") from None
 
 
-__all__ = ["MODELS", "fourdof", "frame", "get_model", "twodof"]
+__all__ = ["MODELS", "fourdof", "frame", "get_model", "sdof", "twodof"]
