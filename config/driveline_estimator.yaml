@@ -40,8 +40,8 @@ driveline_estimator:
     stale_after_s: 1.0
     # start-up event window after leaving rest (s) [0.1, 60]; read-only
     event_window_s: 1.5
-    # input-driven mode: step the samples received every this often, in one block (0: at each sample; same output either way) [0, 1]; read-only
-    batch_period_s: 0.01
+    # input-driven mode: 0 steps on arrival, together with any samples queued behind it; > 0 steps what was received every this often (s), in one block (same output either way) [0, 1]; read-only
+    batch_period_s: 0.0
     # period of /diagnostics (s) [0.05, 60]; read-only
     diagnostics_period_s: 1.0
     # record input and outputs to a new bag in this folder (empty: no recording); read-only

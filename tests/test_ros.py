@@ -100,12 +100,13 @@ def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
 
 
 def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
-    """Replayed over DDS at 1x and at 3x, the node records exactly what `estimate` writes."""
+    """Replayed over DDS at 1x (stepping on arrival) and at 3x (stepping every 10 ms), the
+    node records exactly what `estimate` writes."""
     ref = tmp_path / "ref"
     estimate_bag(DEMO, ref, params)
     want = mcap_data(ref)
-    for rate in (1.0, 3.0):
-        bag, events, log = run_node_with_replay(tmp_path, ros, rate)
+    for rate, batch in ((1.0, "0.0"), (3.0, "0.01")):
+        bag, events, log = run_node_with_replay(tmp_path, ros, rate, "-p", f"batch_period_s:={batch}")
         got = mcap_data(bag)
         assert set(got) == set(want), log
         for topic in want:

@@ -310,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time bag-in/bag-out estimation instead (reading, stepping, writing)")
     p.add_argument("--node", action="store_true",
                    help="the live node over DDS: latency p50/p99, rate without drops, CPU")
-    p.add_argument("--batch-period", type=_window, default=0.01,
+    p.add_argument("--batch-period", type=_window, default=0.0,
                    help="--node: the node's batch_period_s (s)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)

@@ -36,6 +36,9 @@ from sensor_msgs.msg import JointState
 from powertrain_sim.bag.cdr import JointStateLayout
 rate, n = float(sys.argv[1]), int(sys.argv[2])
 lay = JointStateLayout.build(("flywheel",))
+def encode(stamp_ns, speed):
+    return lay.encode(np.array([stamp_ns]), np.zeros((1, 1)), np.array([[speed]]), np.zeros((1, 1)))[0]
+encode(0, 0.0)  # load the compiled encoder now: its first call takes ~0.3 s
 rclpy.init()
 node = rclpy.create_node("powertrain_bench_publisher")
 qos = QoSProfile(depth=10)
@@ -49,9 +52,7 @@ for i in range(n):
     delay = t_next - time.perf_counter()
     if delay > 0:
         time.sleep(delay)
-    now = time.time_ns()
-    pub.publish(lay.encode(np.array([now]), np.zeros((1, 1)), np.array([[80.0 + i % 50]]),
-                           np.zeros((1, 1)))[0])
+    pub.publish(encode(time.time_ns(), 80.0 + i % 50))
     t_next += period
 print(n, flush=True)
 """
@@ -83,7 +84,7 @@ def spin_for(node: Any, seconds: float) -> None:
 
 
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
-                   seconds: float = 4.0, batch_period_s: float = 0.01) -> dict[str, Any]:
+                   seconds: float = 4.0, batch_period_s: float = 0.0) -> dict[str, Any]:
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", "node", "--ros-args", "-p",

@@ -126,11 +126,24 @@ class DrivelineEstimator(Node):
 
     # --- input ------------------------------------------------------------------------------
     def _on_input(self, raw: bytes) -> None:
+        self._receive(raw)
+        if self.input_driven and self.batch_period == 0:
+            # take what else is queued already, so that one step serves them all: single
+            # samples while the node keeps up, larger batches when it has fallen behind
+            while (more := self._take()) is not None:
+                self._receive(more)
+            self._drain()
+
+    def _receive(self, raw: bytes) -> None:
         self.pending.append(raw)
         self.pending_ns.append(self.get_clock().now().nanoseconds)
         self.last_input_wall = self._wall()
-        if self.input_driven and self.batch_period == 0:
-            self._drain()
+
+    def _take(self) -> bytes | None:
+        """The next queued input message without waiting (rclpy's own take, as the executor's)."""
+        with self.sub.handle:
+            taken = self.sub.handle.take_message(self.sub.msg_type, True)
+        return None if taken is None else taken[0]
 
     def _drain(self) -> None:
         """Record, decode and step every pending input message, in arrival order."""

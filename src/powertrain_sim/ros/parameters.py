@@ -56,9 +56,9 @@ SPECS: dict[str, Spec] = {
     "rattle_error_pct": Spec(60.0, "ERROR above this running rattle metric (%)", False, (0.0, 1e3)),
     "stale_after_s": Spec(1.0, "STALE when no input arrived for this long (s)", False, (0.01, 3600.0)),
     "event_window_s": Spec(1.5, "start-up event window after leaving rest (s)", True, (0.1, 60.0)),
-    "batch_period_s": Spec(0.01, "input-driven mode: step the samples received every this "
-                           "often, in one block (0: at each sample; same output either way)", True,
-                           (0.0, 1.0)),
+    "batch_period_s": Spec(0.0, "input-driven mode: 0 steps on arrival, together with any "
+                           "samples queued behind it; > 0 steps what was received every this often "
+                           "(s), in one block (same output either way)", True, (0.0, 1.0)),
     "diagnostics_period_s": Spec(1.0, "period of /diagnostics (s)", True, (0.05, 60.0)),
     "record_dir": Spec("bags/recordings", "record input and outputs to a new bag in this folder "
                        "(empty: no recording)", True),
