@@ -328,3 +328,43 @@ def test_replay_options(ros) -> None:
     assert len(got) >= 990
     assert clocks and clocks[0].clock.sec == 1_767_225_603  # the bag's clock, from 3 s on
 
+
+
+@pytest.mark.parametrize("batch", ["0.0", "0.01"])
+def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> None:
+    """A Float64 input is stamped on arrival by the node's clock: with use_sim_time and
+    `replay --clock` that clock is the bag's, so outputs carry the bag's time. Arrivals that
+    share a /clock tick repeat a stamp: rejected and counted, every sample accounted for."""
+    from powertrain_sim.bag import BagWriter, Topic
+    from powertrain_sim.bag.cdr import encode_float64
+
+    bag = tmp_path / "float_input"
+    start = 1_767_225_600 * 1_000_000_000
+    ns = start + np.arange(1000, dtype=np.int64) * 1_000_000
+    with BagWriter(bag, [Topic("/flywheel/joint_states", "std_msgs/msg/Float64")]) as w:
+        w.write_many(["/flywheel/joint_states"], ns, encode_float64(np.full(1000, 80.0)))
+    diags: list[DiagnosticArray] = []
+    dsub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    node = spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
+                 "-p", f"record_dir:={tmp_path / 'rec'}", "-p", f"batch_period_s:={batch}")
+
+    def accounted() -> bool:
+        v = _diag_values(diags)
+        return bool(v) and int(v["input_accepted"]) + int(v["input_repeated"]) == 1000
+
+    try:
+        replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(bag), "--clock",
+                                 "--wait-for-subscribers", "90"], capture_output=True, text=True,
+                                timeout=180)
+        assert replay.returncode == 0, replay.stderr
+        # diagnostics run on the steady clock: they keep coming after the bag's clock stopped
+        assert spin_until(ros, accounted, 10), _diag_values(diags)
+    finally:
+        log = stop(node)
+        ros.destroy_subscription(dsub)
+    v = _diag_values(diags)
+    got = mcap_data(next((tmp_path / "rec").iterdir()))["/driveline/clutch"]
+    assert len(got) == int(v["input_accepted"]) > 0, log  # one output per accepted sample
+    stamps = np.array([int(np.frombuffer(r[4:8], "<i4")[0]) * 10**9 + int(np.frombuffer(r[8:12], "<u4")[0])
+                       for r in got])
+    assert stamps.min() >= start and stamps.max() <= ns[-1] + 10**9  # the bag's time, not wall time

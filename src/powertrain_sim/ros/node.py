@@ -17,6 +17,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -88,7 +89,12 @@ class DrivelineEstimator(Node):
                                             raw=True,
                                             event_callbacks=events)
         self.writer = self._open_recording(g("record_dir"), qos)
-        self.create_timer(g("diagnostics_period_s"), self._guarded(self._on_diagnostics))
+        # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
+        # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
+        # diagnostics are wall-clock duties. Stamps still come from the node's clock.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(g("diagnostics_period_s"), self._guarded(self._on_diagnostics),
+                          clock=steady)
         self.held: float | None = None
         self.last_input_wall = None
         self.pending: list[bytes] = []  # input messages received, not yet stepped
@@ -96,11 +102,11 @@ class DrivelineEstimator(Node):
         self.input_driven = g("mode") == "input-driven"
         self.batch_period = g("batch_period_s")
         if self.input_driven and self.batch_period > 0:
-            self.create_timer(self.batch_period, self._guarded(self._drain))
+            self.create_timer(self.batch_period, self._guarded(self._drain), clock=steady)
         if g("mode") == "fixed-rate":
             self.period = 1.0 / g("rate_hz")
             self.last_tick = None
-            self.create_timer(self.period, self._guarded(self._on_tick))
+            self.create_timer(self.period, self._guarded(self._on_tick), clock=steady)
         self._warned: dict[str, float] = {}
         self.stamp_latency: deque[float] = deque(maxlen=10_000)  # s, the last samples published
         # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
@@ -330,7 +336,10 @@ class DrivelineEstimator(Node):
             self.writer.custom_data.update(provenance(self.params, {
                 "input_counts": {**self.session.estimator.counts.as_dict(), **self.skipped}}))
             self.writer.close()
-            self.get_logger().info(f"recording closed: {self.writer.dir}")
+            if self.context.ok():
+                self.get_logger().info(f"recording closed: {self.writer.dir}")
+            else:  # after Ctrl-C rclpy's context is gone, and with it /rosout
+                print(f"[INFO] [{NAME}]: recording closed: {self.writer.dir}", flush=True)
 
 
 def _resolve(path: str) -> Path:
