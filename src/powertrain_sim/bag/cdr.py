@@ -130,6 +130,7 @@ def encode_float64_rows(values: np.ndarray) -> np.ndarray:
 class _JsLayout:
     names: tuple[str, ...]
     vel: tuple[int, int]  # byte offset of velocity[0], count
+    arrays: tuple[tuple[int, int], ...]  # (byte offset, count) of position, velocity, effort
     variable: tuple[tuple[int, int], ...]  # byte ranges that may differ between messages
 
 
@@ -164,7 +165,7 @@ def _parse_joint_state(raw: bytes) -> _JsLayout | None:
     if p != len(raw):
         return None
     variable = ((4, 12), *((a, a + 8 * n) for a, n in spans))
-    return _JsLayout(tuple(names), spans[1], variable)
+    return _JsLayout(tuple(names), spans[1], tuple(spans), variable)
 
 
 def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -205,3 +206,49 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
         w[rows] = sub[:, off: off + 8].copy().view("<f8")[:, 0]
         status[rows] = 0
     return t, w, status
+
+
+@dataclass(frozen=True)
+class JointStateArrays:
+    """Decoded JointStates of one fixed layout: stamps (int64 ns), (m, n) position, velocity,
+    effort (NaN where a message's array is empty), and ``ok`` per input message (False: the
+    message has another layout and needs the general decoder)."""
+
+    names: tuple[str, ...]
+    stamps_ns: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    ok: np.ndarray
+
+
+def decode_joint_states(raws: Sequence[bytes], names: Sequence[str]) -> JointStateArrays:
+    """All arrays of JointStates named ``names`` (in that order), vectorised.
+
+    A group of equal-length messages whose bytes outside the stamp and the arrays equal its
+    first message's, and whose names are ``names``, is decoded in one pass; every other
+    message is left with ``ok`` False for the caller's general decoder.
+    """
+    m, n = len(raws), len(names)
+    ns = np.zeros(m, dtype=np.int64)
+    arrays = [np.full((m, n), np.nan) for _ in range(3)]
+    ok = np.zeros(m, dtype=bool)
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=m)
+    for length in np.unique(lengths):
+        idx = np.flatnonzero(lengths == length)
+        lay = _parse_joint_state(raws[idx[0]])
+        if lay is None or lay.names != tuple(names) or any(c not in (0, n) for _, c in lay.arrays):
+            continue
+        buf = np.frombuffer(b"".join(raws[i] for i in idx), dtype=np.uint8).reshape(idx.size, length)
+        static = np.ones(length, dtype=bool)
+        for a, b in lay.variable:
+            static[a:b] = False
+        same = np.all(buf[:, static] == buf[0, static], axis=1)
+        rows, sub = idx[same], buf[same]
+        sec = sub[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+        ns[rows] = sec * 1_000_000_000 + sub[:, 8:12].copy().view("<u4")[:, 0]
+        for out, (off, count) in zip(arrays, lay.arrays, strict=True):
+            if count:
+                out[rows] = sub[:, off: off + 8 * n].copy().view("<f8")
+        ok[rows] = True
+    return JointStateArrays(tuple(names), ns, *arrays, ok)

@@ -1,0 +1,181 @@
+"""Analysis of a recording: the numbers behind the paper's Figs. 3-5 and Table 2 (no plotting).
+
+A driveline recording (``estimate`` output or a node recording) is read back as frames;
+a bare flywheel-speed bag is first run through the model by ``offline.estimate_bag`` into
+a temporary bag (with ``output_filter`` none, so that the analysed states are the
+instantaneous ones the metrics are defined on), then read the same way: one code path.
+
+Window: ``window`` if given, else the first detected start-up event (rest -> above 600 rpm,
+1.5 s, ``signals.events``), else the whole recording. Metrics (Eqs. 8-9) are computed
+over the window on the recorded states; the running-metric topics, which the estimator
+computes on the instantaneous states, give an independent value of the rattle metrics
+over the window (and of dtheta01_pp for a window that starts at the first sample).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bag.driveline import DrivelineRecording, has_driveline, read_driveline
+from ..models import frame as F
+from ..models.fourdof import modes
+from ..paper import TABLE2
+from ..params import DrivelineParams, params_from_mapping
+from ..signals.envelope import Envelope, hilbert_envelope
+from ..signals.events import StartupDetector
+from ..signals.inputs import RPM
+from ..signals.metrics import TransientMetrics, transient_metrics
+from ..signals.spectra import OrderTrack, Spectrogram, StftSettings, order_tracks, spectrogram
+
+ORDERS = (2.0, 4.0, 6.0)
+#: The spectrogram signals: key, label, unit (dB re 1 of the unit).
+SIGNALS = (("d2theta0", "flywheel acceleration d2theta0", "rad/s^2"),
+           ("dtheta01", "clutch relative speed dtheta01", "rad/s"),
+           ("ddelta23", "headset mesh relative speed ddelta23", "m/s"),
+           ("ddelta34", "unloaded mesh relative speed ddelta34", "m/s"))
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Everything the report shows; arrays on the recording's time axis (s)."""
+
+    bag: str
+    estimated: bool  # True: a bare flywheel bag, run through the model here
+    params: DrivelineParams
+    frames: np.ndarray
+    window: tuple[float, float]
+    window_source: str
+    metrics: TransientMetrics
+    transitions: dict[str, int]
+    from_running: dict[str, float]
+    spectra: dict[str, Spectrogram]
+    orders: tuple[OrderTrack, ...]
+    envelope: Envelope
+    natural_hz: dict[str, tuple[float, ...]]
+    custom_data: dict[str, str]
+    input_counts: dict[str, int] | None
+
+    @property
+    def view(self) -> np.ndarray:
+        """The frames inside the window."""
+        t = self.frames[:, F.T]
+        return self.frames[(t >= self.window[0]) & (t <= self.window[1])]
+
+    def to_json(self) -> dict[str, Any]:
+        """metrics.json: the window's metrics next to Table 2, and how they were obtained."""
+        m = self.metrics.to_json()
+        return {
+            "bag": self.bag, "ran_model": self.estimated, "window_s": list(self.window),
+            "window_source": self.window_source, "metrics": m,
+            "stage_transitions": self.transitions,
+            "from_running_metric_topics": self.from_running,
+            "dtheta01_envelope_max_rpm": self.envelope.peak / RPM,
+            "dtheta01_envelope_t_max_s": self.envelope.t_peak,
+            "paper_table2": TABLE2,
+            "natural_frequencies_hz": {k: list(v) for k, v in self.natural_hz.items()},
+            "stft": next(iter(self.spectra.values())).describe(),
+            "software_version": self.custom_data.get("powertrain_sim.version"),
+            "output_filter": self.custom_data.get("powertrain_sim.output_filter", "unknown"),
+            "input_counts": self.input_counts,
+        }
+
+
+def load_recording(bag: str | Path, params: DrivelineParams) -> tuple[DrivelineRecording, bool]:
+    """The driveline frames of a bag; a bare flywheel bag is run through the model first."""
+    from ..offline import estimate_bag
+
+    if has_driveline(bag):
+        return read_driveline(bag), False
+    with tempfile.TemporaryDirectory(prefix="ptsim-analyze-") as tmp:
+        res = estimate_bag(bag, Path(tmp) / "estimated", params, average=False)
+        if res.error:
+            raise OSError(res.error)
+        return read_driveline(Path(tmp) / "estimated"), True
+
+
+def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float] | None = None,
+            stft: StftSettings | None = None) -> Analysis:
+    """Analyse a recording; ``params`` are used where the bag does not record its own."""
+    rec, estimated = load_recording(bag, params)
+    if rec.params is not None:
+        params = params_from_mapping(rec.params, f"{bag}: recorded parameters")
+    fr = rec.frames
+    source = "argument"
+    if window is None:
+        events = StartupDetector(params.b).update(fr)
+        if events:
+            window, source = (events[0].t_start, events[0].t_end), "start-up event"
+        else:
+            window, source = (float(fr[0, F.T]), float(fr[-1, F.T])), "whole recording"
+    metrics = transient_metrics(fr, params.b, window)
+    t, sig = _uniform(fr, window, (stft or StftSettings()).window_s, params)
+    fs = 1.0 / (t[1] - t[0])
+    spectra = {k: spectrogram(sig[k], fs, stft, t0=t[0], unit=u) for k, _, u in SIGNALS}
+    inside = (fr[:, F.T] >= window[0]) & (fr[:, F.T] <= window[1])
+    return Analysis(
+        str(bag), estimated, params, fr, (float(window[0]), float(window[1])), source, metrics,
+        stage_transitions(fr[inside, F.THETA01], params.phi_I_c, params.phi_I_d),
+        _from_running(rec, inside, params.b), spectra,
+        order_tracks(spectra["dtheta01"], t, sig["omega0"], ORDERS),
+        hilbert_envelope(fr[inside, F.T], F.dtheta01(fr[inside])),
+        {s: modes(params, s).frequencies_hz for s in ("I", "II_d")},
+        rec.custom_data, rec.input_counts,
+    )
+
+
+def _uniform(fr: np.ndarray, window: tuple[float, float], pad: float,
+             p: DrivelineParams) -> tuple[np.ndarray, dict]:
+    """The STFT signals over the window plus half an STFT window each side, on a uniform
+    grid at the median sample rate (interpolated where samples are missing)."""
+    t = fr[:, F.T]
+    sel = (t >= window[0] - pad / 2) & (t <= window[1] + pad / 2)
+    fr, t = fr[sel], t[sel]
+    if t.size < 3:
+        raise ValueError(f"window {window[0]:g}-{window[1]:g} s holds fewer than 3 samples")
+    dt = float(np.median(np.diff(t)))
+    grid = t[0] + dt * np.arange(round((t[-1] - t[0]) / dt) + 1)
+    omega0 = np.interp(grid, t, fr[:, F.OMEGA0])
+    d23 = p.r_hi * fr[:, F.OMEGA2] + p.r_ho * fr[:, F.OMEGA3]  # mesh kinematics, Eqs. (6)-(7)
+    d34 = p.r_ui * fr[:, F.OMEGA3] + p.r_uo * fr[:, F.OMEGA4]
+    return grid, {
+        "omega0": omega0,
+        "d2theta0": np.gradient(omega0, grid),
+        "dtheta01": np.interp(grid, t, F.dtheta01(fr)),
+        "ddelta23": np.interp(grid, t, d23),
+        "ddelta34": np.interp(grid, t, d34),
+    }
+
+
+def stage_transitions(theta01: np.ndarray, phi_I_c: float, phi_I_d: float) -> dict[str, int]:
+    """Crossings of the stage I/II boundaries theta01 = +phi_I_d (drive), -phi_I_c (coast)."""
+    drive = int(np.count_nonzero(np.diff(np.sign(theta01 - phi_I_d)) != 0))
+    coast = int(np.count_nonzero(np.diff(np.sign(theta01 + phi_I_c)) != 0))
+    return {"drive": drive, "coast": coast, "total": drive + coast}
+
+
+def _from_running(rec: DrivelineRecording, inside: np.ndarray, b: float) -> dict[str, float]:
+    """Window metrics recovered from the running topics (instantaneous states).
+
+    Running rattle r_i after i + 1 samples encodes the sum of squared departures,
+    S_i = (r_i b / 100)^2 (i + 1) (Eqs. 8-9), so a window's rattle is that of S differences.
+    """
+    idx = np.flatnonzero(inside)
+    n = rec.frames.shape[0]
+    out: dict[str, float] = {}
+    if idx.size == 0:
+        return out
+    i0, i1 = int(idx[0]), int(idx[-1])
+    for key in ("rattle_23", "rattle_34"):
+        if key in rec.running and rec.running[key][1].size == n and b > 0:
+            s = (rec.running[key][1] * b / 100.0) ** 2 * np.arange(1, n + 1)
+            total = s[i1] - (s[i0 - 1] if i0 else 0.0)
+            out[f"{key}_pct"] = float(np.sqrt(max(total, 0.0) / (i1 - i0 + 1)) / b * 100.0)
+    pp = rec.running.get("theta01_dot_pp")
+    if i0 == 0 and pp is not None and pp[1].size == n:
+        out["theta01_dot_pp_rpm"] = float(pp[1][i1] / RPM)
+    return out
