@@ -66,6 +66,31 @@ def run_estimate_bench(params: DrivelineParams, duration_s: float = 60.0) -> dic
             "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}"}
 
 
+def run_analyze_bench(params: DrivelineParams, duration_s: float = 60.0) -> dict[str, Any]:
+    """``analyze`` on the bag ``estimate`` writes for a synthetic ``duration_s`` 1 kHz start-up
+    (both made first, outside the timing): reading, analysis, figures and report, wall-clock;
+    the window is the whole recording, so every figure covers all of it."""
+    import tempfile
+    from pathlib import Path
+
+    from .offline import estimate_bag, synth_bag
+    from .report.analyze import analyze
+    from .report.write import write_analysis
+
+    with tempfile.TemporaryDirectory(prefix="ptsim-bench-") as tmp:
+        bag, out = Path(tmp) / "in", Path(tmp) / "est"
+        synth_bag(startup_trace(duration_s=duration_s), bag)
+        estimate_bag(bag, out, params)
+        t0 = time.perf_counter()
+        a = analyze(out, params, window=(0.0, duration_s))
+        t1 = time.perf_counter()
+        write_analysis(a, Path(tmp) / "report")
+        t2 = time.perf_counter()
+    return {"analyze_wall_s": t2 - t0, "analyze_numbers_s": t1 - t0, "analyze_figures_s": t2 - t1,
+            "input_duration_s": duration_s, "frames": int(a.frames.shape[0]),
+            "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}"}
+
+
 def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 5) -> dict[str, Any]:
     """Measure everything in one process; returns the JSON-ready figures.
 

@@ -60,22 +60,11 @@ def cmd_eig(args: argparse.Namespace) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> None:
     from .estimator import Estimator
-    from .paper import STARTUP_WINDOW, TABLE2
-    from .signals import load_trace, shutdown_trace, startup_trace, transient_metrics
+    from .paper import TABLE2
+    from .signals import transient_metrics
 
     params = load_params(args.config)
-    if args.input == "startup":
-        trace = startup_trace(rate_hz=args.rate_hz)
-    elif args.input == "shutdown":
-        trace = shutdown_trace(rate_hz=args.rate_hz)
-    else:
-        trace = load_trace(args.input)
-    if args.window is not None:
-        window = tuple(args.window)
-    elif args.input == "startup":
-        window = STARTUP_WINDOW
-    else:
-        window = (float(trace.t[0]), float(trace.t[-1]))
+    trace, window = _trace_window(args)
     Estimator(params, model=args.model).push(trace.t[:3], trace.omega0[:3])  # load the kernel
     est = Estimator(params, model=args.model, h_max=args.h_max)
     t0 = time.perf_counter()
@@ -100,8 +89,124 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         print(f"{k:24s} {out[k]:11.3f} {'-':>11s} {'-':>11s}")
 
 
+def _trace_window(args: argparse.Namespace) -> tuple[Any, tuple[float, float]]:
+    """The input of --input and the metrics window (--window, else 0-1.5 s for the start-up,
+    else the whole input)."""
+    from .paper import STARTUP_WINDOW
+    from .signals import load_trace, shutdown_trace, startup_trace
+
+    if args.input == "startup":
+        trace = startup_trace(rate_hz=args.rate_hz)
+    elif args.input == "shutdown":
+        trace = shutdown_trace(rate_hz=args.rate_hz)
+    else:
+        trace = load_trace(args.input)
+    if args.window is not None:
+        window = _window_pair(args.window)
+    elif args.input == "startup":
+        window = STARTUP_WINDOW
+    else:
+        window = (float(trace.t[0]), float(trace.t[-1]))
+    return trace, window
+
+
+def _window_pair(w: Sequence[float]) -> tuple[float, float]:
+    if not w[0] < w[1]:
+        raise UsageError(f"--window {w[0]:g} {w[1]:g}: T0 must be below T1")
+    return float(w[0]), float(w[1])
+
+
+def _progress(args: argparse.Namespace) -> Any:
+    from .offline import progress_bar
+
+    return progress_bar if sys.stderr.isatty() and not args.json else None
+
+
+def cmd_analyze(args: argparse.Namespace) -> None:
+    from .report.analyze import analyze
+    from .report.write import write_analysis
+    from .signals.spectra import StftSettings
+
+    stft = StftSettings(args.stft_window, args.stft_overlap, args.stft_zero_pad)
+    window = _window_pair(args.window) if args.window else None
+    try:
+        a = analyze(args.bag, load_params(args.config), window, stft)
+    except ValueError as exc:  # an empty or too short window
+        if window is None or isinstance(exc, ParamError):
+            raise
+        raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
+    files = write_analysis(a, args.out)
+    out = {**a.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        _emit(out)
+        return
+    m = out["metrics"]
+    print(f"{args.bag}: window {a.window[0]:.3f}-{a.window[1]:.3f} s ({a.window_source})"
+          + (", run through the model first" if a.estimated else ""))
+    for k in ("theta01_dot_max_rpm", "theta01_dot_min_rpm", "theta01_dot_pp_rpm", "t_max_s",
+              "rattle_23_pct", "rattle_34_pct", "loss_fraction_23", "loss_fraction_34"):
+        print(f"  {k:22s} {m[k]:.6g}")
+    print(f"  {'stage_transitions':22s} {out['stage_transitions']['total']}")
+    print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
+
+
+def cmd_sweep(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from .report.write import write_sweep
+    from .study.sweep4dof import sweep
+
+    if args.param not in FIELDS:
+        raise UsageError(f"--param: unknown parameter '{args.param}'")
+    if args.steps < 2:
+        raise UsageError(f"--steps {args.steps}: need at least 2")
+    params = load_params(args.config)
+    trace, window = _trace_window(args)
+    factors = np.linspace(args.factor[0], args.factor[1], args.steps)
+    for f in factors:  # every case valid before any runs
+        params.replace(**{args.param: f * getattr(params, args.param)})
+    progress = _progress(args)
+    res = sweep(params, args.param, factors, trace, window, model=args.model, progress=progress)
+    if progress is not None:
+        sys.stderr.write("\n")
+    files = write_sweep(res, args.out)
+    out = {**res.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        _emit(out)
+        return
+    print(f"{'factor':>8s} {'pp (rpm)':>10s} {'rattle_23 (%)':>14s} {'rattle_34 (%)':>14s}")
+    for c in out["cases"]:
+        print(f"{c['factor']:8.3f} {c['theta01_dot_pp_rpm']:10.1f} {c['rattle_23_pct']:14.2f} "
+              f"{c['rattle_34_pct']:14.2f}")
+    print(f"correlation(pp, rattle_23) = {out['correlation_pp_rattle_23']}")
+    print(f"written: {args.out / 'report.html'}, sweep.png, sweep.json")
+
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    from .report.write import write_compare
+    from .study.sweep4dof import compare
+
+    params = load_params(args.config)
+    trace, window = _trace_window(args)
+    progress = _progress(args)
+    res = compare(params, trace, window, progress=progress)
+    if progress is not None:
+        sys.stderr.write("\n")
+    files = write_compare(res, trace, args.out)
+    out = {**res.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        _emit(out)
+        return
+    print(f"{'quantity':22s} {'4dof':>10s} {'2dof':>10s} {'2dof-4dof':>10s}")
+    for k, d in out["difference_2dof_minus_4dof"].items():
+        print(f"{k:22s} {out['4dof'][k]:10.4g} {out['2dof'][k]:10.4g} {d:10.4g}")
+    print(f"dtheta01: correlation {out['dtheta01_correlation']:.3f}, "
+          f"RMS difference {out['dtheta01_rms_difference_rpm']:.1f} rpm")
+    print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
+
+
 def cmd_bench(args: argparse.Namespace) -> None:
-    from .bench import run_bench, run_estimate_bench
+    from .bench import run_analyze_bench, run_bench, run_estimate_bench
 
     if args.node:
         from .ros.bench_node import run_node_bench
@@ -114,7 +219,9 @@ def cmd_bench(args: argparse.Namespace) -> None:
                 print(f"{k:34s} {v}")
         return
     params = load_params(args.config)
-    if args.estimate:
+    if args.analyze:
+        result = run_analyze_bench(params, duration_s=args.duration or 60.0)
+    elif args.estimate:
         result = run_estimate_bench(params, duration_s=args.duration or 60.0)
     else:
         result = run_bench(params, duration_s=args.duration or 30.0)
@@ -305,11 +412,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="real-time factor and speed-up over solve_ivp")
     _config_arg(p)
     p.add_argument("--duration", type=_positive,
-                   help="simulated seconds (default 30; 60 with --estimate)")
+                   help="simulated seconds (default 30; 60 with --estimate, --analyze)")
     p.add_argument("--estimate", action="store_true",
                    help="time bag-in/bag-out estimation instead (reading, stepping, writing)")
     p.add_argument("--node", action="store_true",
                    help="the live node over DDS: latency p50/p99, rate without drops, CPU")
+    p.add_argument("--analyze", action="store_true",
+                   help="time analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)")
     p.add_argument("--batch-period", type=_window, default=0.01,
                    help="--node: the node's batch_period_s (s)")
     p.add_argument("--json", action="store_true")
@@ -357,6 +466,43 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_estimate)
+
+    p = sub.add_parser("analyze", help="plots, spectrograms, order tracks, metrics and an HTML "
+                       "report of a bag")
+    p.add_argument("bag", type=Path, help="a driveline recording, or a bare flywheel bag")
+    p.add_argument("--out", type=Path, required=True, help="folder for the report and figures")
+    p.add_argument("--window", nargs=2, type=_window, metavar=("T0", "T1"),
+                   help="analysis window in s (default: the detected start-up, else all)")
+    _config_arg(p)
+    p.add_argument("--stft-window", type=_positive, default=0.128, help="STFT window (s)")
+    p.add_argument("--stft-overlap", type=_window, default=0.875,
+                   help="STFT overlap, fraction of the window in [0, 1)")
+    p.add_argument("--stft-zero-pad", type=int, default=4,
+                   help="FFT length as a multiple of the window")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_analyze)
+
+    for name, func, text in (("sweep", cmd_sweep, "metrics against a factor on one parameter "
+                              "(Fig. 6), cases in parallel"),
+                             ("compare", cmd_compare, "4DOF against the reduced 2DOF model on "
+                              "one input (Fig. 7)")):
+        p = sub.add_parser(name, help=text)
+        _config_arg(p)
+        if name == "sweep":
+            p.add_argument("--param", required=True, help="parameter name, e.g. K_I")
+            p.add_argument("--factor", nargs=2, type=_window, default=(0.0, 2.0),
+                           metavar=("F0", "F1"), help="factor range on the base value")
+            p.add_argument("--steps", type=int, default=11, help="number of cases")
+            p.add_argument("--model", choices=("4dof", "2dof"), default="4dof")
+        p.add_argument("--input", default="startup",
+                       help="startup | shutdown | CSV with header t_s,omega0_rad_s (or omega0_rpm)")
+        p.add_argument("--window", nargs=2, type=_window, metavar=("T0", "T1"),
+                       help="metrics window in s (default: 0-1.5 s for startup, else all)")
+        p.add_argument("--rate-hz", type=_positive, default=1000.0,
+                       help="sample rate of the synthetic inputs (Hz)")
+        p.add_argument("--out", type=Path, required=True, help="folder for the figures and tables")
+        p.add_argument("--json", action="store_true")
+        p.set_defaults(func=func)
 
     p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
                        add_help=False)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..bag import bag_summary
 from ..bag.driveline import DrivelineRecording, has_driveline, read_driveline
 from ..models import frame as F
 from ..models.fourdof import modes
@@ -102,6 +103,9 @@ def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float
             stft: StftSettings | None = None) -> Analysis:
     """Analyse a recording; ``params`` are used where the bag does not record its own."""
     rec, estimated = load_recording(bag, params)
+    custom = dict(rec.custom_data)
+    if estimated:  # keep the bare bag's own provenance next to that of the model run
+        custom.update({f"input bag: {k}": v for k, v in bag_summary(bag)["custom_data"].items()})
     if rec.params is not None:
         params = params_from_mapping(rec.params, f"{bag}: recorded parameters")
     fr = rec.frames
@@ -122,9 +126,9 @@ def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float
         stage_transitions(fr[inside, F.THETA01], params.phi_I_c, params.phi_I_d),
         _from_running(rec, inside, params.b), spectra,
         order_tracks(spectra["dtheta01"], t, sig["omega0"], ORDERS),
-        hilbert_envelope(fr[inside, F.T], F.dtheta01(fr[inside])),
+        _envelope(fr, window),
         {s: modes(params, s).frequencies_hz for s in ("I", "II_d")},
-        rec.custom_data, rec.input_counts,
+        custom, rec.input_counts,
     )
 
 
@@ -149,6 +153,17 @@ def _uniform(fr: np.ndarray, window: tuple[float, float], pad: float,
         "ddelta23": np.interp(grid, t, d23),
         "ddelta34": np.interp(grid, t, d34),
     }
+
+
+def _envelope(fr: np.ndarray, window: tuple[float, float], pad: float = 0.25) -> Envelope:
+    """Hilbert envelope of dtheta01, computed with ``pad`` s more each side where the
+    recording has it (the transform's end effects fall outside), then cut to the window."""
+    t = fr[:, F.T]
+    sel = (t >= window[0] - pad) & (t <= window[1] + pad)
+    env = hilbert_envelope(t[sel], F.dtheta01(fr[sel]))
+    keep = (env.t >= window[0]) & (env.t <= window[1])
+    i = int(np.argmax(np.where(keep, env.envelope, -np.inf)))
+    return Envelope(env.t[keep], env.envelope[keep], float(env.t[i]), float(env.envelope[i]))
 
 
 def stage_transitions(theta01: np.ndarray, phi_I_c: float, phi_I_d: float) -> dict[str, int]:
