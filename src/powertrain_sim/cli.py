@@ -192,7 +192,7 @@ def cmd_compare(args: argparse.Namespace) -> None:
     res = compare(params, trace, window, progress=progress)
     if progress is not None:
         sys.stderr.write("\n")
-    files = write_compare(res, trace, args.out)
+    files = write_compare(res, params, trace, args.out)
     out = {**res.to_json(), "files": [str(f) for f in files]}
     if args.json:
         _emit(out)

@@ -82,11 +82,12 @@ def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
                    extent=(spec.t[0] - dt / 2, spec.t[-1] + dt / 2, spec.f[0], spec.f[-1]),
                    interpolation="nearest")
     fig.colorbar(im, ax=ax, label=f"amplitude (dB re 1 {spec.unit})")
+    last = max(0, int(np.searchsorted(spec.t, window[1], side="right")) - 1)
     for k in orders:
         f = k * speed_rpm / 60.0
         ax.plot(spec.t, f, color="w", lw=1.0, ls="--", alpha=0.85)
-        if f[-1] < spec.f[-1]:
-            ax.annotate(f"order {k:g}", (spec.t[-1], f[-1]), color="w", fontsize=9,
+        if f[last] < spec.f[-1]:
+            ax.annotate(f"order {k:g}", (spec.t[last], f[last]), color="w", fontsize=9,
                         ha="right", va="bottom")
     for stage, style, x in zip(natural_hz, ("-", ":"), (0.01, 0.2), strict=False):
         for f in natural_hz[stage]:

@@ -9,8 +9,9 @@ import numpy as np
 
 from .. import __version__
 from ..models import frame as F
+from ..models.fourdof import modes
 from ..paper import TABLE2
-from ..params import UNITS
+from ..params import UNITS, DrivelineParams
 from ..signals import FlywheelTrace
 from ..signals.inputs import RPM
 from ..signals.spectra import order_tracks, spectrogram
@@ -145,30 +146,34 @@ def write_sweep(res: SweepResult, out: str | Path) -> list[Path]:
     return _write(Path(out), {"sweep.png": fig, "sweep.json": _json(j), "report.html": html})
 
 
-def write_compare(res: CompareResult, trace: FlywheelTrace, out: str | Path) -> list[Path]:
+def write_compare(res: CompareResult, params: DrivelineParams, trace: FlywheelTrace,
+                  out: str | Path) -> list[Path]:
     """Overlaid dtheta01 and theta01, dtheta01 spectrograms of both models (Fig. 7 style),
     compare.json and report.html with the table of metric differences."""
-    dt = float(np.median(np.diff(res.t)))
+    sel = (res.t >= res.window[0]) & (res.t <= res.window[1])
+    t = res.t[sel]
     files: dict[str, bytes | str] = {
-        "compare_dtheta01.png": plots.overlay_plot({k: v / RPM for k, v in res.dtheta01.items()},
-                                                   res.t, "dtheta01 (rpm)",
-                                                   "Clutch relative speed: 4DOF and 2DOF (Eq. 10)"),
-        "compare_theta01.png": plots.overlay_plot({k: v * plots.DEG for k, v in res.theta01.items()},
-                                                  res.t, "theta01 (deg)",
-                                                  "Clutch relative angle: 4DOF and 2DOF (Eq. 10)"),
+        "compare_dtheta01.png": plots.overlay_plot(
+            {k: v[sel] / RPM for k, v in res.dtheta01.items()}, t, "dtheta01 (rpm)",
+            "Clutch relative speed: 4DOF and 2DOF (Eq. 10)"),
+        "compare_theta01.png": plots.overlay_plot(
+            {k: v[sel] * plots.DEG for k, v in res.theta01.items()}, t, "theta01 (deg)",
+            "Clutch relative angle: 4DOF and 2DOF (Eq. 10)"),
     }
-    sel = (trace.t >= res.window[0]) & (trace.t <= res.window[1])
+    natural = {s: modes(params, s).frequencies_hz for s in ("I", "II_d")}
+    fs = 1.0 / float(np.median(np.diff(res.t)))
     for model, x in res.dtheta01.items():
-        spec = spectrogram(x, 1.0 / dt, t0=float(res.t[0]), unit="rad/s")
-        speed = order_tracks(spec, trace.t[sel], trace.omega0[sel], (2.0,))[0].speed_rpm
+        spec = spectrogram(x, fs, t0=float(res.t[0]), unit="rad/s")
+        speed = order_tracks(spec, trace.t, trace.omega0, (2.0,))[0].speed_rpm
         files[f"spectrogram_dtheta01_{model}.png"] = plots.spectrogram_plot(
-            spec, f"dtheta01, {model} model", speed,
-            {}, res.window)
+            spec, f"dtheta01, {model} model (natural frequencies: the 4DOF's)", speed, natural,
+            res.window)
     j = res.to_json()
     rows = [(k, j["4dof"][k], j["2dof"][k], d) for k, d in j["difference_2dof_minus_4dof"].items()]
     body = (table(("quantity", "4DOF", "2DOF", "2DOF - 4DOF"), rows)
             + f"<p>dtheta01 over the window: correlation {j['dtheta01_correlation']:.3f}, RMS "
-            f"difference {j['dtheta01_rms_difference_rpm']:.1f} rpm.</p>"
+            f"difference {j['dtheta01_rms_difference_rpm']:.1f} rpm. The 2DOF has no backlash: "
+            "its rattle metrics are zero by construction.</p>"
             + "".join(image(v, k) for k, v in files.items() if isinstance(v, bytes)))
     files["compare.json"] = _json(j)
     files["report.html"] = page("4DOF against the reduced 2DOF model", [("Fig. 7 style", body)],

@@ -92,7 +92,8 @@ def sweep(params: DrivelineParams, name: str, factors: Sequence[float], trace: F
 
 @dataclass(frozen=True)
 class CompareResult:
-    """4DOF against 2DOF on one input: metrics, their differences and the traces."""
+    """4DOF against 2DOF on one input: window metrics, their differences, and the whole
+    run's traces (both models give frames at the same output instants)."""
 
     metrics: dict[str, TransientMetrics]
     t: np.ndarray
@@ -101,36 +102,30 @@ class CompareResult:
     window: tuple[float, float]
     input_name: str
 
-    @property
-    def dtheta01_correlation(self) -> float:
-        """Pearson correlation of the two models' dtheta01 over the window."""
-        return float(np.corrcoef(self.dtheta01["4dof"], self.dtheta01["2dof"])[0, 1])
-
-    @property
-    def dtheta01_rms_difference_rpm(self) -> float:
-        d = self.dtheta01["2dof"] - self.dtheta01["4dof"]
-        return float(np.sqrt(np.mean(d**2)) / RPM)
+    def dtheta01_agreement(self, window: tuple[float, float] | None = None) -> tuple[float, float]:
+        """(Pearson correlation, RMS difference in rpm) of the models' dtheta01 over a window
+        (default: the metrics window)."""
+        w = window or self.window
+        sel = (self.t >= w[0]) & (self.t <= w[1])
+        a, b = self.dtheta01["4dof"][sel], self.dtheta01["2dof"][sel]
+        return float(np.corrcoef(a, b)[0, 1]), float(np.sqrt(np.mean((b - a) ** 2)) / RPM)
 
     def to_json(self) -> dict[str, Any]:
         a, b = self.metrics["4dof"].to_json(), self.metrics["2dof"].to_json()
+        corr, rms = self.dtheta01_agreement()
         return {"input": self.input_name, "window_s": list(self.window),
                 "4dof": a, "2dof": b,
                 "difference_2dof_minus_4dof": {k: b[k] - a[k] for k in a if k != "n_samples"},
-                "dtheta01_correlation": self.dtheta01_correlation,
-                "dtheta01_rms_difference_rpm": self.dtheta01_rms_difference_rpm}
+                "dtheta01_correlation": corr, "dtheta01_rms_difference_rpm": rms}
 
 
 def compare(params: DrivelineParams, trace: FlywheelTrace, window: tuple[float, float],
             progress: Progress | None = None) -> CompareResult:
     """Fig. 7's point: the reduced model keeps the clutch response of the full one."""
-    res = run_cases([(params, "4dof"), (params, "2dof")], trace, window, keep=True,
-                    progress=progress)
-    out: dict[str, Any] = {"metrics": {}, "dtheta01": {}, "theta01": {}}
-    t = None
-    for model, (m, fr) in zip(("4dof", "2dof"), res, strict=True):
-        inside = fr[(fr[:, F.T] >= window[0]) & (fr[:, F.T] <= window[1])]
-        t = inside[:, F.T]
-        out["metrics"][model] = m
-        out["dtheta01"][model] = F.dtheta01(inside)
-        out["theta01"][model] = inside[:, F.THETA01]
-    return CompareResult(out["metrics"], t, out["dtheta01"], out["theta01"], window, trace.name)
+    (m4, f4), (m2, f2) = run_cases([(params, "4dof"), (params, "2dof")], trace, window,
+                                   keep=True, progress=progress)
+    if f4.shape != f2.shape or np.any(f4[:, F.T] != f2[:, F.T]):
+        raise RuntimeError("the models' output instants differ")  # a model reset mid-run
+    return CompareResult({"4dof": m4, "2dof": m2}, f4[:, F.T],
+                         {"4dof": F.dtheta01(f4), "2dof": F.dtheta01(f2)},
+                         {"4dof": f4[:, F.THETA01], "2dof": f2[:, F.THETA01]}, window, trace.name)
