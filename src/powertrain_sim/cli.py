@@ -162,9 +162,13 @@ def cmd_sweep(args: argparse.Namespace) -> None:
         raise UsageError(f"--steps {args.steps}: need at least 2")
     params = load_params(args.config)
     trace, window = _trace_window(args)
-    factors = np.linspace(args.factor[0], args.factor[1], args.steps)
+    factors = [float(f) for f in np.linspace(args.factor[0], args.factor[1], args.steps)]
     for f in factors:  # every case valid before any runs
-        params.replace(**{args.param: f * getattr(params, args.param)})
+        try:
+            params.replace(**{args.param: f * getattr(params, args.param)})
+        except ParamError as exc:
+            raise UsageError(f"--factor {args.factor[0]:g} {args.factor[1]:g}: factor {f:g} "
+                             f"gives an invalid set ({exc})") from None
     progress = _progress(args)
     res = sweep(params, args.param, factors, trace, window, model=args.model, progress=progress)
     if progress is not None:

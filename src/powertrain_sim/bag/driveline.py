@@ -70,20 +70,24 @@ def read_driveline(path: str | Path) -> DrivelineRecording:
     arrays: dict[str, tuple[np.ndarray, ...]] = {}
     running: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     with open_bag(path) as reader:
-        for name, joints in JOINT_TOPICS.items():
-            topic = _topic(reader, name)
-            if topic is None:
+        topics = {name: _topic(reader, name) for name in (*JOINT_TOPICS, *METRIC_TOPICS)}
+        for name in JOINT_TOPICS:
+            if topics[name] is None:
                 raise BagError(f"{path}: no topic {name} (not a driveline recording)")
-            raw = _raw(reader, path, topic)
-            js = decode_joint_states(raw, joints)
+        raw = _raw(reader, path, [t for t in topics.values() if t is not None])
+        for name, joints in JOINT_TOPICS.items():
+            msgs = raw[topics[name]][1]
+            js = decode_joint_states(msgs, joints)
             for i in np.flatnonzero(~js.ok):  # another layout: the general decoder
-                _general(reader, path, topic, raw[i], joints, js, i)
+                _general(reader, path, topics[name], msgs[i], joints, js, i)
             arrays[name] = (js.stamps_ns, js.position, js.velocity, js.effort)
         for name in METRIC_TOPICS:
-            topic = _topic(reader, name)
-            if topic is not None:
-                data = _raw(reader, path, topic, logs=True)
-                running[name.rsplit("/", 1)[1]] = data
+            if topics[name] is not None:
+                logs, msgs = raw[topics[name]]
+                ok = np.array([len(r) == 12 for r in msgs], dtype=bool)
+                values = np.frombuffer(b"".join(r[4:] for r, k in zip(msgs, ok, strict=True) if k),
+                                       "<f8")
+                running[name.rsplit("/", 1)[1]] = (np.array(logs, dtype=np.int64)[ok], values)
     ns = arrays["driveline/joint_states"][0]
     if any(a[0].shape != ns.shape or np.any(a[0] != ns) for a in arrays.values()):
         raise BagError(f"{path}: the driveline topics' stamps disagree (a partial recording?)")
@@ -107,21 +111,18 @@ def read_driveline(path: str | Path) -> DrivelineRecording:
     return DrivelineRecording(fr, t0_ns, running, bag_summary(path)["custom_data"])
 
 
-def _raw(reader: Any, path: Path, topic: str, logs: bool = False) -> Any:
-    """The raw messages of a topic; with ``logs``, (log times ns, Float64 values)."""
-    conns = [c for c in reader.connections if c.topic == topic]
-    stamps, raw = [], []
+def _raw(reader: Any, path: Path, topics: list[str]) -> dict[str, tuple[list[int], list[bytes]]]:
+    """Log times and raw messages of several topics, in one pass over the bag."""
+    conns = [c for c in reader.connections if c.topic in topics]
+    out: dict[str, tuple[list[int], list[bytes]]] = {t: ([], []) for t in topics}
     try:
-        for _, log_ns, data in reader.messages(connections=conns):
-            stamps.append(log_ns)
+        for conn, log_ns, data in reader.messages(connections=conns):
+            logs, raw = out[conn.topic]
+            logs.append(log_ns)
             raw.append(bytes(data))
     except Exception as exc:
-        raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
-    if not logs:
-        return raw
-    ok = [len(r) == 12 for r in raw]
-    values = np.frombuffer(b"".join(r[4:] for r, k in zip(raw, ok, strict=True) if k), "<f8")
-    return np.array(stamps, dtype=np.int64)[ok], values
+        raise BagError(f"{path}: cannot read {', '.join(topics)} ({_why(exc)})") from None
+    return out
 
 
 def _general(reader: Any, path: Path, topic: str, raw: bytes, joints: tuple[str, ...],

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,16 +34,19 @@ METRIC_ROWS = (("theta01_dot_max_rpm", "max dtheta01 (rpm)"),
 
 
 def figures(a: Analysis) -> dict[str, bytes]:
-    """PNG name -> bytes, in report order."""
+    """PNG name -> bytes, in report order; drawn in parallel, one process per local core
+    (rendering and PNG compression are most of the time of a long recording)."""
     view = a.view
-    out = {"time.png": plots.time_plots(view, a.params, a.window, a.metrics.t_max)}
+    jobs: dict[str, tuple[Any, ...]] = {
+        "time.png": (plots.time_plots, view, a.params, a.window, a.metrics.t_max)}
     for key, label, _ in SIGNALS:
-        out[f"spectrogram_{key}.png"] = plots.spectrogram_plot(a.spectra[key], label,
-                                                               a.orders[0].speed_rpm,
-                                                               a.natural_hz, a.window)
-    out["orders.png"] = plots.order_plot(a.orders, a.natural_hz)
-    out["envelope.png"] = plots.envelope_plot(a.envelope, F.dtheta01(view))
-    return out
+        jobs[f"spectrogram_{key}.png"] = (plots.spectrogram_plot, a.spectra[key], label,
+                                          a.orders[0].speed_rpm, a.natural_hz, a.window)
+    jobs["orders.png"] = (plots.order_plot, a.orders, a.natural_hz)
+    jobs["envelope.png"] = (plots.envelope_plot, a.envelope, F.dtheta01(view))
+    with ProcessPoolExecutor(os.cpu_count()) as pool:
+        futures = {name: pool.submit(*job) for name, job in jobs.items()}
+        return {name: f.result() for name, f in futures.items()}
 
 
 def write_analysis(a: Analysis, out: str | Path) -> list[Path]:
