@@ -179,3 +179,4 @@ def test_cli_bad_input_one_line(bags, extra: tuple[str, ...]) -> None:
 def test_cli_not_a_bag(tmp_path: Path) -> None:
     proc = run("analyze", str(tmp_path), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2 and "not a rosbag2 bag" in proc.stderr
+

@@ -67,9 +67,9 @@ def run_estimate_bench(params: DrivelineParams, duration_s: float = 60.0) -> dic
 
 
 def run_analyze_bench(params: DrivelineParams, duration_s: float = 60.0) -> dict[str, Any]:
-    """``analyze`` on the bag ``estimate`` writes for a synthetic ``duration_s`` 1 kHz start-up
-    (both made first, outside the timing): reading, analysis, figures and report, wall-clock;
-    the window is the whole recording, so every figure covers all of it."""
+    """``analyze`` (reading, analysis, figures, report) on the bag ``estimate`` writes for a
+    synthetic ``duration_s`` 1 kHz start-up, both made first, outside the timing; wall-clock,
+    with the default window (the detected start-up) and with the whole recording."""
     import tempfile
     from pathlib import Path
 
@@ -77,17 +77,20 @@ def run_analyze_bench(params: DrivelineParams, duration_s: float = 60.0) -> dict
     from .report.analyze import analyze
     from .report.write import write_analysis
 
+    out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="ptsim-bench-") as tmp:
-        bag, out = Path(tmp) / "in", Path(tmp) / "est"
+        bag, est = Path(tmp) / "in", Path(tmp) / "est"
         synth_bag(startup_trace(duration_s=duration_s), bag)
-        estimate_bag(bag, out, params)
-        t0 = time.perf_counter()
-        a = analyze(out, params, window=(0.0, duration_s))
-        t1 = time.perf_counter()
-        write_analysis(a, Path(tmp) / "report")
-        t2 = time.perf_counter()
-    return {"analyze_wall_s": t2 - t0, "analyze_numbers_s": t1 - t0, "analyze_figures_s": t2 - t1,
-            "input_duration_s": duration_s, "frames": int(a.frames.shape[0]),
+        estimate_bag(bag, est, params)
+        for key, window in (("analyze", None), ("analyze_whole", (0.0, duration_s))):
+            t0 = time.perf_counter()
+            a = analyze(est, params, window=window)
+            t1 = time.perf_counter()
+            write_analysis(a, Path(tmp) / key)
+            t2 = time.perf_counter()
+            out |= {f"{key}_wall_s": t2 - t0, f"{key}_numbers_s": t1 - t0,
+                    f"{key}_figures_s": t2 - t1, f"{key}_window_s": list(a.window)}
+    return {**out, "input_duration_s": duration_s, "frames": int(a.frames.shape[0]),
             "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}"}
 
 
