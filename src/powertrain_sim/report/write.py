@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +32,7 @@ METRIC_ROWS = (("theta01_dot_max_rpm", "max dtheta01 (rpm)"),
 
 
 def figures(a: Analysis) -> dict[str, bytes]:
-    """PNG name -> bytes, in report order; drawn in parallel, one process per local core
-    (rendering and PNG compression are most of the time of a long recording)."""
+    """PNG name -> bytes, in report order."""
     view = a.view
     jobs: dict[str, tuple[Any, ...]] = {
         "time.png": (plots.time_plots, view, a.params, a.window, a.metrics.t_max)}
@@ -44,9 +41,7 @@ def figures(a: Analysis) -> dict[str, bytes]:
                                           a.orders[0].speed_rpm, a.natural_hz, a.window)
     jobs["orders.png"] = (plots.order_plot, a.orders, a.natural_hz)
     jobs["envelope.png"] = (plots.envelope_plot, a.envelope, F.dtheta01(view))
-    with ProcessPoolExecutor(os.cpu_count()) as pool:
-        futures = {name: pool.submit(*job) for name, job in jobs.items()}
-        return {name: f.result() for name, f in futures.items()}
+    return {name: fn(*args) for name, (fn, *args) in jobs.items()}
 
 
 def write_analysis(a: Analysis, out: str | Path) -> list[Path]:
