@@ -163,14 +163,11 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     params = load_params(args.config)
     trace, window = _trace_window(args)
     factors = [float(f) for f in np.linspace(args.factor[0], args.factor[1], args.steps)]
-    for f in factors:  # every case valid before any runs
-        try:
-            params.replace(**{args.param: f * getattr(params, args.param)})
-        except ParamError as exc:
-            raise UsageError(f"--factor {args.factor[0]:g} {args.factor[1]:g}: factor {f:g} "
-                             f"gives an invalid set ({exc})") from None
     progress = _progress(args)
-    res = sweep(params, args.param, factors, trace, window, model=args.model, progress=progress)
+    try:  # every case's set is validated before any runs
+        res = sweep(params, args.param, factors, trace, window, model=args.model, progress=progress)
+    except ParamError as exc:
+        raise UsageError(f"--factor {args.factor[0]:g} {args.factor[1]:g}: {exc}") from None
     if progress is not None:
         sys.stderr.write("\n")
     files = write_sweep(res, args.out)

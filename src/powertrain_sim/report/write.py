@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -34,14 +33,13 @@ METRIC_ROWS = (("theta01_dot_max_rpm", "max dtheta01 (rpm)"),
 def figures(a: Analysis) -> dict[str, bytes]:
     """PNG name -> bytes, in report order."""
     view = a.view
-    jobs: dict[str, tuple[Any, ...]] = {
-        "time.png": (plots.time_plots, view, a.params, a.window, a.metrics.t_max)}
+    out = {"time.png": plots.time_plots(view, a.params, a.window, a.metrics.t_max)}
     for key, label, _ in SIGNALS:
-        jobs[f"spectrogram_{key}.png"] = (plots.spectrogram_plot, a.spectra[key], label,
-                                          a.orders[0].speed_rpm, a.natural_hz, a.window)
-    jobs["orders.png"] = (plots.order_plot, a.orders, a.natural_hz)
-    jobs["envelope.png"] = (plots.envelope_plot, a.envelope, F.dtheta01(view))
-    return {name: fn(*args) for name, (fn, *args) in jobs.items()}
+        out[f"spectrogram_{key}.png"] = plots.spectrogram_plot(
+            a.spectra[key], label, a.orders[0].speed_rpm, a.natural_hz, a.window)
+    out["orders.png"] = plots.order_plot(a.orders, a.natural_hz)
+    out["envelope.png"] = plots.envelope_plot(a.envelope, F.dtheta01(view))
+    return out
 
 
 def write_analysis(a: Analysis, out: str | Path) -> list[Path]:
