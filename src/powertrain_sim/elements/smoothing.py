@@ -36,3 +36,13 @@ def smooth_step(x: float, eps: float) -> float:
 def smooth_sign(x: float, eps: float) -> float:
     """sgn(x) regularised as 2 u(x) - 1."""
     return 2.0 * smooth_step(x, eps) - 1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def smooth_step_slope(x: float, eps: float) -> float:
+    """du/dx of ``smooth_step``: 30 u^2 (1 - u)^2 du/dx inside +-w, 0 outside (and for eps 0)."""
+    w = HALF_WIDTH * eps
+    if not -w < x < w:
+        return 0.0
+    u = 0.5 + 0.5 * x / w
+    return 15.0 * u * u * (1.0 - u) * (1.0 - u) / w

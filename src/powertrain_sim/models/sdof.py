@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from ..elements.damper import damper_torque, hysteresis_torque, spring_torque
+from ..elements.smoothing import smooth_step_slope
 
 NO_STOPPER = math.inf  # stage-II travel: the SDOF damper has no third stage
 
@@ -99,3 +100,15 @@ def rhs(x: np.ndarray, psi: float, p: np.ndarray, dx: np.ndarray) -> None:
     """dx/dt for x = (theta, theta') at excitation phase psi, Eq. (20); writes into dx."""
     dx[0] = x[1]
     dx[1] = p[0] + p[3] * math.sin(psi) - 2.0 * p[4] * x[1] - restoring(x[0], x[1], p)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def restoring_slopes(theta: float, dtheta: float, p: np.ndarray) -> tuple[float, float]:
+    """(dT/dtheta, dT/dtheta') of ``restoring``: the diagonals of the HBM Jacobian, Eqs. (39)-(41).
+
+    dT1/dtheta = eta inside |theta| < 1, 1 outside; T2 = Tp (u(theta - 1) - u(-theta - 1)) gives
+    Tp (u'(theta - 1) + u'(-theta - 1)); T3 = Th/2 (2 u(theta') - 1) gives Th u'(theta').
+    """
+    k = p[0] if abs(theta) < 1.0 else 1.0
+    k += p[1] * (smooth_step_slope(theta - 1.0, p[5]) + smooth_step_slope(-theta - 1.0, p[5]))
+    return k, p[2] * smooth_step_slope(dtheta, p[6])
