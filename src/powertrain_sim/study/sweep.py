@@ -1,0 +1,158 @@
+"""Frequency sweeps of the dimensionless SDOF model and their Hilbert envelope (Sec. 7).
+
+The excitation of Eq. (20) is gamma_a sin(psi(t)) with psi = Omega0 t + alpha t^2 / 2 (zero
+phase), so the instantaneous excitation frequency is Omega(t) = Omega0 + alpha t. A run:
+
+1. settle: from the static equilibrium theta = theta_m = 1 at rest, excite at the constant
+   frequency Omega0 for ``settle_time`` (whole periods) until the free transient has died
+   (exp(-zeta t) < 1e-6 by default); this part is not counted in the sweep;
+2. sweep: Omega0 -> Omega_end at rate alpha (t = 0 at the start of the sweep);
+3. pad: a few periods at the frozen end frequency, only so that the Hilbert transform's
+   edge effect falls outside the sweep (trimmed again, like the settled lead-in).
+
+Envelope E(t) = theta_m + |H[theta - theta_m]| (scipy.signal.hilbert, analytic signal);
+Emax = max E over the sweep, Omega_p = Omega(t) at that maximum.
+
+The integrator is classical RK4 at a fixed step compiled with numba, with the exact phase
+at every stage; ``tests/test_sweep.py`` checks it against scipy's solve_ivp and shows that
+halving the step or the smoothing scales changes Emax by < 0.1 %.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+from scipy.signal import hilbert
+
+from ..models.sdof import SdofParams, rhs
+
+#: Default sweep ends (run-up; a run-down swaps them).
+OMEGA_LOW, OMEGA_HIGH = 0.25, 1.8
+#: Default RK4 step: 2 pi / (STEPS_PER_PERIOD Omega) at the highest frequency of the run,
+#: capped at H_MAX (the smoothed friction and preload need no smaller step at the defaults).
+STEPS_PER_PERIOD, H_MAX = 400, 0.01
+RECORD_EVERY = 4  # samples kept: every 4th step (>= 100 per excitation period)
+PAD_PERIODS, LEAD_PERIODS = 20, 20  # frozen-frequency periods either side, for the Hilbert edge
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """One sweep: samples (settling excluded, arrays read-only) and its envelope metrics."""
+
+    t: np.ndarray  # dimensionless time from the start of the sweep
+    omega: np.ndarray  # instantaneous excitation frequency Omega0 + alpha t
+    theta: np.ndarray  # response
+    envelope: np.ndarray  # E(t) = theta_m + |H[theta - theta_m]|
+    Emax: float
+    Omega_p: float
+    params: SdofParams
+    alpha: float
+    omega_start: float
+    omega_end: float
+    h: float  # RK4 step used
+
+    @property
+    def direction(self) -> str:
+        return "up" if self.alpha > 0 else "down"
+
+    def to_json(self) -> dict[str, Any]:
+        p = self.params
+        return {"Emax": self.Emax, "Omega_p": self.Omega_p, "direction": self.direction,
+                "eta": p.eta, "Tp": p.Tp, "Th": p.Th, "gamma_a": p.gamma_a, "zeta": p.zeta,
+                "alpha": self.alpha, "omega_start": self.omega_start,
+                "omega_end": self.omega_end, "h": self.h}
+
+
+@njit(cache=True, error_model="numpy")
+def _integrate(x: np.ndarray, p: np.ndarray, psi0: float, omega0: float, alpha: float,
+               h: float, n_steps: int, every: int, out: np.ndarray) -> float:
+    """RK4 over n_steps with psi(s) = psi0 + omega0 s + alpha s^2 / 2, s the segment time.
+
+    ``x`` (theta, theta') is advanced in place; out[k] = theta after step (k + 1) * every.
+    Returns the phase at the end of the segment.
+    """
+    k1, k2, k3, k4, xt = np.empty(2), np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+    for i in range(n_steps):
+        s = i * h
+        rhs(x, psi0 + s * (omega0 + 0.5 * alpha * s), p, k1)
+        sm = s + 0.5 * h
+        psi_m = psi0 + sm * (omega0 + 0.5 * alpha * sm)
+        for j in range(2):
+            xt[j] = x[j] + 0.5 * h * k1[j]
+        rhs(xt, psi_m, p, k2)
+        for j in range(2):
+            xt[j] = x[j] + 0.5 * h * k2[j]
+        rhs(xt, psi_m, p, k3)
+        se = s + h
+        for j in range(2):
+            xt[j] = x[j] + h * k3[j]
+        rhs(xt, psi0 + se * (omega0 + 0.5 * alpha * se), p, k4)
+        for j in range(2):
+            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if (i + 1) % every == 0:
+            out[(i + 1) // every - 1] = x[0]
+    s = n_steps * h
+    return psi0 + s * (omega0 + 0.5 * alpha * s)
+
+
+def default_ends(alpha: float) -> tuple[float, float]:
+    """Run-up (alpha > 0) 0.25 -> 1.8, run-down (alpha < 0) 1.8 -> 0.25."""
+    return (OMEGA_LOW, OMEGA_HIGH) if alpha > 0 else (OMEGA_HIGH, OMEGA_LOW)
+
+
+def run_sweep(p: SdofParams, alpha: float, omega_start: float | None = None,
+              omega_end: float | None = None, *, h: float | None = None,
+              settle_time: float | None = None, record_every: int = RECORD_EVERY) -> SweepResult:
+    """Sweep the SDOF model from omega_start to omega_end at rate alpha (see module doc).
+
+    Accuracy options: ``h`` the RK4 step (default: see STEPS_PER_PERIOD), ``settle_time``
+    the constant-frequency lead-in (default 14 / max(zeta, 0.01)), ``record_every``.
+    """
+    if not (math.isfinite(alpha) and alpha != 0.0):
+        raise ValueError(f"alpha = {alpha}: must be finite and non-zero (> 0 run-up, < 0 run-down)")
+    lo, hi = default_ends(alpha)
+    w0 = lo if omega_start is None else float(omega_start)
+    w1 = hi if omega_end is None else float(omega_end)
+    if not (w0 > 0 and w1 > 0 and math.isfinite(w0) and math.isfinite(w1)):
+        raise ValueError(f"omega_start = {w0}, omega_end = {w1}: must be finite and > 0")
+    if (w1 - w0) * alpha <= 0:
+        raise ValueError(f"alpha = {alpha} cannot sweep from {w0} to {w1} "
+                         "(run-up needs omega_end > omega_start, run-down the reverse)")
+    if h is None:
+        h = min(H_MAX, 2.0 * math.pi / (STEPS_PER_PERIOD * max(w0, w1)))
+    if not (h > 0 and record_every >= 1):
+        raise ValueError("h must be > 0 and record_every >= 1")
+    if settle_time is None:
+        settle_time = 14.0 / max(p.zeta, 0.01)
+    pv = p.vector()
+    x = np.array([p.theta_m, 0.0])
+
+    def segment(psi0: float, omega: float, rate: float, duration: float) -> tuple[np.ndarray, float]:
+        n = max(record_every, round(duration / (h * record_every)) * record_every)
+        out = np.empty(n // record_every)
+        return out, _integrate(x, pv, psi0, omega, rate, h, n, record_every, out)
+
+    # settle for whole periods: the sweep starts at phase 0 (mod 2 pi, to a step)
+    period0, period1 = 2.0 * math.pi / w0, 2.0 * math.pi / w1
+    n_settle = max(LEAD_PERIODS, math.ceil(settle_time / period0))
+    lead, psi = segment(0.0, w0, 0.0, n_settle * period0)
+    sweep_time = (w1 - w0) / alpha
+    theta, psi = segment(psi, w0, alpha, sweep_time)
+    pad, _ = segment(psi, w1, 0.0, PAD_PERIODS * period1)
+
+    dt = h * record_every
+    n_lead = min(lead.size, round(LEAD_PERIODS * period0 / dt))
+    full = np.concatenate([lead[lead.size - n_lead:], theta, pad]) - p.theta_m
+    env = p.theta_m + np.abs(hilbert(full))[n_lead:n_lead + theta.size]
+    t = dt * np.arange(1, theta.size + 1)
+    omega = w0 + alpha * t
+    k = int(np.argmax(env))
+    for a in (t, omega, theta, env):
+        a.flags.writeable = False
+    return SweepResult(t=t, omega=omega, theta=theta, envelope=env, Emax=float(env[k]),
+                       Omega_p=float(omega[k]), params=p, alpha=float(alpha),
+                       omega_start=w0, omega_end=w1, h=float(h))
