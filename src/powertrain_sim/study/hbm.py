@@ -63,9 +63,9 @@ class HbmOptions:
     """
 
     n_max: int = 8
-    n_points: int = 1024
-    eps_theta: float = 0.02
-    eps_dtheta: float = 0.02
+    n_points: int = 8192
+    eps_theta: float = 0.005
+    eps_dtheta: float = 0.005
     tol: float = 1e-10
     max_iter: int = 60
     ds: float = 0.01
@@ -319,7 +319,7 @@ def continuation(params: SdofParams, omega_start: float, omega_end: float,
             raise HbmError(f"continuation: {max_points} points without reaching {omega_end:g}")
         pred = y + ds * t
         z, ok, iters = pred.copy(), False, 0
-        for iters in range(1, 16):
+        for iters in range(1, 16):  # noqa: B007 (iters read after the loop)
             r, jac, d_omega = bal.jacobian(z[:-1], z[-1])
             if np.max(np.abs(r)) < opts.tol:
                 ok = True
