@@ -110,7 +110,8 @@ def run_sweep(p: SdofParams, alpha: float, omega_start: float | None = None,
     """Sweep the SDOF model from omega_start to omega_end at rate alpha (see module doc).
 
     Accuracy options: ``h`` the RK4 step (default: see STEPS_PER_PERIOD), ``settle_time``
-    the constant-frequency lead-in (default 14 / max(zeta, 0.01)), ``record_every``.
+    the constant-frequency lead-in (default 14 / max(zeta, 0.01), rounded up to whole
+    periods, at least LEAD_PERIODS), ``record_every``.
     """
     if not (math.isfinite(alpha) and alpha != 0.0):
         raise ValueError(f"alpha = {alpha}: must be finite and non-zero (> 0 run-up, < 0 run-down)")
@@ -132,23 +133,23 @@ def run_sweep(p: SdofParams, alpha: float, omega_start: float | None = None,
     x = np.array([p.theta_m, 0.0])
 
     def segment(psi0: float, omega: float, rate: float, duration: float) -> tuple[np.ndarray, float]:
-        n = max(record_every, round(duration / (h * record_every)) * record_every)
+        # the step shrinks (by < 1 %) to end the segment exactly on its duration
+        n = math.ceil(duration / (h * record_every)) * record_every
         out = np.empty(n // record_every)
-        return out, _integrate(x, pv, psi0, omega, rate, h, n, record_every, out)
+        return out, _integrate(x, pv, psi0, omega, rate, duration / n, n, record_every, out)
 
-    # settle for whole periods: the sweep starts at phase 0 (mod 2 pi, to a step)
+    # settle for whole periods, so that the sweep starts at phase 0 (mod 2 pi)
     period0, period1 = 2.0 * math.pi / w0, 2.0 * math.pi / w1
     n_settle = max(LEAD_PERIODS, math.ceil(settle_time / period0))
-    lead, psi = segment(0.0, w0, 0.0, n_settle * period0)
+    lead, _ = segment(0.0, w0, 0.0, n_settle * period0)
     sweep_time = (w1 - w0) / alpha
-    theta, psi = segment(psi, w0, alpha, sweep_time)
+    theta, psi = segment(0.0, w0, alpha, sweep_time)
     pad, _ = segment(psi, w1, 0.0, PAD_PERIODS * period1)
 
-    dt = h * record_every
-    n_lead = min(lead.size, round(LEAD_PERIODS * period0 / dt))
+    n_lead = min(lead.size, math.ceil(lead.size * LEAD_PERIODS / n_settle))
     full = np.concatenate([lead[lead.size - n_lead:], theta, pad]) - p.theta_m
     env = p.theta_m + np.abs(hilbert(full))[n_lead:n_lead + theta.size]
-    t = dt * np.arange(1, theta.size + 1)
+    t = np.linspace(0.0, sweep_time, theta.size + 1)[1:]
     omega = w0 + alpha * t
     k = int(np.argmax(env))
     for a in (t, omega, theta, env):

@@ -1,0 +1,204 @@
+"""``powertrain-sim paper``: the SDOF half of the paper as numbers, tables and figures.
+
+Runs Table 3's cases in both directions (Cases 1-9 at |alpha| = 0.001, Cases 10-13 over
+``ALPHA_GRID``), puts the numerical Emax and Omega_p beside Eqs. (46)-(48), and tests the
+paper's claims of Sec. 9 against them, each with a stated tolerance. Writes into ``out``:
+
+    table.csv, table.md   one row per run (Tables 3A-3C as numbers, with relative errors)
+    claims.md             each claim of the paper, holds / does not hold, and the numbers
+    summary.json          the claims and the formula error statistics
+    fig08.png ... fig17.png  Figs. 8-11 (envelopes, spectrograms) and 13-17 (vs alpha)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .cases import ALPHA_GRID, CASES, case
+from .grid import GridRow, run_grid
+from .sweep import run_sweep
+
+#: A parameter "leaves a metric unchanged" when the metric's spread over its values,
+#: (max - min) / mean at each alpha and direction, stays below this.
+UNCHANGED = 0.05
+#: A formula "matches reasonably well" when its largest relative error is below this.
+REASONABLE = 0.10
+
+
+@dataclass(frozen=True)
+class Claim:
+    text: str  # the paper's claim
+    holds: bool
+    evidence: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"claim": self.text, "holds": self.holds, "evidence": self.evidence}
+
+
+def _select(rows: Sequence[GridRow], n: int, **match: Any) -> list[GridRow]:
+    return [r for r in rows if r.case == n and all(getattr(r, k) == v for k, v in match.items())]
+
+
+def _spread(rows: Sequence[GridRow], metric: str) -> float:
+    """Largest relative spread of a metric across the members at one (direction, alpha)."""
+    worst = 0.0
+    for key in {(r.direction, r.alpha) for r in rows}:
+        v = np.array([getattr(r, metric) for r in rows if (r.direction, r.alpha) == key])
+        worst = max(worst, float((v.max() - v.min()) / v.mean()))
+    return worst
+
+
+def _max_abs(values: Sequence[float]) -> float:
+    return float(np.max(np.abs(values)))
+
+
+def evaluate_claims(rows: Sequence[GridRow]) -> list[Claim]:
+    """The claims of Sec. 7 and 9 against the sweeps (tolerances UNCHANGED, REASONABLE)."""
+    c10, c11 = _select(rows, 10), _select(rows, 11)
+    c12_13 = _select(rows, 12) + _select(rows, 13)
+    claims = []
+    falls = []
+    for key in sorted({(r.direction, r.alpha) for r in c10}):
+        e = [r.Emax for r in sorted(c10, key=lambda r: r.Th) if (r.direction, r.alpha) == key]
+        falls.append(all(b < a for a, b in zip(e, e[1:], strict=False)))
+    drop = [1 - r1.Emax / r0.Emax for r0 in c10 if r0.Th == 0
+            for r1 in c10 if r1.Th == 0.1 and (r1.direction, r1.alpha) == (r0.direction, r0.alpha)]
+    claims.append(Claim("More hysteresis Th lowers Emax, for |alpha| up to 0.03, both directions "
+                        "(Case 10, Fig. 13a-b)", all(falls),
+                        f"Emax falls with Th at {sum(falls)} of {len(falls)} (direction, alpha); "
+                        f"Th 0 -> 0.1 lowers it by {min(drop):.1%} to {max(drop):.1%}"))
+    for text, rs, metric in (
+        ("Hysteresis does not change Omega_p significantly (Case 10, Fig. 13c-d)", c10, "Omega_p"),
+        ("Preload Tp changes neither Emax (Case 11, Fig. 14) ...", c11, "Emax"),
+        ("... nor Omega_p (Case 11, Fig. 14)", c11, "Omega_p"),
+        ("The stiffness ratio eta does not affect Emax (Cases 12-13, Fig. 15a-b)", c12_13, "Emax"),
+    ):
+        s = _spread(rs, metric)
+        claims.append(Claim(text, s < UNCHANGED, f"largest spread of {metric} across the members "
+                            f"at one (direction, alpha): {s:.1%} (tolerance {UNCHANGED:.0%})"))
+    s_eta, s_th = _spread(c12_13, "Omega_p"), _spread(c10, "Omega_p")
+    claims.append(Claim("eta has a dominant effect on Omega_p (Cases 12-13, Fig. 15c-d)",
+                        s_eta > 2 * max(s_th, _spread(c11, "Omega_p")),
+                        f"spread of Omega_p across eta {s_eta:.1%}, across Th {s_th:.1%}"))
+    f16 = [r for r in c10 if r.Th > 0]
+    e46 = _max_abs([r.Emax_error for r in f16])
+    claims.append(Claim("Eq. (46) approximates Emax reasonably well for |alpha| <= 0.03, both "
+                        "directions (Case 10, Th = 0.05, 0.1, Fig. 16)", e46 < REASONABLE,
+                        f"largest |error| {e46:.1%}; errors from {min(r.Emax_error for r in f16):+.1%}"
+                        f" to {max(r.Emax_error for r in f16):+.1%} (tolerance {REASONABLE:.0%})"))
+    f17 = [r for r in c12_13 if r.eta < 1]
+    for grouping, attr in (("outside", "Omega_p_error"), ("inside", "Omega_p_error_inside")):
+        err = [getattr(r, attr) for r in f17]
+        claims.append(Claim(f"Eqs. (47)-(48) ({grouping} grouping) match Omega_p closely "
+                            "(Cases 12 up, 13 down, eta = 0.1, 0.3, 0.5, Fig. 17)",
+                            _max_abs(err) < REASONABLE,
+                            f"largest |error| {_max_abs(err):.1%}, median |error| "
+                            f"{float(np.median(np.abs(err))):.1%} over all {len(err)} runs of "
+                            "Cases 12-13 with eta < 1, both directions"))
+    return claims
+
+
+def grouping_evidence(rows: Sequence[GridRow]) -> dict[str, Any]:
+    """Mean and median |error| of both groupings of Eqs. (47)-(48), per direction, eta < 1."""
+    out: dict[str, Any] = {}
+    for direction in ("up", "down"):
+        rs = [r for r in rows if r.case in (12, 13) and r.eta < 1 and r.direction == direction]
+        for grouping, attr in (("outside", "Omega_p_error"), ("inside", "Omega_p_error_inside")):
+            err = np.abs([getattr(r, attr) for r in rs])
+            out[f"{direction}_{grouping}"] = {"mean_abs_error": float(err.mean()),
+                                              "median_abs_error": float(np.median(err)),
+                                              "runs": len(rs)}
+    return out
+
+
+def _write_tables(rows: Sequence[GridRow], out: Path) -> None:
+    data = [r.to_json() for r in rows]
+    with (out / "table.csv").open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(data[0]))
+        w.writeheader()
+        w.writerows(data)
+    head = ("| case | dir | eta | Tp | Th | zeta | alpha | Emax | Eq. 46 | err | Omega_p | "
+            "Eq. 47/48 | err | inside | err |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        lines.append(f"| {r.case} | {r.direction} | {r.eta:g} | {r.Tp:g} | {r.Th:g} | {r.zeta:g} "
+                     f"| {r.alpha:+g} | {r.Emax:.4f} | {r.Emax_formula:.4f} | {r.Emax_error:+.1%} "
+                     f"| {r.Omega_p:.4f} | {r.Omega_p_formula:.4f} | {r.Omega_p_error:+.1%} "
+                     f"| {r.Omega_p_formula_inside:.4f} | {r.Omega_p_error_inside:+.1%} |")
+    (out / "table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _series(rows: Sequence[GridRow], n: int, direction: str, member: str, metric: str,
+            formula: str | None) -> dict[str, tuple[list, list, list]]:
+    series: dict[str, tuple[list, list, list]] = {}
+    for value in sorted({getattr(r, member) for r in _select(rows, n, direction=direction)}):
+        rs = sorted(_select(rows, n, direction=direction, **{member: value}),
+                    key=lambda r: abs(r.alpha))
+        series[f"{member} = {value:g}"] = ([abs(r.alpha) for r in rs], [getattr(r, metric) for r in rs],
+                                           [getattr(r, formula) for r in rs] if formula else [])
+    return series
+
+
+def _figures(rows: Sequence[GridRow], out: Path) -> list[Path]:
+    from . import sweep_plots as sp
+
+    def runs(n: int, **change: float) -> list[tuple[str, Any]]:
+        res = []
+        for c in case(n, "both"):
+            p = replace(c.params, **{k: v for k, v in change.items() if k != "alpha"})
+            a = change.get("alpha", abs(c.alpha)) * (1 if c.alpha > 0 else -1)
+            label = ", ".join(f"{k} {v:g}" for k, v in change.items())
+            res.append((f"Case {n} {c.direction}" + (f" ({label})" if label else ""),
+                        run_sweep(p, a)))
+        return res
+
+    c1, c2 = runs(1), runs(2)
+    paths = [sp.plot_envelopes([("run-up", [c1[0], c2[0]]), ("run-down", [c1[1], c2[1]])],
+                               out / "fig08.png"),
+             sp.plot_spectrograms([c1[0], c2[0], c1[1], c2[1]], out / "fig09.png"),
+             sp.plot_spectrograms(runs(1, alpha=0.005) + runs(1, zeta=0.075), out / "fig10.png"),
+             sp.plot_spectrograms(runs(3) + runs(4) + runs(5), out / "fig11.png")]
+    # figure: (cases, varied member, metrics, formula column or None)
+    figs = {13: ((10,), "Th", ("Emax", "Omega_p"), None),
+            14: ((11,), "Tp", ("Emax", "Omega_p"), None),
+            15: ((12, 13), "eta", ("Emax", "Omega_p"), None),
+            16: ((10,), "Th", ("Emax",), "Emax_formula"),
+            17: ((12, 13), "eta", ("Omega_p",), "Omega_p_formula")}
+    for fig, (ns, member, metrics, formula) in figs.items():
+        panels = []
+        for direction in ("up", "down"):
+            for n in ns:
+                for metric in metrics:
+                    panels.append((f"Case {n}, run-{direction}: {metric}", metric,
+                                   _series(rows, n, direction, member, metric, formula)))
+        paths.append(sp.plot_metric_vs_alpha(panels, out / f"fig{fig}.png"))
+    return paths
+
+
+def reproduce(out: Path, progress: Callable[[float, float], None] | None = None) -> dict[str, Any]:
+    """Run everything, write the files (see module doc); returns the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(n, c) for n in CASES for c in case(n, "both")]
+    rows = run_grid(jobs, progress)
+    _write_tables(rows, out)
+    claims = evaluate_claims(rows)
+    figures = _figures(rows, out)
+    lines = ["# The paper's SDOF claims against our sweeps", "",
+             f"'Unchanged': spread below {UNCHANGED:.0%}; 'reasonably well': |error| below "
+             f"{REASONABLE:.0%}. Sweeps 0.25 <-> 1.8, |alpha| in {list(ALPHA_GRID)}.", ""]
+    lines += [f"- **{'holds' if c.holds else 'does NOT hold'}**: {c.text}. {c.evidence}."
+              for c in claims]
+    (out / "claims.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    summary = {"runs": len(rows), "claims": [c.to_json() for c in claims],
+               "grouping_47_48": grouping_evidence(rows),
+               "files": sorted(p.name for p in [*figures, out / "table.csv", out / "table.md",
+                                                out / "claims.md"])}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return summary
