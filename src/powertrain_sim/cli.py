@@ -258,6 +258,95 @@ def cmd_demo(args: argparse.Namespace) -> None:
     run_demo(out_dir=args.out, rate=args.rate, bag=args.bag)
 
 
+_SDOF_FLAGS = ("eta", "tp", "th", "gamma_a", "zeta", "alpha")
+
+
+def _sdof_runs(args: argparse.Namespace) -> list[tuple[Any, float]]:
+    """(SdofParams, signed alpha) of every run the sdof flags ask for."""
+    from .models.sdof import SdofParams
+    from .study.cases import case
+
+    given = [f"--{k.replace('_', '-')}" for k in _SDOF_FLAGS if getattr(args, k) is not None]
+    if args.case is not None:
+        if given:
+            raise UsageError(f"--case {args.case} takes Table 3's values; drop {given[0]}")
+        return [(c.params, c.alpha) for c in case(args.case, args.direction)]
+    try:
+        p = SdofParams(eta=1.0 if args.eta is None else args.eta, Tp=args.tp or 0.0,
+                       Th=args.th or 0.0, gamma_a=0.2 if args.gamma_a is None else args.gamma_a,
+                       zeta=0.015 if args.zeta is None else args.zeta)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    alpha = 0.001 if args.alpha is None else args.alpha
+    signs = {None: (1.0,), "up": (1.0,), "down": (-1.0,), "both": (1.0, -1.0)}[args.direction]
+    return [(p, s * alpha) for s in signs]
+
+
+def cmd_sdof(args: argparse.Namespace) -> None:
+    from .study.formulas import formulas_json
+    from .study.sweep import run_sweep
+
+    if args.from_config is not None:
+        return _sdof_bridge(args)
+    if args.order is not None or args.rpm_per_s is not None:
+        raise UsageError("--order and --rpm-per-s need --from-config")
+    out = []
+    for i, (p, alpha) in enumerate(_sdof_runs(args)):
+        r = run_sweep(p, alpha, args.omega_start, args.omega_end)
+        out.append({**r.to_json(), "formula": formulas_json(p, alpha)})
+        if args.plot is not None:
+            from .study.sweep_plots import plot_envelopes, plot_spectrograms
+
+            name = f"sdof_{i:02d}_{r.direction}"
+            plot_spectrograms([(name, r)], args.plot / f"{name}_spectrogram.png", cols=1)
+            plot_envelopes([(name, [(name, r)])], args.plot / f"{name}_envelope.png")
+    if args.json:
+        _emit(out[0] if len(out) == 1 else out)
+        return
+    for o in out:
+        f = o["formula"]
+        print(f"eta {o['eta']:g} Tp {o['Tp']:g} Th {o['Th']:g} zeta {o['zeta']:g} "
+              f"alpha {o['alpha']:+g}: Emax {o['Emax']:.4f} (Eq. 46: {f['Emax']:.4f}), "
+              f"Omega_p {o['Omega_p']:.4f} (Eq. {47 if o['alpha'] > 0 else 48}: {f['Omega_p']:.4f})")
+
+
+def _sdof_bridge(args: argparse.Namespace) -> None:
+    from .study.bridge import bridge
+
+    if args.case is not None or any(getattr(args, k) is not None for k in _SDOF_FLAGS):
+        raise UsageError("--from-config maps the vehicle to eta, Tp, Th, zeta, alpha: "
+                         "drop --case and the SDOF parameters")
+    if args.rpm_per_s is None:
+        raise UsageError("--from-config needs --rpm-per-s (> 0 run-up, < 0 run-down)")
+    res = bridge(load_params(args.from_config), args.order or 2, args.rpm_per_s, args.ripple_rpm)
+    out = res.to_json()
+    if args.json:
+        _emit(out)
+        return
+    s = out["sdof"]
+    print(f"SDOF: eta {s['eta']:.4g} Tp {s['Tp']:.4g} Th {s['Th']:.4g} gamma_a {s['gamma_a']:.4g} "
+          f"zeta {s['zeta']:.4g} alpha {s['alpha']:+.4g} (vehicle theta_m {s['theta_m_vehicle']:.3f})")
+    for key in ("formula", "sdof_sweep", "twodof"):
+        o = out[key]
+        print(f"{key:11s} Emax {o['Emax_rad']:.4f} rad, amplitude {o['amplitude_rad']:.4f} rad, "
+              f"at {o['peak_rpm']:.0f} rpm")
+
+
+def cmd_paper(args: argparse.Namespace) -> None:
+    from .offline import progress_bar
+    from .study.reproduce import reproduce
+
+    progress = progress_bar if sys.stderr.isatty() and not args.json else None
+    summary = reproduce(args.out, progress)
+    if progress is not None:
+        sys.stderr.write("\n")
+    if args.json:
+        _emit(summary)
+        return
+    print((args.out / "claims.md").read_text(encoding="utf-8"), end="")
+    print(f"{summary['runs']} sweeps; written to {args.out}: {', '.join(summary['files'])}")
+
+
 # --- parser -------------------------------------------------------------------------------
 
 def _window(text: str) -> float:
@@ -357,6 +446,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_estimate)
+
+    p = sub.add_parser("sdof", help="sweep the dimensionless SDOF clutch model: Emax, Omega_p")
+    p.add_argument("--case", type=int, help="Table 3 case (10-13: every member, every alpha)")
+    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
+    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
+    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
+    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
+    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+    p.add_argument("--alpha", type=_positive, help="|sweep rate| (default 0.001)")
+    p.add_argument("--direction", choices=("up", "down", "both"),
+                   help="run-up, run-down or both (default: up; with --case the paper's)")
+    p.add_argument("--omega-start", type=_positive, help="default 0.25 up, 1.8 down")
+    p.add_argument("--omega-end", type=_positive, help="default 1.8 up, 0.25 down")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="write spectrogram and envelope PNGs")
+    p.add_argument("--from-config", type=Path, metavar="YAML",
+                   help="map a vehicle parameter set to the SDOF; compare with the 2DOF model")
+    p.add_argument("--order", type=int, choices=(2, 4, 6), help="--from-config: engine order (2)")
+    p.add_argument("--rpm-per-s", type=_window, help="--from-config: ramp rate (< 0: run-down)")
+    p.add_argument("--ripple-rpm", type=_positive, default=40.0,
+                   help="--from-config: speed ripple at 750 rpm (falls as 1/speed)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sdof)
+
+    p = sub.add_parser("paper", help="reproduce the SDOF study: Tables 3A-3C, Figs. 8-11, 13-17")
+    p.add_argument("--out", type=Path, required=True, help="directory for tables and figures")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
                        add_help=False)

@@ -20,6 +20,7 @@ Choices where the SDOF is narrower than the vehicle (stated, not hidden):
 - the SDOF sits at theta_m = 1 (gamma_m = eta, the paper's choice); the vehicle's mean
   damper angle under its mean load T_D + I wbar' is reported beside it
   (``theta_m_vehicle``), and where it is far from 1 the SDOF does not represent the vehicle;
+- the smoothing scales map like the angle and speed (the same law, not a new one);
 - ``ramp_trace`` makes A n wbar constant (ripple ~ 1 / speed), so gamma_a is constant as in
   Eq. (20).
 """
@@ -86,7 +87,8 @@ def to_sdof(v: DrivelineParams, order: int, rpm_per_s: float,
     scale = inertia * phi * w1**2
     accel_ripple = ripple_rpm * RPM * REF_RPM * RPM * order  # A n wbar, constant (1/speed ripple)
     p = SdofParams(eta=v.K_I / v.K_II_d, Tp=v.Tp / scale, Th=0.5 * (v.H_I + v.H_II_d) / scale,
-                   gamma_a=accel_ripple / (phi * w1**2), zeta=v.C01 / (2.0 * inertia * w1))
+                   gamma_a=accel_ripple / (phi * w1**2), zeta=v.C01 / (2.0 * inertia * w1),
+                   eps_theta=v.eps_theta01 / phi, eps_dtheta=v.eps_dtheta01 / (phi * w1))
     mean_load = v.T_D_reduced + inertia * rpm_per_s * RPM
     return VehicleSdof(p, order * rpm_per_s * RPM / w1**2, w1, phi, inertia, order,
                        damper_angle(v, mean_load) / phi)

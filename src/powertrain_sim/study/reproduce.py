@@ -16,6 +16,7 @@ import csv
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +68,7 @@ def evaluate_claims(rows: Sequence[GridRow]) -> list[Claim]:
     falls = []
     for key in sorted({(r.direction, r.alpha) for r in c10}):
         e = [r.Emax for r in sorted(c10, key=lambda r: r.Th) if (r.direction, r.alpha) == key]
-        falls.append(all(b < a for a, b in zip(e, e[1:], strict=False)))
+        falls.append(all(b < a for a, b in pairwise(e)))
     drop = [1 - r1.Emax / r0.Emax for r0 in c10 if r0.Th == 0
             for r1 in c10 if r1.Th == 0.1 and (r1.direction, r1.alpha) == (r0.direction, r0.alpha)]
     claims.append(Claim("More hysteresis Th lowers Emax, for |alpha| up to 0.03, both directions "

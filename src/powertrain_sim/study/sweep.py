@@ -104,6 +104,43 @@ def default_ends(alpha: float) -> tuple[float, float]:
     return (OMEGA_LOW, OMEGA_HIGH) if alpha > 0 else (OMEGA_HIGH, OMEGA_LOW)
 
 
+def _segment(x: np.ndarray, pv: np.ndarray, h: float, every: int, psi0: float, omega: float,
+             rate: float, duration: float) -> tuple[np.ndarray, float]:
+    """Advance x over ``duration``; the step shrinks (< 1 %) to end exactly on it."""
+    n = math.ceil(duration / (h * every)) * every
+    out = np.empty(n // every)
+    return out, _integrate(x, pv, psi0, omega, rate, duration / n, n, every, out)
+
+
+def _settle_periods(p: SdofParams, omega: float, settle_time: float | None) -> int:
+    """Whole periods of the lead-in: 14 / max(zeta, 0.01) by default, >= LEAD_PERIODS."""
+    if settle_time is None:
+        settle_time = 14.0 / max(p.zeta, 0.01)
+    return max(LEAD_PERIODS, math.ceil(settle_time * omega / (2.0 * math.pi)))
+
+
+def _check_step(h: float, record_every: int) -> None:
+    if not (h > 0 and record_every >= 1):
+        raise ValueError("h must be > 0 and record_every >= 1")
+
+
+def steady_state(p: SdofParams, omega: float, periods: int = 1, *, h: float | None = None,
+                 settle_time: float | None = None,
+                 record_every: int = RECORD_EVERY) -> tuple[np.ndarray, np.ndarray]:
+    """Settled response at the constant frequency omega: (t, theta) over the last ``periods``
+    periods (t from the end of the settling, excitation gamma_a sin(omega t) from t = 0)."""
+    if not (omega > 0 and math.isfinite(omega)):
+        raise ValueError(f"omega = {omega}: must be finite and > 0")
+    h = min(H_MAX, 2.0 * math.pi / (STEPS_PER_PERIOD * omega)) if h is None else h
+    _check_step(h, record_every)
+    x = np.array([p.theta_m, 0.0])
+    period = 2.0 * math.pi / omega
+    _segment(x, p.vector(), h, record_every, 0.0, omega, 0.0,
+             _settle_periods(p, omega, settle_time) * period)
+    theta, _ = _segment(x, p.vector(), h, record_every, 0.0, omega, 0.0, periods * period)
+    return np.linspace(0.0, periods * period, theta.size + 1)[1:], theta
+
+
 def run_sweep(p: SdofParams, alpha: float, omega_start: float | None = None,
               omega_end: float | None = None, *, h: float | None = None,
               settle_time: float | None = None, record_every: int = RECORD_EVERY) -> SweepResult:
@@ -125,26 +162,15 @@ def run_sweep(p: SdofParams, alpha: float, omega_start: float | None = None,
                          "(run-up needs omega_end > omega_start, run-down the reverse)")
     if h is None:
         h = min(H_MAX, 2.0 * math.pi / (STEPS_PER_PERIOD * max(w0, w1)))
-    if not (h > 0 and record_every >= 1):
-        raise ValueError("h must be > 0 and record_every >= 1")
-    if settle_time is None:
-        settle_time = 14.0 / max(p.zeta, 0.01)
+    _check_step(h, record_every)
     pv = p.vector()
     x = np.array([p.theta_m, 0.0])
-
-    def segment(psi0: float, omega: float, rate: float, duration: float) -> tuple[np.ndarray, float]:
-        # the step shrinks (by < 1 %) to end the segment exactly on its duration
-        n = math.ceil(duration / (h * record_every)) * record_every
-        out = np.empty(n // record_every)
-        return out, _integrate(x, pv, psi0, omega, rate, duration / n, n, record_every, out)
-
     # settle for whole periods, so that the sweep starts at phase 0 (mod 2 pi)
-    period0, period1 = 2.0 * math.pi / w0, 2.0 * math.pi / w1
-    n_settle = max(LEAD_PERIODS, math.ceil(settle_time / period0))
-    lead, _ = segment(0.0, w0, 0.0, n_settle * period0)
+    n_settle = _settle_periods(p, w0, settle_time)
+    lead, _ = _segment(x, pv, h, record_every, 0.0, w0, 0.0, n_settle * 2.0 * math.pi / w0)
     sweep_time = (w1 - w0) / alpha
-    theta, psi = segment(0.0, w0, alpha, sweep_time)
-    pad, _ = segment(psi, w1, 0.0, PAD_PERIODS * period1)
+    theta, psi = _segment(x, pv, h, record_every, 0.0, w0, alpha, sweep_time)
+    pad, _ = _segment(x, pv, h, record_every, psi, w1, 0.0, PAD_PERIODS * 2.0 * math.pi / w1)
 
     n_lead = min(lead.size, math.ceil(lead.size * LEAD_PERIODS / n_settle))
     full = np.concatenate([lead[lead.size - n_lead:], theta, pad]) - p.theta_m

@@ -12,12 +12,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.signal import ShortTimeFFT  # noqa: E402
-from scipy.signal.windows import gaussian  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy.signal import ShortTimeFFT
+from scipy.signal.windows import gaussian
 
-from .sweep import SweepResult  # noqa: E402
+from .sweep import SweepResult
 
 OMEGA_MAX_PLOT = 4.0  # response frequencies shown (rad per unit time; omega1 = 1)
 
