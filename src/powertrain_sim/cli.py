@@ -347,6 +347,61 @@ def cmd_paper(args: argparse.Namespace) -> None:
     print(f"{summary['runs']} sweeps; written to {args.out}: {', '.join(summary['files'])}")
 
 
+def cmd_hbm(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from .study.cases import case
+    from .study.hbm import HbmOptions, harmonic_balance
+
+    if args.fig12 is not None:
+        return _hbm_fig12(args)
+    if args.steps is not None and args.omega_range is None:
+        raise UsageError("--steps goes with --omega-range A B")
+    if args.omega is not None:
+        omegas = [args.omega]
+    else:
+        lo, hi = args.omega_range or (0.25, 1.8)
+        if args.steps is not None and args.steps < 2:
+            raise UsageError(f"--steps {args.steps}: must be >= 2")
+        omegas = np.linspace(lo, hi, args.steps or 32)
+    n_max = args.n_max
+    if n_max is None:
+        n_max = (case(args.case)[0].n_max if args.case is not None else None) or 8
+    options = HbmOptions(n_max=n_max, n_points=args.points, eps_theta=args.eps, eps_dtheta=args.eps)
+    runs = dict.fromkeys((p, "up" if a > 0 else "down") for p, a in _sdof_runs(args))  # alpha unused
+    out = [harmonic_balance(p, omegas, options, d).to_json() for p, d in runs]
+    if args.json:
+        _emit(out[0] if len(out) == 1 else out)
+        return
+    for o in out:
+        print(f"eta {o['eta']:g} Tp {o['Tp']:g} Th {o['Th']:g} zeta {o['zeta']:g} n_max {o['n_max']} "
+              f"({o['direction']}); folds at Omega " + ", ".join(f"{f['Omega']:.4f}" for f in o["folds"]))
+        print(f"{'Omega':>8s} {'E (45)':>9s} {'mean':>9s}  amplitudes n = 1, 2, 3")
+        for q in o["points"]:
+            print(f"{q['Omega']:8.4f} {q['E']:9.5f} {q['mean']:9.5f}  "
+                  + " ".join(f"{a:8.5f}" for a in q["amplitudes"][:3]))
+
+
+def _hbm_fig12(args: argparse.Namespace) -> None:
+    from .study.hbm_plots import fig12
+    from .study.hbm_sweep import compare_cases
+
+    if args.case is not None or args.omega is not None or args.omega_range is not None or any(
+            getattr(args, k) is not None for k in _SDOF_FLAGS):
+        raise UsageError("--fig12 runs Cases 6-9 as Table 3 has them: drop the other options")
+    runs = compare_cases(progress=sys.stderr.isatty() and not args.json)
+    path = fig12(args.fig12, runs)
+    if args.json:
+        _emit([r.to_json() for r in runs])
+        return
+    for r in runs:
+        print(f"Case {r.case} run-{r.direction:4s} Emax sweep {r.Emax_sweep:.3f} at {r.Omega_p_sweep:.3f}, "
+              f"HBM (45) {r.Emax_eq45:.3f} at {r.Omega_p_eq45:.3f}, HBM Hilbert {r.Emax_hbm_hilbert:.3f} "
+              f"at {r.Omega_p_hbm_hilbert:.3f}; max|dE|/Emax {r.max_rel_diff_eq45:.3f} (45), "
+              f"{r.max_rel_diff_hilbert:.3f} (Hilbert)")
+    print(f"written {path}")
+
+
 # --- parser -------------------------------------------------------------------------------
 
 def _window(text: str) -> float:
@@ -473,6 +528,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="directory for tables and figures")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("hbm", help="harmonic balance of the SDOF clutch model (Eqs. 24-45)")
+    p.add_argument("--case", type=int, help="Table 3 case (6-9: the paper's HBM cases)")
+    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
+    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
+    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
+    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
+    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+    p.add_argument("--n-max", type=int, help="harmonics besides the mean (default: the case's, else 8)")
+    p.add_argument("--points", type=int, default=8192, help="collocation points per period (N)")
+    p.add_argument("--eps", type=_window, default=0.005,
+                   help="smoothing half-scale of the preload step and friction sign")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--omega", type=_positive, help="one frequency (from the settled response)")
+    g.add_argument("--omega-range", type=_positive, nargs=2, metavar=("A", "B"),
+                   help="continuation over A..B (default 0.25 1.8)")
+    p.add_argument("--steps", type=int, help="--omega-range: frequencies printed (default 32)")
+    p.add_argument("--direction", choices=("up", "down", "both"),
+                   help="which sweep path to read past folds (default: up; with --case the paper's)")
+    p.add_argument("--fig12", type=Path, metavar="DIR",
+                   help="instead: HBM vs the slow sweep for Cases 6-9, DIR/fig12.png and the agreement")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_hbm, alpha=None)
 
     p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
                        add_help=False)

@@ -49,7 +49,11 @@ from ..models.sdof import SdofParams, restoring, restoring_slopes, rhs
 
 
 class HbmError(ValueError):
-    """Newton or the continuation did not converge."""
+    """Newton or the continuation did not converge (at frequency ``omega``)."""
+
+    def __init__(self, message: str, omega: float) -> None:
+        super().__init__(message)
+        self.omega = omega
 
 
 @dataclass(frozen=True)
@@ -264,7 +268,8 @@ def newton(bal: Balance, omega: float, guess: np.ndarray | None = None) -> np.nd
         coef, r = trial, r_trial
     if np.max(np.abs(r)) < opts.tol:
         return coef
-    raise HbmError(f"Newton did not converge at Omega = {omega:g} (max|R| = {np.max(np.abs(r)):.2e})")
+    raise HbmError(f"Newton did not converge at Omega = {omega:g} (max|R| = {np.max(np.abs(r)):.2e})",
+                   omega)
 
 
 def solve(params: SdofParams, omega: float, options: HbmOptions = HbmOptions(),
@@ -316,7 +321,8 @@ def continuation(params: SdofParams, omega_start: float, omega_end: float,
     ds = opts.ds
     while sense * (y[-1] - omega_end) < 0:
         if len(points) >= max_points:
-            raise HbmError(f"continuation: {max_points} points without reaching {omega_end:g}")
+            raise HbmError(f"continuation: {max_points} points without reaching {omega_end:g}",
+                           float(y[-1]))
         pred = y + ds * t
         z, ok, iters = pred.copy(), False, 0
         for iters in range(1, 16):  # noqa: B007 (iters read after the loop)
@@ -331,7 +337,7 @@ def continuation(params: SdofParams, omega_start: float, omega_end: float,
         if not ok:
             ds *= 0.5
             if ds < 1e-9:
-                raise HbmError(f"continuation stalled at Omega = {y[-1]:g}")
+                raise HbmError(f"continuation stalled at Omega = {y[-1]:g}", float(y[-1]))
             continue
         t_new = _tangent(jac, d_omega, t)
         y, t = z, t_new
@@ -387,6 +393,8 @@ def harmonic_balance(params: SdofParams, omegas: np.ndarray, options: HbmOptions
     """The ``hbm`` command: one W solved from the linear guess, or a branch traced over the
     range of ``omegas`` and read off along the sweep path of ``direction``."""
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    if not (omegas.size and np.all(np.isfinite(omegas)) and np.all(omegas > 0)):
+        raise ValueError(f"Omega {omegas.tolist()}: frequencies must be finite and > 0")
     if omegas.size == 1:
         return HbmResult(params, options, direction, (solve(params, float(omegas[0]), options),), ())
     lo, hi = float(omegas.min()), float(omegas.max())

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
 from .cases import SweepCase, case
 from .hbm import Fold, HbmOptions, continuation, on_sweep_path
 from .sweep import run_sweep
