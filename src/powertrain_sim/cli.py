@@ -374,8 +374,9 @@ def cmd_hbm(args: argparse.Namespace) -> None:
         _emit(out[0] if len(out) == 1 else out)
         return
     for o in out:
+        folds = ", ".join(f"{f['Omega']:.4f}" for f in o["folds"]) or "none"
         print(f"eta {o['eta']:g} Tp {o['Tp']:g} Th {o['Th']:g} zeta {o['zeta']:g} n_max {o['n_max']} "
-              f"({o['direction']}); folds at Omega " + ", ".join(f"{f['Omega']:.4f}" for f in o["folds"]))
+              f"({o['direction']}); folds at Omega: {folds}")
         print(f"{'Omega':>8s} {'E (45)':>9s} {'mean':>9s}  amplitudes n = 1, 2, 3")
         for q in o["points"]:
             print(f"{q['Omega']:8.4f} {q['E']:9.5f} {q['mean']:9.5f}  "
@@ -398,7 +399,7 @@ def _hbm_fig12(args: argparse.Namespace) -> None:
         print(f"Case {r.case} run-{r.direction:4s} Emax sweep {r.Emax_sweep:.3f} at {r.Omega_p_sweep:.3f}, "
               f"HBM (45) {r.Emax_eq45:.3f} at {r.Omega_p_eq45:.3f}, HBM Hilbert {r.Emax_hbm_hilbert:.3f} "
               f"at {r.Omega_p_hbm_hilbert:.3f}; max|dE|/Emax {r.max_rel_diff_eq45:.3f} (45), "
-              f"{r.max_rel_diff_hilbert:.3f} (Hilbert)")
+              f"{r.max_rel_diff_hilbert:.3f} (Hilbert, rms {r.rms_rel_diff_hilbert:.3f})")
     print(f"written {path}")
 
 

@@ -12,8 +12,8 @@ sweep's Hilbert envelope E_sweep(t) = theta_m + |H[theta - theta_m]|:
   differs from a Hilbert envelope about theta_m wherever the mean Theta0 drifts from theta_m
   (the asymmetric stiffness of Cases 6-7) or several harmonics beat; E_H does not.
 
-Reported: max over the sweep of |E_hbm - E_sweep| / max E_sweep and the peaks Emax, Omega_p
-of each. The sweep rate can be overridden to show that the gap closes as alpha -> 0.
+Reported: max (and, for E_H, rms) over the sweep of |E_hbm - E_sweep| / max E_sweep and the
+peaks Emax, Omega_p of each. The sweep rate can be overridden to show that the gap closes as alpha -> 0.
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ class SweepAgreement:
     Omega_p_hbm_hilbert: float
     max_rel_diff_eq45: float  # max |E45 - E_sweep| / Emax_sweep
     max_rel_diff_hilbert: float  # max |E_hbm_hilbert - E_sweep| / Emax_sweep
+    rms_rel_diff_hilbert: float  # rms of the same over the sweep (a jump weighs little)
     folds: tuple[Fold, ...]
     omega: np.ndarray  # Omega(t) of the sweep samples
     E_sweep: np.ndarray
@@ -66,6 +67,7 @@ class SweepAgreement:
                 "Omega_p_hbm_hilbert": self.Omega_p_hbm_hilbert,
                 "max_rel_diff_eq45": self.max_rel_diff_eq45,
                 "max_rel_diff_hilbert": self.max_rel_diff_hilbert,
+                "rms_rel_diff_hilbert": self.rms_rel_diff_hilbert,
                 "folds": [f.to_json() for f in self.folds]}
 
 
@@ -106,6 +108,7 @@ def compare(run: SweepCase, case_number: int, options: HbmOptions | None = None,
         Emax_hbm_hilbert=float(e_hil[kh]), Omega_p_hbm_hilbert=float(w[kh]),
         max_rel_diff_eq45=float(np.max(np.abs(e45 - e_sw)) / sweep.Emax),
         max_rel_diff_hilbert=float(np.max(np.abs(e_hil - e_sw)) / sweep.Emax),
+        rms_rel_diff_hilbert=float(np.sqrt(np.mean((e_hil - e_sw) ** 2)) / sweep.Emax),
         folds=branch.folds, omega=w, E_sweep=e_sw, E_eq45=e45, E_hbm_hilbert=e_hil,
         branch_omega=branch.omega, branch_E=branch.envelope)
 
