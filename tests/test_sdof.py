@@ -84,7 +84,7 @@ def test_sweep_integrator_matches_solve_ivp_with_all_nonlinearities() -> None:
 def test_linear_sweep_matches_the_duhamel_integral() -> None:
     """eta = 1, no preload/hysteresis: theta - 1 is the impulse response convolved with the
     chirp, lead-in included (the run starts at rest in the static equilibrium)."""
-    zeta, ga, w0, w1, alpha = 0.03, 0.2, 0.25, 1.8, 0.01
+    zeta, ga, w0, alpha = 0.03, 0.2, 0.25, 0.01
     p = SdofParams(eta=1.0, zeta=zeta, gamma_a=ga)
     n_lead = 60
     r = run_sweep(p, alpha, settle_time=(n_lead - 0.5) * 2.0 * math.pi / w0)

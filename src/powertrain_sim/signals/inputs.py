@@ -16,7 +16,8 @@ Start-up (defaults): starter engages 0 -> 250 rpm in 0.05 s, cranks at 250 rpm u
 0.23 s, runs up to 1600 rpm at 1.0 s (order 2 crosses the 12 Hz clutch mode at 360 rpm,
 near 0.4 s), flares at 1600 rpm until 1.5 s, then settles exponentially (tau 0.5 s) to a
 750 rpm idle (order 4 nears the 52 Hz mode from 3 s on). Shut-down: idle, ignition off at
-0.5 s, run-down to rest over 1.2 s with compression pulses.
+0.5 s, run-down to rest over 1.2 s with compression pulses. ``ramp_trace``: a constant-rate
+run-up or run-down with one order's ripple, for the SDOF bridge (study/bridge.py).
 """
 
 from __future__ import annotations
