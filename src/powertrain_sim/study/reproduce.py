@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from itertools import pairwise
@@ -24,7 +25,8 @@ import numpy as np
 
 from .cases import ALPHA_GRID, CASES, case
 from .grid import GridRow, run_grid
-from .sweep import run_sweep
+from .spectra import harmonic_ratio, window_span
+from .sweep import SweepResult, run_sweep
 
 #: A parameter "leaves a metric unchanged" when the metric's spread over its values,
 #: (max - min) / mean at each alpha and direction, stays below this.
@@ -147,25 +149,63 @@ def _series(rows: Sequence[GridRow], n: int, direction: str, member: str, metric
     return series
 
 
-def _figures(rows: Sequence[GridRow], out: Path) -> list[Path]:
-    from . import sweep_plots as sp
+Labelled = list[tuple[str, SweepResult]]
 
-    def runs(n: int, **change: float) -> list[tuple[str, Any]]:
+
+def spectrum_runs() -> dict[str, Labelled]:
+    """The runs of Figs. 8-11, (label, result) for up and down: Cases 1-5 at |alpha| = 0.001,
+    Case 1 also at |alpha| = 0.005 and at zeta = 0.075."""
+
+    def runs(n: int, **change: float) -> Labelled:
         res = []
         for c in case(n, "both"):
             p = replace(c.params, **{k: v for k, v in change.items() if k != "alpha"})
-            a = change.get("alpha", abs(c.alpha)) * (1 if c.alpha > 0 else -1)
+            a = math.copysign(change.get("alpha", abs(c.alpha)), c.alpha)
             label = ", ".join(f"{k} {v:g}" for k, v in change.items())
             res.append((f"Case {n} {c.direction}" + (f" ({label})" if label else ""),
                         run_sweep(p, a)))
         return res
 
-    c1, c2 = runs(1), runs(2)
+    return {"1": runs(1), "2": runs(2), "1 fast": runs(1, alpha=0.005),
+            "1 damped": runs(1, zeta=0.075), "3": runs(3), "4": runs(4), "5": runs(5)}
+
+
+def spectral_claims(runs: dict[str, Labelled]) -> list[Claim]:
+    """Sec. 7's claims on harmonics, measured by ``spectra.harmonic_ratio`` (orders 1/3, 1/2,
+    2, 3, 4 against 1) with one window length for every run compared."""
+    span = window_span(0.005)
+
+    def ratio(key: str) -> list[float]:
+        return [harmonic_ratio(r, span) for _, r in runs[key]]
+
+    lin, slow, fast = ratio("2"), ratio("1"), ratio("1 fast")
+    stiff, pre, hyst = ratio("3"), ratio("4"), ratio("5")
+
+    def show(name: str, v: list[float]) -> str:
+        return f"{name} {v[0]:.4f} up / {v[1]:.4f} down"
+
+    return [
+        Claim("The linear system responds at the primary order only (Case 2, Fig. 9b, d)",
+              max(lin) < 0.01, show("harmonic ratio", lin) + " (tolerance 0.01)"),
+        Claim("A faster sweep suppresses the super- and sub-harmonics (Case 1, |alpha| 0.001 -> "
+              "0.005, Figs. 9-10)", all(f < s for f, s in zip(fast, slow, strict=True)),
+              show("harmonic ratio at 0.001:", slow) + "; " + show("at 0.005:", fast)),
+        Claim("The piecewise stiffness makes most of the harmonics; preload and hysteresis only "
+              "minor super-harmonics (Cases 3-5, Fig. 11)",
+              min(stiff) > 10 * max(pre + hyst),
+              "; ".join(show(f"Case {n}", v) for n, v in (("3", stiff), ("4", pre), ("5", hyst)))),
+    ]
+
+
+def _figures(rows: Sequence[GridRow], runs: dict[str, Labelled], out: Path) -> list[Path]:
+    from . import sweep_plots as sp
+
+    c1, c2 = runs["1"], runs["2"]
     paths = [sp.plot_envelopes([("run-up", [c1[0], c2[0]]), ("run-down", [c1[1], c2[1]])],
                                out / "fig08.png"),
              sp.plot_spectrograms([c1[0], c2[0], c1[1], c2[1]], out / "fig09.png"),
-             sp.plot_spectrograms(runs(1, alpha=0.005) + runs(1, zeta=0.075), out / "fig10.png"),
-             sp.plot_spectrograms(runs(3) + runs(4) + runs(5), out / "fig11.png")]
+             sp.plot_spectrograms(runs["1 fast"] + runs["1 damped"], out / "fig10.png"),
+             sp.plot_spectrograms(runs["3"] + runs["4"] + runs["5"], out / "fig11.png")]
     # figure: (cases, varied member, metrics, formula column or None)
     figs = {13: ((10,), "Th", ("Emax", "Omega_p"), None),
             14: ((11,), "Tp", ("Emax", "Omega_p"), None),
@@ -189,8 +229,9 @@ def reproduce(out: Path, progress: Callable[[float, float], None] | None = None)
     jobs = [(n, c) for n in CASES for c in case(n, "both")]
     rows = run_grid(jobs, progress)
     _write_tables(rows, out)
-    claims = evaluate_claims(rows)
-    figures = _figures(rows, out)
+    runs = spectrum_runs()
+    claims = spectral_claims(runs) + evaluate_claims(rows)
+    figures = _figures(rows, runs, out)
     lines = ["# The paper's SDOF claims against our sweeps", "",
              f"'Unchanged': spread below {UNCHANGED:.0%}; 'reasonably well': |error| below "
              f"{REASONABLE:.0%}. Sweeps 0.25 <-> 1.8, |alpha| in {list(ALPHA_GRID)}.", ""]

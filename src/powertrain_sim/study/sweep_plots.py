@@ -14,34 +14,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from scipy.signal import ShortTimeFFT
-from scipy.signal.windows import gaussian
 
+from .spectra import OMEGA_MAX, spectrogram
 from .sweep import SweepResult
-
-OMEGA_MAX_PLOT = 4.0  # response frequencies shown (rad per unit time; omega1 = 1)
-
-
-def spectrogram(r: SweepResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """|STFT| of theta(t) - mean: (excitation Omega at each frame, response omega, magnitude).
-
-    Gaussian window of standard deviation sqrt(2 pi / |alpha|) / 4 in time, the length at
-    which the sweep's frequency drift across the window equals its frequency resolution.
-    """
-    dt = float(r.t[1] - r.t[0])
-    span = math.sqrt(2.0 * math.pi / abs(r.alpha))
-    n_win = max(16, int(span / dt))
-    hop = max(1, n_win // 16)
-    mfft = max(n_win, int(2.0 * math.pi / (0.01 * dt)))  # 0.01 rad per unit time bins
-    stft = ShortTimeFFT(gaussian(n_win, n_win / 8.0), hop=hop, fs=1.0 / dt, mfft=mfft,
-                        scale_to="magnitude")
-    x = r.theta - r.theta.mean()
-    mag = np.abs(stft.stft(x))
-    t_frames = stft.t(x.size)
-    keep = (t_frames >= r.t[0]) & (t_frames <= r.t[-1])  # frames inside the sweep
-    w = 2.0 * np.pi * stft.f
-    rows = w <= OMEGA_MAX_PLOT
-    return r.omega_start + r.alpha * t_frames[keep], w[rows], mag[np.ix_(rows, keep)]
 
 
 def _spectrogram_axes(ax: plt.Axes, r: SweepResult, title: str) -> None:
@@ -53,7 +28,7 @@ def _spectrogram_axes(ax: plt.Axes, r: SweepResult, title: str) -> None:
     for q in (0.5, 1.0, 2.0, 3.0):
         ax.plot(grid, q * grid, "w--", lw=0.6)
     ax.axhline(1.0, color="w", lw=0.6, ls=":")  # omega1 = 1, the paper's reference line
-    ax.set(xlim=(lo, hi), ylim=(0.0, OMEGA_MAX_PLOT), title=title,
+    ax.set(xlim=(lo, hi), ylim=(0.0, OMEGA_MAX), title=title,
            xlabel=r"$\Omega_0 + \alpha t$", ylabel=r"$\omega$")
 
 
