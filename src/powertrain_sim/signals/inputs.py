@@ -140,23 +140,24 @@ def ramp_trace(
     order: int = 2,
     ripple_rpm: float = 40.0,
     settle_s: float = 0.0,
+    hold_s: float = 0.0,
     rate_hz: float = 2000.0,
 ) -> FlywheelTrace:
     """A constant-rate run-up (or run-down) with ripple at one engine order only.
 
-    The mean speed holds rpm_start for settle_s, then changes at rpm_per_s (> 0 up,
-    < 0 down) to rpm_end. The ripple of ``order`` (2, 4 or 6) has ``ripple_rpm`` at 750 rpm
+    The mean speed holds rpm_start for settle_s, changes at rpm_per_s (> 0 up, < 0 down)
+    to rpm_end, and holds that for hold_s. The ripple of ``order`` (2, 4 or 6) has ``ripple_rpm`` at 750 rpm
     and falls as 1 / speed (``Pulsation`` exponent 1): a constant torque ripple, so the
     ripple of the flywheel acceleration, the SDOF's excitation, keeps one amplitude.
     """
     if order not in (2, 4, 6):
         raise ValueError(f"order {order}: the 4-cylinder traces have orders 2, 4, 6")
-    if not (rpm_start > 0 and rpm_end > 0 and settle_s >= 0):
-        raise ValueError("rpm_start, rpm_end must be > 0 and settle_s >= 0")
+    if not (rpm_start > 0 and rpm_end > 0 and settle_s >= 0 and hold_s >= 0):
+        raise ValueError("rpm_start, rpm_end must be > 0, settle_s and hold_s >= 0")
     if not (rpm_end - rpm_start) * rpm_per_s > 0:
         raise ValueError(f"rpm_per_s = {rpm_per_s} cannot go from {rpm_start} to {rpm_end} rpm")
     ramp_s = (rpm_end - rpm_start) / rpm_per_s
-    t = _time(settle_s + ramp_s, rate_hz)
+    t = _time(settle_s + ramp_s + hold_s, rate_hz)
     rpm = rpm_start + rpm_per_s * np.clip(t - settle_s, 0.0, ramp_s)
     amps = {f"a{n}_rpm": (ripple_rpm if n == order else 0.0) for n in (2, 4, 6)}
     return _with_pulsation(t, rpm * RPM, Pulsation(**amps, exponent=1.0), f"ramp_order{order}")

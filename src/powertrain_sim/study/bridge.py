@@ -41,7 +41,7 @@ from ..models.sdof import SdofParams
 from ..params import DrivelineParams
 from ..signals.inputs import RPM, ramp_trace
 from .formulas import emax_formula, omega_p_formula
-from .sweep import default_ends, run_sweep
+from .sweep import PAD_PERIODS, default_ends, run_sweep
 
 REF_RPM = 750.0  # speed at which ``ripple_rpm`` is given (``Pulsation.ref_rpm``)
 
@@ -130,13 +130,14 @@ def twodof_envelope(v: DrivelineParams, m: VehicleSdof, rpm_per_s: float,
     with theta_m the static damper angle under the ramp's mean load."""
     lo, hi = default_ends(m.alpha)
     settle_s = 14.0 / max(m.params.zeta, 0.01) / m.omega1
+    ramp_s = (m.engine_rpm(hi) - m.engine_rpm(lo)) / rpm_per_s
+    hold_s = PAD_PERIODS * 2.0 * math.pi / (hi * m.omega1)  # the Hilbert edge falls in it
     trace = ramp_trace(m.engine_rpm(lo), m.engine_rpm(hi), rpm_per_s, m.order, ripple_rpm,
-                       settle_s)
+                       settle_s, hold_s)
     theta01 = Estimator(v, model="2dof").push(trace.t, trace.omega0).frames[:, F.THETA01]
     theta_m = m.theta_m_vehicle * m.phi
     env = theta_m + np.abs(hilbert(theta01 - theta_m))
-    # the ramp, without the settling and the last 20 periods (the Hilbert transform's edge)
-    ramp = (trace.t >= settle_s) & (trace.t <= trace.t[-1] - 40.0 * math.pi / (hi * m.omega1))
+    ramp = (trace.t >= settle_s) & (trace.t <= settle_s + ramp_s)  # settling, hold excluded
     k = int(np.argmax(np.where(ramp, env, -np.inf)))
     rpm = m.engine_rpm(lo) + rpm_per_s * (trace.t[k] - settle_s)
     return float(env[k]), float(rpm), theta_m
