@@ -20,7 +20,8 @@ GROUPINGS = ("outside", "inside")
 
 
 def emax_formula(p: SdofParams, alpha: float) -> float:
-    """Eq. (46): peak of the envelope of a sweep at rate alpha."""
+    """Eq. (46): peak of the envelope of a sweep at rate alpha (meaningful for
+    gamma_a > Th/2; below that the damper sticks and the formula drops below theta_m)."""
     return (p.gamma_a - 0.5 * p.Th) / (2.0 * p.zeta + math.sqrt(0.5 * abs(alpha))) + p.theta_m
 
 
