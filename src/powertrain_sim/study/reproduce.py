@@ -65,7 +65,7 @@ def _max_abs(values: Sequence[float]) -> float:
 def evaluate_claims(rows: Sequence[GridRow]) -> list[Claim]:
     """The claims of Sec. 7 and 9 against the sweeps (tolerances UNCHANGED, REASONABLE)."""
     c10, c11 = _select(rows, 10), _select(rows, 11)
-    c12_13 = _select(rows, 12) + _select(rows, 13)
+    c12_13 = _select(rows, 12, direction="up") + _select(rows, 13, direction="down")  # as the paper
     claims = []
     falls = []
     for key in sorted({(r.direction, r.alpha) for r in c10}):
@@ -103,8 +103,7 @@ def evaluate_claims(rows: Sequence[GridRow]) -> list[Claim]:
                             "(Cases 12 up, 13 down, eta = 0.1, 0.3, 0.5, Fig. 17)",
                             _max_abs(err) < REASONABLE,
                             f"largest |error| {_max_abs(err):.1%}, median |error| "
-                            f"{float(np.median(np.abs(err))):.1%} over all {len(err)} runs of "
-                            "Cases 12-13 with eta < 1, both directions"))
+                            f"{float(np.median(np.abs(err))):.1%} over {len(err)} runs"))
     return claims
 
 
