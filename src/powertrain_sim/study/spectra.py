@@ -23,13 +23,13 @@ def spectrogram(r: SweepResult, span: float | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """|STFT| of theta - mean: (excitation Omega of each frame, response omega, magnitude).
 
-    Gaussian window of standard deviation span / 4, truncated at +-2 standard deviations;
+    Gaussian window of standard deviation span / 4, truncated at +-3 standard deviations;
     default span ``window_span(alpha)``. Frames are kept where they lie inside the sweep.
     """
     dt = float(r.t[1] - r.t[0])
-    n_win = max(16, int((span or window_span(r.alpha)) / dt))
+    n_win = max(16, int(1.5 * (span or window_span(r.alpha)) / dt))
     mfft = max(n_win, int(2.0 * math.pi / (0.01 * dt)))  # bins of 0.01 rad per unit time
-    stft = ShortTimeFFT(gaussian(n_win, n_win / 4.0), hop=max(1, n_win // 16), fs=1.0 / dt,
+    stft = ShortTimeFFT(gaussian(n_win, n_win / 6.0), hop=max(1, n_win // 16), fs=1.0 / dt,
                         mfft=mfft, scale_to="magnitude")
     x = r.theta - r.theta.mean()
     mag = np.abs(stft.stft(x))
