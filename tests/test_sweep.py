@@ -10,7 +10,8 @@ import pytest
 
 from powertrain_sim.models.sdof import SdofParams
 from powertrain_sim.study.cases import case
-from powertrain_sim.study.sweep import run_sweep
+from powertrain_sim.study.spectra import harmonic_ratio
+from powertrain_sim.study.sweep import SweepResult, run_sweep
 
 # Case 1 (every nonlinearity, slow) both ways; Case 10 with the most hysteresis, fastest rate
 CONVERGENCE_RUNS = [(c.params, c.alpha) for c in case(1, "both")] + [
@@ -72,3 +73,19 @@ def test_directions_and_defaults() -> None:
 def test_bad_sweeps_are_refused(kwargs: dict) -> None:
     with pytest.raises(ValueError):
         run_sweep(SdofParams(eta=1.0), **kwargs)
+
+
+def test_harmonic_ratio_of_a_known_chirp() -> None:
+    """theta = 1 + sin(psi) + a sin(2 psi) + b sin(psi / 2): the energy along q = 2 and 1/2
+    over that along q = 1 is a^2 + b^2 (the chirp's own amplitudes, no model)."""
+    alpha, w0 = 0.005, 0.5
+    t = np.arange(1, 60001) * 0.02
+    psi = w0 * t + 0.5 * alpha * t * t
+    keep = w0 + alpha * t <= 1.6
+    t, psi = t[keep], psi[keep]
+    for a, b in ((0.0, 0.0), (0.1, 0.0), (0.2, 0.1)):
+        theta = 1.0 + np.sin(psi) + a * np.sin(2 * psi) + b * np.sin(0.5 * psi)
+        r = SweepResult(t=t, omega=w0 + alpha * t, theta=theta, envelope=theta, Emax=0.0,
+                        Omega_p=0.0, params=SdofParams(eta=1.0), alpha=alpha, omega_start=w0,
+                        omega_end=1.6, h=0.005)
+        assert harmonic_ratio(r, orders=(0.5, 2.0)) == pytest.approx(a * a + b * b, abs=3e-3)
