@@ -12,9 +12,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from .hbm_sweep import SweepAgreement, compare_cases  # noqa: E402
+from .hbm_sweep import SweepAgreement, compare_cases
 
 
 def plot_fig12(runs: Sequence[SweepAgreement], path: Path, cols: int = 3) -> Path:
