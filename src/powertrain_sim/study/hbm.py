@@ -43,9 +43,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
 
-from ..models.sdof import SdofParams, restoring, restoring_slopes, rhs
+from ..models.sdof import SdofParams, restoring, restoring_slopes
+from .sweep import STEPS_PER_PERIOD, steady_state
 
 
 class HbmError(ValueError):
@@ -224,22 +224,14 @@ class Balance:
         return r, jac, d_omega
 
     def settled_guess(self, omega: float) -> np.ndarray:
-        """Fourier coefficients of the response the ODE (20) settles to at fixed W, from rest at
-        theta_m: integrated (solve_ivp, RK45) over about 8 decay times 1/zeta (at least 40
-        periods), the last period sampled at the N points. It picks the stable branch."""
-        p = self._p
-        period = 2.0 * np.pi / omega
-        periods = math.ceil(max(40.0, 8.0 / max(self.params.zeta, 1e-3) / period))
-        dx = np.empty(2)
-
-        def f(t: float, x: np.ndarray) -> np.ndarray:
-            rhs(x, omega * t, p, dx)
-            return dx.copy()
-
-        t_last = periods * period + period * np.arange(self.options.n_points) / self.options.n_points
-        sol = solve_ivp(f, (0.0, t_last[-1]), [self.params.theta_m, 0.0], t_eval=t_last,
-                        rtol=1e-9, atol=1e-11, max_step=period / 20)
-        return self.xi_pinv @ sol.y[0]
+        """Fourier coefficients of the response the ODE (20) settles to at the fixed W, from rest
+        at theta_m (``sweep.steady_state``, the sweeps' compiled RK4 and settling time): the
+        stable solution a long dwell at W gives. One period is sampled at the N points."""
+        n = self.options.n_points
+        every = max(1, math.ceil(STEPS_PER_PERIOD / n))  # at least the sweeps' steps per period
+        h = 2.0 * math.pi / (omega * n * every) * (1.0 + 1e-9)  # n steps of `every` per period
+        _, theta = steady_state(self.params, omega, 1, h=h, record_every=every)
+        return self.xi_pinv @ np.roll(theta, 1)  # samples at v_1 .. v_N = 2 pi: last is v_0
 
     def point(self, coef: np.ndarray, omega: float) -> HbmPoint:
         res = float(np.max(np.abs(self.residual(coef, omega))))
