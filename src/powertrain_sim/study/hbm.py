@@ -78,7 +78,7 @@ class HbmOptions:
     def __post_init__(self) -> None:
         if not (isinstance(self.n_max, int) and 1 <= self.n_max <= 64):
             raise ValueError(f"n_max = {self.n_max!r}: must be an integer in 1..64")
-        if not (isinstance(self.n_points, int) and self.n_points >= 4 * self.n_max + 2):
+        if not (isinstance(self.n_points, int) and self.n_points >= 4 * self.n_max + 2):  # 2x unknowns
             raise ValueError(f"n_points = {self.n_points!r}: must be an integer >= 4 n_max + 2")
         for name in ("eps_theta", "eps_dtheta"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
@@ -212,7 +212,7 @@ class Balance:
         lin = omega * omega * self.gamma + 2.0 * self.params.zeta * omega * self.lam
         return self.excitation - lin @ coef - self.xi_pinv @ t
 
-    def jacobian(self, coef: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    def jacobian(self, coef: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(R, dR/dTheta (39)-(41), dR/dW) at (Theta, W)."""
         t, k, c, slope = self._terms(coef, omega)
         zeta = self.params.zeta
@@ -308,35 +308,39 @@ def continuation(params: SdofParams, omega_start: float, omega_end: float,
     seed = np.zeros(bal.size + 1)
     seed[-1] = sense
     t = _tangent(jac, d_omega, seed)
-    points = [bal.point(y[:-1], y[-1])]
-    tangents = [t[-1]]
+    points, dw_ds = [bal.point(y[:-1], y[-1])], [t[-1]]
     ds = opts.ds
     while sense * (y[-1] - omega_end) < 0:
         if len(points) >= max_points:
             raise HbmError(f"continuation: {max_points} points without reaching {omega_end:g}",
                            float(y[-1]))
-        pred = y + ds * t
-        z, ok, iters = pred.copy(), False, 0
-        for iters in range(1, 16):  # noqa: B007 (iters read after the loop)
-            r, jac, d_omega = bal.jacobian(z[:-1], z[-1])
-            if np.max(np.abs(r)) < opts.tol:
-                ok = True
-                break
-            aug = np.vstack([np.column_stack([jac, d_omega]), t])
-            z = z + np.linalg.solve(aug, -np.append(r, t @ (z - pred)))
-            if not np.all(np.isfinite(z)) or z[-1] <= 0:
-                break
-        if not ok:
+        corrected = _correct(bal, y + ds * t, t)
+        if corrected is None:
             ds *= 0.5
             if ds < 1e-9:
                 raise HbmError(f"continuation stalled at Omega = {y[-1]:g}", float(y[-1]))
             continue
-        t_new = _tangent(jac, d_omega, t)
-        y, t = z, t_new
+        y, jac, d_omega, iters = corrected
+        t = _tangent(jac, d_omega, t)
         points.append(bal.point(y[:-1], y[-1]))
-        tangents.append(t[-1])
+        dw_ds.append(t[-1])
         ds = min(opts.ds_max, ds * 1.5) if iters <= 4 else ds
-    return Branch(tuple(points), _folds(points, tangents))
+    return Branch(tuple(points), _folds(points, dw_ds))
+
+
+def _correct(bal: Balance, pred: np.ndarray, t: np.ndarray, max_iter: int = 15) -> tuple | None:
+    """Newton on [R(y) = 0, t . (y - pred) = 0] from the predictor: (y, J, dR/dW, iterations)
+    at convergence, None when it fails."""
+    z = pred.copy()
+    for iters in range(1, max_iter + 1):
+        r, jac, d_omega = bal.jacobian(z[:-1], z[-1])
+        if np.max(np.abs(r)) < bal.options.tol:
+            return z, jac, d_omega, iters
+        aug = np.vstack([np.column_stack([jac, d_omega]), t])
+        z = z + np.linalg.solve(aug, -np.append(r, t @ (z - pred)))
+        if not np.all(np.isfinite(z)) or z[-1] <= 0:
+            return None
+    return None
 
 
 def _folds(points: list[HbmPoint], dw: list[float]) -> tuple[Fold, ...]:
@@ -382,7 +386,7 @@ def on_sweep_path(params: SdofParams, branch: Branch, omegas: np.ndarray, direct
 
 def harmonic_balance(params: SdofParams, omegas: np.ndarray, options: HbmOptions = HbmOptions(),
                      direction: str = "up") -> HbmResult:
-    """The ``hbm`` command: one W solved from the linear guess, or a branch traced over the
+    """The ``hbm`` command: one W solved from the settled response, or a branch traced over the
     range of ``omegas`` and read off along the sweep path of ``direction``."""
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     if not (omegas.size and np.all(np.isfinite(omegas)) and np.all(omegas > 0)):
