@@ -185,3 +185,10 @@ def test_cli_errors(args: tuple[str, ...], message: str) -> None:
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.startswith("powertrain-sim: error: ") and message in r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_analysis_modules_do_not_import_matplotlib() -> None:
+    code = ("import sys, powertrain_sim.study.hbm, powertrain_sim.study.hbm_sweep; "
+            "print('matplotlib' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr
