@@ -39,11 +39,9 @@ from ..models import frame as F
 from ..models.fourdof import damper_angle
 from ..models.sdof import SdofParams
 from ..params import DrivelineParams
-from ..signals.inputs import RPM, ramp_trace
+from ..signals.inputs import RPM, Pulsation, ramp_trace
 from .formulas import emax_formula, omega_p_formula
-from .sweep import PAD_PERIODS, default_ends, run_sweep
-
-REF_RPM = 750.0  # speed at which ``ripple_rpm`` is given (``Pulsation.ref_rpm``)
+from .sweep import PAD_PERIODS, default_ends, default_settle_time, run_sweep
 
 
 @dataclass(frozen=True)
@@ -85,7 +83,8 @@ def to_sdof(v: DrivelineParams, order: int, rpm_per_s: float,
     inertia, phi = v.I_reduced, v.phi_I_d
     w1 = math.sqrt(v.K_II_d / inertia)
     scale = inertia * phi * w1**2
-    accel_ripple = ripple_rpm * RPM * REF_RPM * RPM * order  # A n wbar, constant (1/speed ripple)
+    # A n wbar: constant, since ramp_trace's ripple falls as 1 / speed from Pulsation.ref_rpm
+    accel_ripple = ripple_rpm * RPM * Pulsation().ref_rpm * RPM * order
     p = SdofParams(eta=v.K_I / v.K_II_d, Tp=v.Tp / scale, Th=0.5 * (v.H_I + v.H_II_d) / scale,
                    gamma_a=accel_ripple / (phi * w1**2), zeta=v.C01 / (2.0 * inertia * w1),
                    eps_theta=v.eps_theta01 / phi, eps_dtheta=v.eps_dtheta01 / (phi * w1))
@@ -129,7 +128,7 @@ def twodof_envelope(v: DrivelineParams, m: VehicleSdof, rpm_per_s: float,
     (Emax rad, mean engine rpm at Emax, theta_m rad): E = theta_m + |H[theta01 - theta_m]|
     with theta_m the static damper angle under the ramp's mean load."""
     lo, hi = default_ends(m.alpha)
-    settle_s = 14.0 / max(m.params.zeta, 0.01) / m.omega1
+    settle_s = default_settle_time(m.params) / m.omega1
     ramp_s = (m.engine_rpm(hi) - m.engine_rpm(lo)) / rpm_per_s
     hold_s = PAD_PERIODS * 2.0 * math.pi / (hi * m.omega1)  # the Hilbert edge falls in it
     trace = ramp_trace(m.engine_rpm(lo), m.engine_rpm(hi), rpm_per_s, m.order, ripple_rpm,

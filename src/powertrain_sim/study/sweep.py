@@ -112,10 +112,15 @@ def _segment(x: np.ndarray, pv: np.ndarray, h: float, every: int, psi0: float, o
     return out, _integrate(x, pv, psi0, omega, rate, duration / n, n, every, out)
 
 
+def default_settle_time(p: SdofParams) -> float:
+    """Lead-in long enough for the free transient to fall below exp(-14) ~ 1e-6."""
+    return 14.0 / max(p.zeta, 0.01)
+
+
 def _settle_periods(p: SdofParams, omega: float, settle_time: float | None) -> int:
-    """Whole periods of the lead-in: 14 / max(zeta, 0.01) by default, >= LEAD_PERIODS."""
+    """Whole periods of the lead-in (default ``default_settle_time``), >= LEAD_PERIODS."""
     if settle_time is None:
-        settle_time = 14.0 / max(p.zeta, 0.01)
+        settle_time = default_settle_time(p)
     return max(LEAD_PERIODS, math.ceil(settle_time * omega / (2.0 * math.pi)))
 
 
