@@ -174,6 +174,8 @@ def test_cli_sdof_json(capsys: pytest.CaptureFixture[str]) -> None:
     ["sdof", "--alpha", "0.01", "--omega-start", "1.5", "--omega-end", "1.0"],
     ["sdof", "--rpm-per-s", "100"], ["sdof", "--from-config", "config/truck_4dof.yaml"],
     ["sdof", "--from-config", "config/truck_4dof.yaml", "--rpm-per-s", "100", "--zeta", "0.1"],
+    ["sdof", "--from-config", "config/truck_4dof.yaml", "--rpm-per-s", "100", "--plot", "x"],
+    ["sdof", "--from-config", "no/such.yaml", "--rpm-per-s", "100"], ["sdof", "--ripple-rpm", "5"],
 ])
 def test_cli_sdof_usage_errors(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(argv) == 2

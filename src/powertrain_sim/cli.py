@@ -288,8 +288,8 @@ def cmd_sdof(args: argparse.Namespace) -> None:
 
     if args.from_config is not None:
         return _sdof_bridge(args)
-    if args.order is not None or args.rpm_per_s is not None:
-        raise UsageError("--order and --rpm-per-s need --from-config")
+    if args.order is not None or args.rpm_per_s is not None or args.ripple_rpm is not None:
+        raise UsageError("--order, --rpm-per-s and --ripple-rpm need --from-config")
     out = []
     for i, (p, alpha) in enumerate(_sdof_runs(args)):
         r = run_sweep(p, alpha, args.omega_start, args.omega_end)
@@ -313,12 +313,14 @@ def cmd_sdof(args: argparse.Namespace) -> None:
 def _sdof_bridge(args: argparse.Namespace) -> None:
     from .study.bridge import bridge
 
-    if args.case is not None or any(getattr(args, k) is not None for k in _SDOF_FLAGS):
-        raise UsageError("--from-config maps the vehicle to eta, Tp, Th, zeta, alpha: "
-                         "drop --case and the SDOF parameters")
+    extra = ("case", *_SDOF_FLAGS, "direction", "omega_start", "omega_end", "plot")
+    if any(getattr(args, k) is not None for k in extra):
+        raise UsageError("--from-config maps the vehicle and its ramp to the SDOF: drop --case, "
+                         "the SDOF parameters, --direction, --omega-start/end and --plot")
     if args.rpm_per_s is None:
         raise UsageError("--from-config needs --rpm-per-s (> 0 run-up, < 0 run-down)")
-    res = bridge(load_params(args.from_config), args.order or 2, args.rpm_per_s, args.ripple_rpm)
+    res = bridge(load_params(args.from_config), args.order or 2, args.rpm_per_s,
+                 args.ripple_rpm or 40.0)
     out = res.to_json()
     if args.json:
         _emit(out)
@@ -464,8 +466,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="map a vehicle parameter set to the SDOF; compare with the 2DOF model")
     p.add_argument("--order", type=int, choices=(2, 4, 6), help="--from-config: engine order (2)")
     p.add_argument("--rpm-per-s", type=_window, help="--from-config: ramp rate (< 0: run-down)")
-    p.add_argument("--ripple-rpm", type=_positive, default=40.0,
-                   help="--from-config: speed ripple at 750 rpm (falls as 1/speed)")
+    p.add_argument("--ripple-rpm", type=_positive,
+                   help="--from-config: speed ripple at 750 rpm, falling as 1/speed (40)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sdof)
 
