@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -15,7 +17,7 @@ from powertrain_sim.study.bridge import bridge, to_sdof
 from powertrain_sim.study.cases import ALPHA_GRID, case
 from powertrain_sim.study.formulas import emax_formula, omega_p_formula
 from powertrain_sim.study.grid import GridRow
-from powertrain_sim.study.reproduce import evaluate_claims
+from powertrain_sim.study.reproduce import evaluate_claims, write_tables
 
 # --- Table 3 ------------------------------------------------------------------------------
 
@@ -105,6 +107,19 @@ def test_claims_follow_the_numbers() -> None:
     assert any(t.startswith("Eq. (46)") for t in failed)
     assert len([t for t in failed if t.startswith("Eqs. (47)-(48)")]) == 2
     assert not any(t.startswith(("More hysteresis", "Preload", "... nor")) for t in failed)
+
+
+def test_tables_round_trip(tmp_path: Path) -> None:
+    rows = _rows(lambda p, a: 2.0 + p.Th + abs(a), lambda p, a: 1.0 + a, formula_error=0.05)
+    write_tables(rows, tmp_path)
+    with (tmp_path / "table.csv").open(encoding="utf-8") as fh:
+        back = list(csv.DictReader(fh))
+    assert len(back) == len(rows)
+    for r, b in zip(rows, back, strict=True):
+        assert int(b["case"]) == r.case and b["direction"] == r.direction
+        assert float(b["Emax"]) == r.Emax and float(b["Emax_error"]) == pytest.approx(0.05)
+    md = (tmp_path / "table.md").read_text(encoding="utf-8").splitlines()
+    assert len(md) == len(rows) + 2 and md[2].count("|") == md[0].count("|")
 
 
 # --- dimensional bridge -------------------------------------------------------------------

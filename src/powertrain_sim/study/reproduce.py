@@ -120,7 +120,7 @@ def grouping_evidence(rows: Sequence[GridRow]) -> dict[str, Any]:
     return out
 
 
-def _write_tables(rows: Sequence[GridRow], out: Path) -> None:
+def write_tables(rows: Sequence[GridRow], out: Path) -> None:
     data = [r.to_json() for r in rows]
     with (out / "table.csv").open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=list(data[0]))
@@ -227,7 +227,7 @@ def reproduce(out: Path, progress: Callable[[float, float], None] | None = None)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(n, c) for n in CASES for c in case(n, "both")]
     rows = run_grid(jobs, progress)
-    _write_tables(rows, out)
+    write_tables(rows, out)
     runs = spectrum_runs()
     claims = spectral_claims(runs) + evaluate_claims(rows)
     figures = _figures(rows, runs, out)
