@@ -173,7 +173,7 @@ def test_cli_json_linear() -> None:
 
 @pytest.mark.parametrize("args, message", [
     (("--case", "6", "--eta", "0.3"), "drop --eta"),
-    (("--omega", "1", "--steps", "3"), "--steps goes with --omega-range"),
+    (("--omega", "1", "--steps", "3"), "not with --omega"),
     (("--omega-range", "0.5", "1", "--steps", "1"), "must be >= 2"),
     (("--eta", "2", "--omega", "1"), "eta = 2.0"),
     (("--n-max", "0", "--omega", "1"), "n_max = 0"),

@@ -357,8 +357,8 @@ def cmd_hbm(args: argparse.Namespace) -> None:
 
     if args.fig12 is not None:
         return _hbm_fig12(args)
-    if args.steps is not None and args.omega_range is None:
-        raise UsageError("--steps goes with --omega-range A B")
+    if args.steps is not None and args.omega is not None:
+        raise UsageError("--steps goes with --omega-range A B, not with --omega")
     if args.omega is not None:
         omegas = [args.omega]
     else:
@@ -547,7 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--omega", type=_positive, help="one frequency (from the settled response)")
     g.add_argument("--omega-range", type=_positive, nargs=2, metavar=("A", "B"),
                    help="continuation over A..B (default 0.25 1.8)")
-    p.add_argument("--steps", type=int, help="--omega-range: frequencies printed (default 32)")
+    p.add_argument("--steps", type=int, help="frequencies printed over the range (default 32)")
     p.add_argument("--direction", choices=("up", "down", "both"),
                    help="which sweep path to read past folds (default: up; with --case the paper's)")
     p.add_argument("--fig12", type=Path, metavar="DIR",
