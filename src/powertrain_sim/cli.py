@@ -366,6 +366,153 @@ def cmd_demo(args: argparse.Namespace) -> None:
     run_demo(out_dir=args.out, rate=args.rate, bag=args.bag)
 
 
+_SDOF_FLAGS = ("eta", "tp", "th", "gamma_a", "zeta", "alpha")
+
+
+def _sdof_runs(args: argparse.Namespace) -> list[tuple[Any, float]]:
+    """(SdofParams, signed alpha) of every run the sdof flags ask for."""
+    from .models.sdof import SdofParams
+    from .study.cases import case
+
+    given = [f"--{k.replace('_', '-')}" for k in _SDOF_FLAGS if getattr(args, k) is not None]
+    if args.case is not None:
+        if given:
+            raise UsageError(f"--case {args.case} takes Table 3's values; drop {given[0]}")
+        return [(c.params, c.alpha) for c in case(args.case, args.direction)]
+    try:
+        p = SdofParams(eta=1.0 if args.eta is None else args.eta, Tp=args.tp or 0.0,
+                       Th=args.th or 0.0, gamma_a=0.2 if args.gamma_a is None else args.gamma_a,
+                       zeta=0.015 if args.zeta is None else args.zeta)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    alpha = 0.001 if args.alpha is None else args.alpha
+    signs = {None: (1.0,), "up": (1.0,), "down": (-1.0,), "both": (1.0, -1.0)}[args.direction]
+    return [(p, s * alpha) for s in signs]
+
+
+def cmd_sdof(args: argparse.Namespace) -> None:
+    from .study.formulas import formulas_json
+    from .study.sweep import run_sweep
+
+    if args.from_config is not None:
+        return _sdof_bridge(args)
+    if args.order is not None or args.rpm_per_s is not None or args.ripple_rpm is not None:
+        raise UsageError("--order, --rpm-per-s and --ripple-rpm need --from-config")
+    out = []
+    for i, (p, alpha) in enumerate(_sdof_runs(args)):
+        r = run_sweep(p, alpha, args.omega_start, args.omega_end)
+        out.append({**r.to_json(), "formula": formulas_json(p, alpha)})
+        if args.plot is not None:
+            from .study.sweep_plots import plot_envelopes, plot_spectrograms
+
+            name = f"sdof_{i:02d}_{r.direction}"
+            plot_spectrograms([(name, r)], args.plot / f"{name}_spectrogram.png", cols=1)
+            plot_envelopes([(name, [(name, r)])], args.plot / f"{name}_envelope.png")
+    if args.json:
+        _emit(out[0] if len(out) == 1 else out)
+        return
+    for o in out:
+        f = o["formula"]
+        print(f"eta {o['eta']:g} Tp {o['Tp']:g} Th {o['Th']:g} zeta {o['zeta']:g} "
+              f"alpha {o['alpha']:+g}: Emax {o['Emax']:.4f} (Eq. 46: {f['Emax']:.4f}), "
+              f"Omega_p {o['Omega_p']:.4f} (Eq. {47 if o['alpha'] > 0 else 48}: {f['Omega_p']:.4f})")
+
+
+def _sdof_bridge(args: argparse.Namespace) -> None:
+    from .study.bridge import bridge
+
+    extra = ("case", *_SDOF_FLAGS, "direction", "omega_start", "omega_end", "plot")
+    if any(getattr(args, k) is not None for k in extra):
+        raise UsageError("--from-config maps the vehicle and its ramp to the SDOF: drop --case, "
+                         "the SDOF parameters, --direction, --omega-start/end and --plot")
+    if args.rpm_per_s is None:
+        raise UsageError("--from-config needs --rpm-per-s (> 0 run-up, < 0 run-down)")
+    res = bridge(load_params(args.from_config), args.order or 2, args.rpm_per_s,
+                 args.ripple_rpm or 40.0)
+    out = res.to_json()
+    if args.json:
+        _emit(out)
+        return
+    s = out["sdof"]
+    print(f"SDOF: eta {s['eta']:.4g} Tp {s['Tp']:.4g} Th {s['Th']:.4g} gamma_a {s['gamma_a']:.4g} "
+          f"zeta {s['zeta']:.4g} alpha {s['alpha']:+.4g} (vehicle theta_m {s['theta_m_vehicle']:.3f})")
+    for key in ("formula", "sdof_sweep", "twodof"):
+        o = out[key]
+        print(f"{key:11s} Emax {o['Emax_rad']:.4f} rad, amplitude {o['amplitude_rad']:.4f} rad, "
+              f"at {o['peak_rpm']:.0f} rpm")
+
+
+def cmd_paper(args: argparse.Namespace) -> None:
+    from .offline import progress_bar
+    from .study.reproduce import reproduce
+
+    progress = progress_bar if sys.stderr.isatty() and not args.json else None
+    summary = reproduce(args.out, progress)
+    if progress is not None:
+        sys.stderr.write("\n")
+    if args.json:
+        _emit(summary)
+        return
+    print((args.out / "claims.md").read_text(encoding="utf-8"), end="")
+    print(f"{summary['runs']} sweeps; written to {args.out}: {', '.join(summary['files'])}")
+
+
+def cmd_hbm(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from .study.cases import case
+    from .study.hbm import HbmOptions, harmonic_balance
+
+    if args.fig12 is not None:
+        return _hbm_fig12(args)
+    if args.steps is not None and args.omega is not None:
+        raise UsageError("--steps goes with --omega-range A B, not with --omega")
+    if args.omega is not None:
+        omegas = [args.omega]
+    else:
+        lo, hi = args.omega_range or (0.25, 1.8)
+        if args.steps is not None and args.steps < 2:
+            raise UsageError(f"--steps {args.steps}: must be >= 2")
+        omegas = np.linspace(lo, hi, args.steps or 32)
+    n_max = args.n_max
+    if n_max is None:
+        n_max = (case(args.case)[0].n_max if args.case is not None else None) or 8
+    options = HbmOptions(n_max=n_max, n_points=args.points, eps_theta=args.eps, eps_dtheta=args.eps)
+    runs = dict.fromkeys((p, "up" if a > 0 else "down") for p, a in _sdof_runs(args))  # alpha unused
+    out = [harmonic_balance(p, omegas, options, d).to_json() for p, d in runs]
+    if args.json:
+        _emit(out[0] if len(out) == 1 else out)
+        return
+    for o in out:
+        folds = ", ".join(f"{f['Omega']:.4f}" for f in o["folds"]) or "none"
+        print(f"eta {o['eta']:g} Tp {o['Tp']:g} Th {o['Th']:g} zeta {o['zeta']:g} n_max {o['n_max']} "
+              f"({o['direction']}); folds at Omega: {folds}")
+        print(f"{'Omega':>8s} {'E (45)':>9s} {'mean':>9s}  amplitudes n = 1, 2, 3")
+        for q in o["points"]:
+            print(f"{q['Omega']:8.4f} {q['E']:9.5f} {q['mean']:9.5f}  "
+                  + " ".join(f"{a:8.5f}" for a in q["amplitudes"][:3]))
+
+
+def _hbm_fig12(args: argparse.Namespace) -> None:
+    from .study.hbm_plots import fig12
+    from .study.hbm_sweep import compare_cases
+
+    if args.case is not None or args.omega is not None or args.omega_range is not None or any(
+            getattr(args, k) is not None for k in _SDOF_FLAGS):
+        raise UsageError("--fig12 runs Cases 6-9 as Table 3 has them: drop the other options")
+    runs = compare_cases(progress=sys.stderr.isatty() and not args.json)
+    path = fig12(args.fig12, runs)
+    if args.json:
+        _emit([r.to_json() for r in runs])
+        return
+    for r in runs:
+        print(f"Case {r.case} run-{r.direction:4s} Emax sweep {r.Emax_sweep:.3f} at {r.Omega_p_sweep:.3f}, "
+              f"HBM (45) {r.Emax_eq45:.3f} at {r.Omega_p_eq45:.3f}, HBM Hilbert {r.Emax_hbm_hilbert:.3f} "
+              f"at {r.Omega_p_hbm_hilbert:.3f}; max|dE|/Emax {r.max_rel_diff_eq45:.3f} (45), "
+              f"{r.max_rel_diff_hilbert:.3f} (Hilbert, rms {r.rms_rel_diff_hilbert:.3f})")
+    print(f"written {path}")
+
+
 # --- parser -------------------------------------------------------------------------------
 
 def _window(text: str) -> float:
@@ -504,6 +651,55 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", type=Path, required=True, help="folder for the figures and tables")
         p.add_argument("--json", action="store_true")
         p.set_defaults(func=func)
+    p = sub.add_parser("sdof", help="sweep the dimensionless SDOF clutch model: Emax, Omega_p")
+    p.add_argument("--case", type=int, help="Table 3 case (10-13: every member, every alpha)")
+    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
+    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
+    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
+    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
+    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+    p.add_argument("--alpha", type=_positive, help="|sweep rate| (default 0.001)")
+    p.add_argument("--direction", choices=("up", "down", "both"),
+                   help="run-up, run-down or both (default: up; with --case the paper's)")
+    p.add_argument("--omega-start", type=_positive, help="default 0.25 up, 1.8 down")
+    p.add_argument("--omega-end", type=_positive, help="default 1.8 up, 0.25 down")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="write spectrogram and envelope PNGs")
+    p.add_argument("--from-config", type=Path, metavar="YAML",
+                   help="map a vehicle parameter set to the SDOF; compare with the 2DOF model")
+    p.add_argument("--order", type=int, choices=(2, 4, 6), help="--from-config: engine order (2)")
+    p.add_argument("--rpm-per-s", type=_window, help="--from-config: ramp rate (< 0: run-down)")
+    p.add_argument("--ripple-rpm", type=_positive,
+                   help="--from-config: speed ripple at 750 rpm, falling as 1/speed (40)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sdof)
+
+    p = sub.add_parser("paper", help="reproduce the SDOF study: Tables 3A-3C, Figs. 8-11, 13-17")
+    p.add_argument("--out", type=Path, required=True, help="directory for tables and figures")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("hbm", help="harmonic balance of the SDOF clutch model (Eqs. 24-45)")
+    p.add_argument("--case", type=int, help="Table 3 case (6-9: the paper's HBM cases)")
+    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
+    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
+    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
+    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
+    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+    p.add_argument("--n-max", type=int, help="harmonics besides the mean (default: the case's, else 8)")
+    p.add_argument("--points", type=int, default=8192, help="collocation points per period (N)")
+    p.add_argument("--eps", type=_window, default=0.005,
+                   help="smoothing half-scale of the preload step and friction sign")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--omega", type=_positive, help="one frequency (from the settled response)")
+    g.add_argument("--omega-range", type=_positive, nargs=2, metavar=("A", "B"),
+                   help="continuation over A..B (default 0.25 1.8)")
+    p.add_argument("--steps", type=int, help="frequencies printed over the range (default 32)")
+    p.add_argument("--direction", choices=("up", "down", "both"),
+                   help="which sweep path to read past folds (default: up; with --case the paper's)")
+    p.add_argument("--fig12", type=Path, metavar="DIR",
+                   help="instead: HBM vs the slow sweep for Cases 6-9, DIR/fig12.png and the agreement")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_hbm, alpha=None)
 
     p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
                        add_help=False)
