@@ -7,7 +7,8 @@ paper's claims of Sec. 9 against them, each with a stated tolerance. Writes into
     table.csv, table.md   one row per run (Tables 3A-3C as numbers, with relative errors)
     claims.md             each claim of the paper, holds / does not hold, and the numbers
     summary.json          the claims and the formula error statistics
-    fig08.png ... fig17.png  Figs. 8-11 (envelopes, spectrograms) and 13-17 (vs alpha)
+    fig08.png ... fig17.png  Figs. 8-11 (envelopes, spectrograms), 12 (harmonic balance vs
+                          the slow sweep) and 13-17 (vs alpha)
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import numpy as np
 
 from .cases import ALPHA_GRID, CASES, case
 from .grid import GridRow, run_grid
+from .hbm_sweep import SweepAgreement, compare_cases
 from .spectra import harmonic_ratio, window_span
 from .sweep import SweepResult, run_sweep
 
@@ -222,6 +224,17 @@ def _figures(rows: Sequence[GridRow], runs: dict[str, Labelled], out: Path) -> l
     return paths
 
 
+def hbm_claim(runs: Sequence[SweepAgreement]) -> Claim:
+    """Fig. 12: the harmonic balance against the slow sweep, peak against peak (like for like:
+    the HBM's Hilbert envelope about theta_m), within REASONABLE."""
+    err = {f"Case {r.case} {r.direction}": r.Emax_hbm_hilbert / r.Emax_sweep - 1 for r in runs}
+    return Claim("The harmonic balance agrees with the numerical slow sweep (|alpha| = 0.001), "
+                 "Cases 6-9 (Fig. 12)", _max_abs(list(err.values())) < REASONABLE,
+                 "HBM peak vs sweep peak: " + ", ".join(f"{k} {v:+.1%}" for k, v in err.items())
+                 + " (the sweep lags the quasi-static branch: the gap closes as |alpha| -> 0, "
+                 "tests/test_hbm.py)")
+
+
 def reproduce(out: Path, progress: Callable[[float, float], None] | None = None) -> dict[str, Any]:
     """Run everything, write the files (see module doc); returns the summary."""
     out.mkdir(parents=True, exist_ok=True)
@@ -231,6 +244,11 @@ def reproduce(out: Path, progress: Callable[[float, float], None] | None = None)
     runs = spectrum_runs()
     claims = spectral_claims(runs) + evaluate_claims(rows)
     figures = _figures(rows, runs, out)
+    from .hbm_plots import fig12
+
+    hbm_runs = compare_cases(progress=progress is not None)
+    figures.append(fig12(out, hbm_runs))
+    claims.append(hbm_claim(hbm_runs))
     lines = ["# The paper's SDOF claims against our sweeps", "",
              f"'Unchanged': spread below {UNCHANGED:.0%}; 'reasonably well': |error| below "
              f"{REASONABLE:.0%}. Sweeps 0.25 <-> 1.8, |alpha| in {list(ALPHA_GRID)}.", ""]
