@@ -195,6 +195,10 @@ def test_vectorised_decoder_handles_mixed_layouts() -> None:
     assert status.tolist() == [0, 0, 0, 3, 2, 3, 3]
     np.testing.assert_allclose(w[:3], [1.0, 2.0, 3.0])
     np.testing.assert_allclose(t[:3], [0.0000005, 1.0000005, 2.0000005])
+    # one message at a time (the live node's path) parses each layout itself: same numbers
+    alone = [decode_joint_velocity([r], "flywheel") for r in raws]
+    assert [int(a[2][0]) for a in alone] == [0, 0, 0, 1, 2, 1, 3]
+    assert [(a[0][0], a[1][0]) for a in alone[:3]] == list(zip(t[:3], w[:3], strict=True))
 
     class Reader:  # the general decoder, as the bag reader provides it
         def deserialize(self, raw: bytes, msgtype: str) -> object:

@@ -205,7 +205,10 @@ def _set(ros, name: str, value: object):
 
 
 def test_runtime_parameters_validated(ros) -> None:
-    node = spawn("node", "--ros-args", "-p", "record_dir:=''")
+    diags: list[DiagnosticArray] = []
+    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.create_publisher(JointState, "flywheel/joint_states", 50)
+    node = spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
     try:
         ok = _set(ros, "rattle_warn_pct", 20.0)
         assert ok.successful
@@ -214,8 +217,19 @@ def test_runtime_parameters_validated(ros) -> None:
         assert not _set(ros, "pp_warn_rpm", -3.0).successful  # outside its range
         ro = _set(ros, "model", "2dof")  # structural: read-only
         assert not ro.successful
+        # the flywheel joint can be renamed at run time: it applies to the next message
+        assert _set(ros, "flywheel_joint", "crankshaft").successful
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        time.sleep(0.5)
+        for i in range(21):
+            pub.publish(_js(100.0 + i * 1e-3, ["flywheel" if i == 20 else "crankshaft"], [80.0]))
+            time.sleep(0.001)
+        assert spin_until(ros, lambda: _diag_values(diags).get("skipped_wrong_joint") == "1", 10)
+        assert _diag_values(diags)["input_accepted"] == "20"
     finally:
         stop(node)
+        ros.destroy_publisher(pub)
+        ros.destroy_subscription(sub)
 
 
 def test_fixed_rate_mode_and_sigterm(tmp_path: Path, ros) -> None:

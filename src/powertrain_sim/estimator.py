@@ -17,6 +17,7 @@ and the gap is counted. Metrics keep accumulating across it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from itertools import pairwise
 
@@ -137,8 +138,8 @@ class Estimator:
                     setattr(self.counts, reason, getattr(self.counts, reason) + 1)
             ts, ws = ts[keep], ws[keep]
         self.counts.accepted += ts.size
-        if ts.size == 0:
-            return []
+        if ts.size <= 1:  # (the live node's usual call) a gap before it is handled by push
+            return [(ts, ws)] if ts.size else []
         prev = np.concatenate([[self.stepper.t if self.stepper.started else ts[0]], ts[:-1]])
         cuts = np.flatnonzero(ts - prev > self.gate.max_gap)
         bounds = [0, *cuts.tolist(), ts.size]
@@ -147,6 +148,9 @@ class Estimator:
     def _fast_path(self, ts: np.ndarray, ws: np.ndarray, last: float) -> bool:
         if ts.size == 0:
             return True
+        if ts.size == 1:  # plain floats: numpy's reductions cost more than the test
+            t, w = float(ts[0]), float(ws[0])
+            return math.isfinite(t) and math.isfinite(w) and 0.0 <= w <= self.gate.max_speed and t > last
         return bool(
             np.all(np.isfinite(ts)) and np.all(np.isfinite(ws))
             and np.all(ws >= 0.0) and np.all(ws <= self.gate.max_speed)

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .bag.cdr import JointStateLayout, encode_float64_rows
 from .models import frame as F
@@ -60,21 +61,42 @@ def stamps_ns(t: np.ndarray) -> np.ndarray:
 def encode_outputs(published: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: np.ndarray,
                    params: DrivelineParams, t_offset_ns: int = 0) -> OutputMessages:
     """Messages of a block of frames; stamps = model time + ``t_offset_ns``."""
-    fr = published
+    fr = np.ascontiguousarray(published, dtype=np.float64)
+    m = fr.shape[0]
     ns = stamps_ns(fr[:, F.T]) + int(t_offset_ns)
-    th = F.angles(fr, params.r_hi, params.r_ho, params.r_ui, params.r_uo)
-    pos = np.column_stack([fr[:, F.THETA0], th])
-    vel = fr[:, [F.OMEGA0, F.OMEGA1, F.OMEGA2, F.OMEGA3, F.OMEGA4]]
-    d23 = params.r_hi * fr[:, F.OMEGA2] + params.r_ho * fr[:, F.OMEGA3]
-    d34 = params.r_ui * fr[:, F.OMEGA3] + params.r_uo * fr[:, F.OMEGA4]
+    joints, clutch, mesh = np.empty((m, 10)), np.empty((m, 3)), np.empty((m, 6))
+    _field_values(fr, params.r_hi, params.r_ho, params.r_ui, params.r_uo, joints, clutch, mesh)
     rows = {
-        "driveline/joint_states": _JOINTS.encode_rows(ns, pos, vel),
-        "driveline/clutch": _CLUTCH.encode_rows(ns, fr[:, [F.THETA01]], F.dtheta01(fr)[:, None],
-                                                fr[:, [F.T01]]),
-        "driveline/gear_mesh": _MESH.encode_rows(ns, fr[:, [F.DELTA23, F.DELTA34]],
-                                                 np.column_stack([d23, d34]), fr[:, [F.F23, F.F34]]),
+        "driveline/joint_states": _JOINTS.rows_from_values(ns, joints),
+        "driveline/clutch": _CLUTCH.rows_from_values(ns, clutch),
+        "driveline/gear_mesh": _MESH.rows_from_values(ns, mesh),
         "driveline/metrics/theta01_dot_pp": encode_float64_rows(pp),
         "driveline/metrics/rattle_23": encode_float64_rows(r23),
         "driveline/metrics/rattle_34": encode_float64_rows(r34),
     }
     return OutputMessages(ns, rows)
+
+
+@njit(cache=True, error_model="numpy")
+def _field_values(fr: np.ndarray, r_hi: float, r_ho: float, r_ui: float, r_uo: float,
+                  joints: np.ndarray, clutch: np.ndarray, mesh: np.ndarray) -> None:
+    """The JointState arrays of each frame row, in field order (position, velocity, effort).
+    One compiled pass: the live node encodes single rows, where numpy's per-call cost would
+    exceed the arithmetic many times over."""
+    for i in range(fr.shape[0]):
+        # absolute angles from the elastic coordinates (models/frame.py)
+        th1 = fr[i, F.THETA0] - fr[i, F.THETA01]
+        th2 = th1 - fr[i, F.THETA12]
+        th3 = (fr[i, F.DELTA23] - r_hi * th2) / r_ho
+        th4 = (fr[i, F.DELTA34] - r_ui * th3) / r_uo
+        joints[i, 0], joints[i, 1], joints[i, 2], joints[i, 3], joints[i, 4] = (
+            fr[i, F.THETA0], th1, th2, th3, th4)
+        for k, col in enumerate((F.OMEGA0, F.OMEGA1, F.OMEGA2, F.OMEGA3, F.OMEGA4)):
+            joints[i, 5 + k] = fr[i, col]
+        clutch[i, 0] = fr[i, F.THETA01]
+        clutch[i, 1] = fr[i, F.OMEGA0] - fr[i, F.OMEGA1]  # dtheta01
+        clutch[i, 2] = fr[i, F.T01]
+        mesh[i, 0], mesh[i, 1] = fr[i, F.DELTA23], fr[i, F.DELTA34]
+        mesh[i, 2] = r_hi * fr[i, F.OMEGA2] + r_ho * fr[i, F.OMEGA3]  # d(delta23)/dt
+        mesh[i, 3] = r_ui * fr[i, F.OMEGA3] + r_uo * fr[i, F.OMEGA4]  # d(delta34)/dt
+        mesh[i, 4], mesh[i, 5] = fr[i, F.F23], fr[i, F.F34]

@@ -12,6 +12,7 @@ output); ``deserialize_message`` reads them back field for field (tested).
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -78,16 +79,24 @@ class JointStateLayout:
                     effort: np.ndarray | None = None) -> np.ndarray:
         """The same messages as rows of one (m, size) uint8 array."""
         m = stamps_ns.shape[0]
-        blocks, offsets = [], []
+        blocks = []
         for off, values in zip(self.fields, (position, velocity, effort), strict=True):
-            if off is not None and values is not None:
-                blocks.append(np.asarray(values, dtype=np.float64).reshape(m, self.n))
-                offsets.append(off)
-        values = np.ascontiguousarray(np.concatenate(blocks, axis=1) if blocks else np.empty((m, 0)))
-        out = np.empty((m, len(self.template)), dtype=np.uint8)
+            if off is not None:  # an array of the layout left out: zeros
+                blocks.append(np.zeros((m, self.n)) if values is None
+                              else np.asarray(values, dtype=np.float64).reshape(m, self.n))
+        values = np.concatenate(blocks, axis=1) if blocks else np.empty((m, 0))
+        return self.rows_from_values(stamps_ns, values)
+
+    def rows_from_values(self, stamps_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Rows from the (m, k n) values of this layout's arrays side by side, in field order."""
+        out = np.empty((stamps_ns.shape[0], len(self.template)), dtype=np.uint8)
         _fill_rows(self._template_array, np.ascontiguousarray(stamps_ns, dtype=np.int64),
-                   np.array(offsets, dtype=np.int64), values, self.n, out)
+                   self._offsets, np.ascontiguousarray(values, dtype=np.float64), self.n, out)
         return out
+
+    @property
+    def _offsets(self) -> np.ndarray:
+        return np.array([f for f in self.fields if f is not None], dtype=np.int64)
 
     @property
     def _template_array(self) -> np.ndarray:
@@ -177,6 +186,8 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     decoder (another layout or not a little-endian JointState).
     """
     n = len(raws)
+    if n == 1:  # the live node's usual call: plain Python beats numpy's per-call overhead
+        return _decode_one_velocity(raws[0], joint)
     t, w = np.full(n, np.nan), np.full(n, np.nan)
     status = np.full(n, 3, dtype=np.int8)
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
@@ -206,6 +217,24 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
         w[rows] = sub[:, off: off + 8].copy().view("<f8")[:, 0]
         status[rows] = 0
     return t, w, status
+
+
+def _decode_one_velocity(raw: bytes, joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``decode_joint_velocity`` of one message, with the same arithmetic and status codes."""
+    t = w = math.nan
+    lay = _parse_joint_state(raw)
+    if lay is None:
+        status = 3
+    elif joint not in lay.names:
+        status = 1
+    elif (j := lay.names.index(joint)) >= lay.vel[1]:
+        status = 2
+    else:
+        status = 0
+        sec, nsec = struct.unpack_from("<iI", raw, 4)
+        t = sec + nsec * 1e-9
+        w = struct.unpack_from("<d", raw, lay.vel[0] + 8 * j)[0]
+    return np.array([t]), np.array([w]), np.array([status], dtype=np.int8)
 
 
 @dataclass(frozen=True)

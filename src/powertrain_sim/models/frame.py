@@ -4,7 +4,8 @@ Columns (SI): time t (s); flywheel angle theta0 (rad) and speed omega0 (rad/s), 
 the elastic coordinates theta01 = theta0 - theta1, theta12 = theta1 - theta2 (rad),
 delta23 = theta2 r_hi + theta3 r_ho, delta34 = theta3 r_ui + theta4 r_uo (m);
 the inertia speeds omega1..omega4 (rad/s); the clutch torque T01 (N m) and the elastic
-mesh forces F23, F34 (N). Absolute angles theta1..theta4 follow from these (``angles``).
+mesh forces F23, F34 (N). Absolute angles theta1..theta4 follow from these (as
+``messages.encode_outputs`` computes them).
 """
 
 from __future__ import annotations
@@ -20,15 +21,6 @@ COLUMNS: tuple[str, ...] = (
 NCOL = len(COLUMNS)
 (T, THETA0, OMEGA0, THETA01, THETA12, DELTA23, DELTA34,
  OMEGA1, OMEGA2, OMEGA3, OMEGA4, T01, F23, F34) = range(NCOL)
-
-
-def angles(frames: np.ndarray, r_hi: float, r_ho: float, r_ui: float, r_uo: float) -> np.ndarray:
-    """Absolute angles theta1..theta4 (rad), shape (n, 4), from frame rows."""
-    th1 = frames[:, THETA0] - frames[:, THETA01]
-    th2 = th1 - frames[:, THETA12]
-    th3 = (frames[:, DELTA23] - r_hi * th2) / r_ho
-    th4 = (frames[:, DELTA34] - r_ui * th3) / r_uo
-    return np.column_stack([th1, th2, th3, th4])
 
 
 def dtheta01(frames: np.ndarray) -> np.ndarray:

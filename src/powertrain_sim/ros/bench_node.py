@@ -4,7 +4,8 @@ Spawns the node, publishes JointState samples stamped with the wall clock (CLOCK
 the node's clock) at a fixed rate from a busy-waiting thread, and measures on
 ``driveline/clutch``: latency = arrival wall time - output stamp (which is the input
 stamp), and the node's own count of accepted samples (``/diagnostics``) against the sent
-count (drops). CPU is the node process's user + system time over the 1 kHz run.
+count (drops), and whether it keeps up (``REAL_TIME_P99_MS``). CPU is the node process's
+user + system time over the 1 kHz run.
 """
 
 from __future__ import annotations
@@ -21,6 +22,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
+
+#: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
+#: the node keeps up instead of working through a growing queue (which costs no drops at
+#: first, thanks to the input queue of 1000).
+REAL_TIME_P99_MS = 20.0
 
 
 def _cpu_s(pid: int) -> float:
@@ -132,6 +138,9 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=30)
     no_drop = [r["rate_hz"] for r in results if r["drops"] == 0]
+    # keeping up, not just queueing: no drops and a backlog that stays under REAL_TIME_P99_MS
+    real_time = [r["rate_hz"] for r in results if r["drops"] == 0
+                 and r["latency_p99_ms"] is not None and r["latency_p99_ms"] < REAL_TIME_P99_MS]
     at_1k = next((r for r in results if r["rate_hz"] == 1000.0), results[0])
     return {
         "stamp_to_publish_p50_ms_at_1kHz": at_1k.get("node_stamp_to_publish_p50_ms"),
@@ -139,6 +148,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
         "latency_p50_ms_at_1kHz": at_1k["latency_p50_ms"],
         "latency_p99_ms_at_1kHz": at_1k["latency_p99_ms"],
         "max_rate_without_drops_hz": max(no_drop) if no_drop else 0.0,
+        "max_rate_in_real_time_hz": max(real_time) if real_time else 0.0,
         "cpu_percent_of_one_core_at_1kHz": cpu,
         "batch_period_s": batch_period_s,
         "runs": results,
