@@ -529,6 +529,16 @@ def _positive(text: str) -> float:
     return v
 
 
+def _sdof_param_args(p: argparse.ArgumentParser, case_help: str) -> None:
+    """--case or the SDOF parameters one by one (``_sdof_runs`` reads them)."""
+    p.add_argument("--case", type=int, help=case_help)
+    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
+    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
+    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
+    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
+    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -652,12 +662,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true")
         p.set_defaults(func=func)
     p = sub.add_parser("sdof", help="sweep the dimensionless SDOF clutch model: Emax, Omega_p")
-    p.add_argument("--case", type=int, help="Table 3 case (10-13: every member, every alpha)")
-    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
-    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
-    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
-    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
-    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+    _sdof_param_args(p, "Table 3 case (10-13: every member, every alpha)")
     p.add_argument("--alpha", type=_positive, help="|sweep rate| (default 0.001)")
     p.add_argument("--direction", choices=("up", "down", "both"),
                    help="run-up, run-down or both (default: up; with --case the paper's)")
@@ -679,12 +684,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("hbm", help="harmonic balance of the SDOF clutch model (Eqs. 24-45)")
-    p.add_argument("--case", type=int, help="Table 3 case (6-9: the paper's HBM cases)")
-    p.add_argument("--eta", type=_window, help="stage-I / stage-II stiffness ratio (default 1)")
-    p.add_argument("--tp", type=_window, help="preload Tp (default 0)")
-    p.add_argument("--th", type=_window, help="hysteresis Th (default 0)")
-    p.add_argument("--gamma-a", type=_window, help="excitation amplitude (default 0.2)")
-    p.add_argument("--zeta", type=_window, help="damping ratio (default 0.015)")
+    _sdof_param_args(p, "Table 3 case (6-9: the paper's HBM cases)")
     p.add_argument("--n-max", type=int, help="harmonics besides the mean (default: the case's, else 8)")
     p.add_argument("--points", type=int, default=8192, help="collocation points per period (N)")
     p.add_argument("--eps", type=_window, default=0.005,

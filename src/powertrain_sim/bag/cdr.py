@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -177,6 +177,25 @@ def _parse_joint_state(raw: bytes) -> _JsLayout | None:
     return _JsLayout(tuple(names), spans[1], tuple(spans), variable)
 
 
+def _layout_groups(raws: Sequence[bytes]) -> Iterator[tuple[_JsLayout, np.ndarray, np.ndarray]]:
+    """Groups of messages that share one layout: (layout, their indices, their bytes as a
+    (k, length) uint8 array). A group is the messages of one length whose bytes outside
+    the stamp and the float64 arrays equal its first message's (same frame_id and names);
+    the others, and anything that is not a little-endian JointState, are in no group."""
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
+    for length in np.unique(lengths):
+        idx = np.flatnonzero(lengths == length)
+        lay = _parse_joint_state(raws[idx[0]])
+        if lay is None:
+            continue
+        buf = np.frombuffer(b"".join(raws[i] for i in idx), dtype=np.uint8).reshape(idx.size, length)
+        static = np.ones(length, dtype=bool)
+        for a, b in lay.variable:
+            static[a:b] = False
+        same = np.all(buf[:, static] == buf[0, static], axis=1)
+        yield lay, idx[same], buf[same]
+
+
 def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stamps (s), velocity of ``joint`` (rad/s) and a status per message, vectorised.
 
@@ -190,18 +209,7 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
         return _decode_one_velocity(raws[0], joint)
     t, w = np.full(n, np.nan), np.full(n, np.nan)
     status = np.full(n, 3, dtype=np.int8)
-    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
-    for length in np.unique(lengths):
-        idx = np.flatnonzero(lengths == length)
-        lay = _parse_joint_state(raws[idx[0]])
-        if lay is None:
-            continue
-        buf = np.frombuffer(b"".join(raws[i] for i in idx), dtype=np.uint8).reshape(idx.size, length)
-        static = np.ones(length, dtype=bool)
-        for a, b in lay.variable:
-            static[a:b] = False
-        same = np.all(buf[:, static] == buf[0, static], axis=1)
-        rows = idx[same]
+    for lay, rows, sub in _layout_groups(raws):
         if joint not in lay.names:
             status[rows] = 1
             continue
@@ -209,7 +217,6 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
         if j >= lay.vel[1]:
             status[rows] = 2
             continue
-        sub = buf[same]
         sec = sub[:, 4:8].copy().view("<i4")[:, 0]
         nsec = sub[:, 8:12].copy().view("<u4")[:, 0]
         off = lay.vel[0] + 8 * j
@@ -262,18 +269,9 @@ def decode_joint_states(raws: Sequence[bytes], names: Sequence[str]) -> JointSta
     ns = np.zeros(m, dtype=np.int64)
     arrays = [np.full((m, n), np.nan) for _ in range(3)]
     ok = np.zeros(m, dtype=bool)
-    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=m)
-    for length in np.unique(lengths):
-        idx = np.flatnonzero(lengths == length)
-        lay = _parse_joint_state(raws[idx[0]])
-        if lay is None or lay.names != tuple(names) or any(c not in (0, n) for _, c in lay.arrays):
+    for lay, rows, sub in _layout_groups(raws):
+        if lay.names != tuple(names) or any(c not in (0, n) for _, c in lay.arrays):
             continue
-        buf = np.frombuffer(b"".join(raws[i] for i in idx), dtype=np.uint8).reshape(idx.size, length)
-        static = np.ones(length, dtype=bool)
-        for a, b in lay.variable:
-            static[a:b] = False
-        same = np.all(buf[:, static] == buf[0, static], axis=1)
-        rows, sub = idx[same], buf[same]
         sec = sub[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
         ns[rows] = sec * 1_000_000_000 + sub[:, 8:12].copy().view("<u4")[:, 0]
         for out, (off, count) in zip(arrays, lay.arrays, strict=True):
