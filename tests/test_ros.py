@@ -28,6 +28,7 @@ from std_msgs.msg import Float64  # noqa: E402
 
 from powertrain_sim.bag import bag_summary  # noqa: E402
 from powertrain_sim.offline import estimate_bag  # noqa: E402
+from powertrain_sim.ros.node import EVENTS_QOS  # noqa: E402
 
 from .conftest import ROOT  # noqa: E402
 
@@ -82,20 +83,27 @@ def mcap_data(bag: Path) -> dict[str, list[bytes]]:
 def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
     rec = tmp / f"rec_{rate:g}"
     events: list[DiagnosticStatus] = []
-    sub = ros.create_subscription(DiagnosticStatus, "driveline/events", events.append, 10)
+    sub = ros.create_subscription(DiagnosticStatus, "driveline/events", events.append, EVENTS_QOS)
     node = spawn("node", "--ros-args", "-p", f"record_dir:={rec}", *node_args)
     try:
+        assert spin_until(ros, lambda: sub.get_publisher_count() > 0, 60.0), "events never matched"
         replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(DEMO), "--rate",
                                  str(rate), "--wait-for-subscribers", "60"], capture_output=True,
                                 text=True, timeout=180)
         assert replay.returncode == 0, replay.stdout + replay.stderr
-        spin_until(ros, lambda: bool(events), 10.0)
+        # a subscriber that joins after the start-up still gets its event (latched topic)
+        late: list[DiagnosticStatus] = []
+        late_sub = ros.create_subscription(DiagnosticStatus, "driveline/events", late.append,
+                                           EVENTS_QOS)
+        spin_until(ros, lambda: bool(events) and bool(late), 10.0)
         time.sleep(1.0)
     finally:
         log = stop(node)
     ros.destroy_subscription(sub)
+    ros.destroy_subscription(late_sub)
     bags = sorted(rec.iterdir())
     assert len(bags) == 1, log
+    assert [e.values for e in late] == [e.values for e in events], "late joiner missed events"
     return bags[0], events, log
 
 
@@ -240,7 +248,8 @@ def test_fixed_rate_mode_and_sigterm(tmp_path: Path, ros) -> None:
     node = spawn("node", "--ros-args", "-p", "mode:=fixed-rate", "-p", "rate_hz:=200.0",
                  "-p", "input_type:=float64", "-p", "input_units:=rpm", "-p", f"record_dir:={rec}")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 90)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0
+                          and sub.get_publisher_count() > 0, 90)
         for _ in range(20):
             pub.publish(Float64(data=800.0))
             spin_until(ros, lambda: False, 0.05)
@@ -263,7 +272,8 @@ def test_namespace_and_remap(ros) -> None:
     node = spawn("node", "--ros-args", "-r", "__ns:=/truck", "-r",
                  "flywheel/joint_states:=sensors/flywheel", "-p", "record_dir:=''")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 90)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0
+                          and sub.get_publisher_count() > 0, 90)
         time.sleep(0.5)
         for i in range(50):
             pub.publish(_js(10.0 + i * 1e-3, ["flywheel"], [50.0]))

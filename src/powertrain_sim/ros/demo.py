@@ -16,6 +16,7 @@ from std_msgs.msg import Float64
 
 from ..bag import bag_summary
 from ..paper import TABLE2
+from .node import EVENTS_QOS
 
 
 def _spawn(*args: str) -> subprocess.Popen:
@@ -35,11 +36,17 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
     listener = rclpy.create_node("powertrain_demo")
     events: list[DiagnosticStatus] = []
     seen = [0]
-    listener.create_subscription(DiagnosticStatus, "driveline/events", events.append, 10)
-    listener.create_subscription(Float64, "driveline/metrics/theta01_dot_pp",
-                                 lambda _m: seen.__setitem__(0, seen[0] + 1), 1000)
+    subs = [listener.create_subscription(DiagnosticStatus, "driveline/events", events.append,
+                                         EVENTS_QOS),
+            listener.create_subscription(Float64, "driveline/metrics/theta01_dot_pp",
+                                         lambda _m: seen.__setitem__(0, seen[0] + 1), 1000)]
     node = _spawn("node", "--ros-args", "-p", f"record_dir:={out_dir}")
     try:
+        # match our subscriptions to the node before replaying, or the first outputs are missed
+        end = time.monotonic() + 30.0
+        while (any(s.get_publisher_count() == 0 for s in subs) and node.poll() is None
+               and time.monotonic() < end):
+            rclpy.spin_once(listener, timeout_sec=0.05)
         print(f"node driveline_estimator started (pid {node.pid}); replaying {bag} at {rate:g}x")
         replay = _spawn("replay", str(bag), "--rate", str(rate), "--wait-for-subscribers", "30")
         while replay.poll() is None:

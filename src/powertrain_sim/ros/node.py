@@ -20,7 +20,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -36,6 +36,10 @@ from ..signals.inputs import RPM
 from . import parameters as P
 
 NAME = "driveline_estimator"
+# Start-up events are rare and wanted whole: reliable and latched (transient local, the last
+# 10 kept), so that a subscriber that matches after the start-up, or asks with the same
+# durability later, still gets them.
+EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class DrivelineEstimator(Node):
@@ -70,7 +74,7 @@ class DrivelineEstimator(Node):
                      for name, typ in OUTPUT_TOPICS}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
                                               event_callbacks=quiet)
-        self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", 10,
+        self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", EVENTS_QOS,
                                                event_callbacks=quiet)
         # sensor-data QoS (best effort, volatile) with a deeper queue than its 5, so that a
         # burst (a chunk written to disk, a GC pause) does not drop samples on our side
