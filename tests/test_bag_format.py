@@ -211,3 +211,31 @@ def test_vectorised_decoder_handles_mixed_layouts() -> None:
     assert skipped == {"wrong_joint": 2, "empty_velocity": 1, "undecodable": 0}
     np.testing.assert_allclose(w[[0, 1, 2, 6]], [1.0, 2.0, 3.0, 7.0])
     assert np.isnan(t[[3, 4, 5]]).all()
+
+
+def test_decoder_ignores_alignment_padding() -> None:
+    """Fast CDR may leave alignment padding uninitialised: messages that differ only there
+    have one layout, in the vectorised and in the one-message decoder."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from powertrain_sim.bag.cdr import _parse_joint_state, decode_joint_velocity
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    js, hdr, tm = (ts.types[n] for n in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
+                                         "builtin_interfaces/msg/Time"))
+    raws = []
+    for i, fill in enumerate((0x00, 0xAB, 0x5C)):
+        m = js(header=hdr(stamp=tm(sec=i, nanosec=0), frame_id="ab"), name=["flywheel", "x"],
+               position=np.zeros(0), velocity=np.array([10.0 + i, 0.0]), effort=np.zeros(0))
+        raw = bytearray(ts.serialize_cdr(m, "sensor_msgs/msg/JointState"))
+        lay = _parse_joint_state(bytes(raw))
+        pads = [r for r in lay.variable if r not in ((4, 12), (lay.vel[0], lay.vel[0] + 16))]
+        assert pads  # "ab\0" and "flywheel\0" end off the 4-byte grid
+        for a, b in pads:
+            raw[a:b] = bytes([fill]) * (b - a)
+        raws.append(bytes(raw))
+    t, w, status = decode_joint_velocity(raws, "flywheel")
+    assert status.tolist() == [0, 0, 0] and w.tolist() == [10.0, 11.0, 12.0]
+    alone = [decode_joint_velocity([r], "flywheel") for r in raws]
+    assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0.0, 10.0, 0), (1.0, 11.0, 0),
+                                                            (2.0, 12.0, 0)]

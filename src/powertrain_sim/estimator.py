@@ -117,8 +117,8 @@ class Estimator:
             means.append(result.frames if result.mean is None else result.mean)
             resets += result.resets
         self.counts.resets += len(resets)
-        frames = np.concatenate(pieces) if pieces else np.empty((0, F.NCOL))
-        published = np.concatenate(means) if means else frames
+        frames = F.joined(pieces)
+        published = F.joined(means) if means else frames
         run = self.metrics.update(frames)
         return Block(frames, published, run["theta01_dot_pp"], run["rattle_23"],
                      run["rattle_34"], resets)

@@ -16,11 +16,13 @@ import math
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little-endian
+_ENCAPSULATION_ARRAY = np.frombuffer(ENCAPSULATION, dtype=np.uint8)
 
 
 class _Cdr:
@@ -94,11 +96,11 @@ class JointStateLayout:
                    self._offsets, np.ascontiguousarray(values, dtype=np.float64), self.n, out)
         return out
 
-    @property
+    @cached_property
     def _offsets(self) -> np.ndarray:
         return np.array([f for f in self.fields if f is not None], dtype=np.int64)
 
-    @property
+    @cached_property
     def _template_array(self) -> np.ndarray:
         return np.frombuffer(self.template, dtype=np.uint8)
 
@@ -129,8 +131,10 @@ def encode_float64(values: np.ndarray) -> list[bytes]:
 def encode_float64_rows(values: np.ndarray) -> np.ndarray:
     """std_msgs/Float64 messages as rows of one (m, 12) uint8 array."""
     raw = np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(-1, 8)
-    return np.concatenate([np.tile(np.frombuffer(ENCAPSULATION, np.uint8), (raw.shape[0], 1)),
-                           raw], axis=1)
+    out = np.empty((raw.shape[0], 12), dtype=np.uint8)
+    out[:, :4] = _ENCAPSULATION_ARRAY
+    out[:, 4:] = raw
+    return out
 
 
 # --- decoding ---------------------------------------------------------------------------
@@ -140,7 +144,13 @@ class _JsLayout:
     names: tuple[str, ...]
     vel: tuple[int, int]  # byte offset of velocity[0], count
     arrays: tuple[tuple[int, int], ...]  # (byte offset, count) of position, velocity, effort
-    variable: tuple[tuple[int, int], ...]  # byte ranges that may differ between messages
+    variable: tuple[tuple[int, int], ...]  # byte ranges that may differ: stamp, padding, arrays
+    static: tuple[tuple[int, bytes], ...]  # (offset, bytes): the rest, as in the first message
+
+    def fits(self, raw: bytes) -> bool:
+        """Whether ``raw`` has this layout: its length, and the bytes outside ``variable``."""
+        return (len(raw) == self.static[-1][0] + len(self.static[-1][1])
+                and all(raw[a: a + len(b)] == b for a, b in self.static))
 
 
 def _parse_joint_state(raw: bytes) -> _JsLayout | None:
@@ -148,9 +158,16 @@ def _parse_joint_state(raw: bytes) -> _JsLayout | None:
     if len(raw) < 16 or raw[:2] != b"\x00\x01":
         return None
     base, p = 4, 12  # payload starts after the encapsulation; p after stamp sec, nanosec
+    pads: list[tuple[int, int]] = []  # alignment padding: serialisers may leave it uninitialised
+
+    def align(at: int, n: int) -> int:
+        pad = -(at - base) % n
+        if pad:
+            pads.append((at, at + pad))
+        return at + pad
 
     def u32(at: int) -> tuple[int, int]:
-        at += -(at - base) % 4
+        at = align(at, 4)
         return struct.unpack_from("<I", raw, at)[0], at + 4
 
     try:
@@ -166,22 +183,25 @@ def _parse_joint_state(raw: bytes) -> _JsLayout | None:
         for _ in range(3):  # position, velocity, effort
             n, p = u32(p)
             if n:
-                p += -(p - base) % 8
+                p = align(p, 8)
             spans.append((p, n))
             p += 8 * n
     except (struct.error, UnicodeDecodeError):
         return None
     if p != len(raw):
         return None
-    variable = ((4, 12), *((a, a + 8 * n) for a, n in spans))
-    return _JsLayout(tuple(names), spans[1], tuple(spans), variable)
+    variable = tuple(sorted([(4, 12), *pads, *((a, a + 8 * n) for a, n in spans if n)]))
+    edges = [0, *(e for r in variable for e in r), len(raw)]
+    static = tuple((a, raw[a:b]) for a, b in zip(edges[::2], edges[1::2], strict=True))
+    return _JsLayout(tuple(names), spans[1], tuple(spans), variable, static)
 
 
 def _layout_groups(raws: Sequence[bytes]) -> Iterator[tuple[_JsLayout, np.ndarray, np.ndarray]]:
     """Groups of messages that share one layout: (layout, their indices, their bytes as a
     (k, length) uint8 array). A group is the messages of one length whose bytes outside
-    the stamp and the float64 arrays equal its first message's (same frame_id and names);
-    the others, and anything that is not a little-endian JointState, are in no group."""
+    the stamp, the padding and the float64 arrays equal its first message's (same frame_id
+    and names); the others, and anything that is not a little-endian JointState, are in no
+    group."""
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
     for length in np.unique(lengths):
         idx = np.flatnonzero(lengths == length)
@@ -226,10 +246,16 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     return t, w, status
 
 
+_LAST_LAYOUT: list[_JsLayout | None] = [None]  # the layout of the last message decoded alone
+
+
 def _decode_one_velocity(raw: bytes, joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``decode_joint_velocity`` of one message, with the same arithmetic and status codes."""
     t = w = math.nan
-    lay = _parse_joint_state(raw)
+    lay = _LAST_LAYOUT[0]
+    if lay is None or not lay.fits(raw):  # a stream keeps its layout: parse it once
+        lay = _parse_joint_state(raw)
+        _LAST_LAYOUT[0] = lay or _LAST_LAYOUT[0]
     if lay is None:
         status = 3
     elif joint not in lay.names:

@@ -23,11 +23,16 @@ DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (see 
 
 def as_samples(t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """Stamps and speeds as two float64 arrays of one length (scalars become one sample)."""
-    ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    ws = np.atleast_1d(np.asarray(omega0, dtype=np.float64))
+    ts, ws = _float_array(t), _float_array(omega0)
     if ts.shape != ws.shape or ts.ndim != 1:
         raise ValueError("t and omega0 must be 1-D and of equal length")
     return ts, ws
+
+
+def _float_array(v: np.ndarray | float) -> np.ndarray:
+    if type(v) is np.ndarray and v.dtype == np.float64:  # the usual case, at no cost
+        return v if v.ndim else v.reshape(1)
+    return np.atleast_1d(np.asarray(v, dtype=np.float64))
 
 
 @dataclass(frozen=True)
@@ -112,7 +117,7 @@ class Stepper:
             means.append(chunks[-1])
             ts, ws = ts[1:], ws[1:]
         while ts.size:
-            if np.any(np.diff(ts) <= 0) or ts[0] <= self.t:
+            if ts[0] <= self.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
                 raise ValueError("sample stamps must increase strictly")
             out = np.empty((ts.size * self.n_out, F.NCOL))
             mean = np.empty((out.shape[0] if self.average else 0, F.NCOL))
@@ -131,9 +136,8 @@ class Stepper:
             self.reset_count += 1
             self.reset(ts[k_bad], ws[k_bad])
             ts, ws = ts[k_bad + 1:], ws[k_bad + 1:]
-        frames = np.concatenate(chunks) if chunks else np.empty((0, F.NCOL))
-        mean_frames = (np.concatenate(means) if means else np.empty((0, F.NCOL))) if self.average else None
-        return StepResult(frames, resets, mean_frames)
+        mean_frames = F.joined(means) if self.average else None
+        return StepResult(F.joined(chunks), resets, mean_frames)
 
     def frame_now(self) -> np.ndarray:
         """The frame (1 row) of the current state at the last sample time."""
@@ -147,3 +151,4 @@ class Stepper:
             return "state not finite"
         i = int(np.argmax(np.abs(x) / self._limits))
         return f"state component {i} = {x[i]:.3g} beyond its bound {self._limits[i]:.3g}"
+

@@ -26,3 +26,10 @@ NCOL = len(COLUMNS)
 def dtheta01(frames: np.ndarray) -> np.ndarray:
     """Clutch relative speed dtheta01 = omega0 - omega1 (rad/s)."""
     return frames[:, OMEGA0] - frames[:, OMEGA1]
+
+
+def joined(parts: list[np.ndarray]) -> np.ndarray:
+    """Frame rows of the parts in order; one part is returned as it is (no copy)."""
+    if len(parts) == 1:
+        return parts[0]
+    return np.concatenate(parts) if parts else np.empty((0, NCOL))

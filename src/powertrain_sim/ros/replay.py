@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bag import BagError, open_bag
@@ -49,6 +51,21 @@ def _qos(profiles: list[dict] | None) -> QoSProfile:
     if p.get("durability") == "transient_local":
         qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
     return qos
+
+
+#: After the last message the publishers stay this long (s): a best-effort sample still in
+#: flight is lost when its writer goes away (the demo's last sample often was), and
+#: reliable ones get this long to be acknowledged.
+LINGER_S = 1.0
+
+
+def _linger(pubs: Sequence[Publisher]) -> None:
+    end = time.monotonic() + LINGER_S
+    for pub in pubs:
+        if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+            left = max(0.0, end - time.monotonic())
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+    time.sleep(max(0.0, end - time.monotonic()))
 
 
 def parse_remap(items: Sequence[str]) -> tuple[tuple[str, str], ...]:
@@ -110,4 +127,5 @@ def replay(node: Node, bag: str | Path, opts: ReplayOptions) -> int:
                 if not rclpy.ok():
                     return count
             if not opts.loop:
+                _linger(watched)
                 return count

@@ -68,6 +68,8 @@ class StartupDetector:
 
     def _seek(self, frames: np.ndarray, i: int) -> int:
         """Look for rest, then the idle crossing; returns where to continue."""
+        if self._last_rest is None and i == frames.shape[0] - 1 and frames[i, F.OMEGA0] >= self.rest_speed:
+            return i + 1  # the live node's usual call: one frame, running, nothing to find
         w = frames[i:, F.OMEGA0]
         rest = np.flatnonzero(w < self.rest_speed)
         above = np.flatnonzero(w >= self.idle_speed)
