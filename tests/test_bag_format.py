@@ -235,7 +235,7 @@ def test_decoder_ignores_alignment_padding() -> None:
             raw[a:b] = bytes([fill]) * (b - a)
         raws.append(bytes(raw))
     t, w, status = decode_joint_velocity(raws, "flywheel")
-    assert status.tolist() == [0, 0, 0] and w.tolist() == [10.0, 11.0, 12.0]
+    assert status.tolist() == [0, 0, 0] and w.tolist() == [10.0, 11.0, 12.0] and t.tolist() == [0, 1, 2]
     alone = [decode_joint_velocity([r], "flywheel") for r in raws]
     assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0.0, 10.0, 0), (1.0, 11.0, 0),
                                                             (2.0, 12.0, 0)]

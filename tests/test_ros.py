@@ -49,11 +49,9 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> str:
 @pytest.fixture(scope="module")
 def ros(params):
     # compile the kernels into the shared cache first, so that spawned nodes start fast
-    from powertrain_sim.live import LiveSession
-    from powertrain_sim.messages import encode_outputs
+    from powertrain_sim.ros.node import compile_kernels
 
-    warm, _ = LiveSession(params).push(np.array([0.0, 1e-3]), np.array([0.0, 1.0]))
-    encode_outputs(warm.published, warm.theta01_dot_pp, warm.rattle_23, warm.rattle_34, params)
+    compile_kernels(params)
     rclpy.init()
     node = rclpy.create_node("powertrain_test")
     yield node

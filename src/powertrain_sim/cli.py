@@ -212,7 +212,8 @@ def cmd_bench(args: argparse.Namespace) -> None:
     if args.node:
         from .ros.bench_node import run_node_bench
 
-        result = run_node_bench(seconds=args.duration or 4.0, batch_period_s=args.batch_period)
+        result = run_node_bench(seconds=args.duration or 4.0, batch_period_s=args.batch_period,
+                                record=args.record, baseline=args.baseline)
         if args.json:
             _emit(result)
         else:
@@ -579,6 +580,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)")
     p.add_argument("--batch-period", type=_window, default=0.0,
                    help="--node: the node's batch_period_s (s)")
+    p.add_argument("--record", action="store_true",
+                   help="--node: the node records (to a temporary folder), as by default")
+    p.add_argument("--baseline", action="store_true",
+                   help="--node: then measure a bare rclpy relay the same way (the floor)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .bag.cdr import JointStateLayout, encode_float64_rows
+from .bag.cdr import ENCAPSULATION, JointStateLayout, write_stamp
 from .models import frame as F
 from .params import DrivelineParams
 
@@ -39,6 +39,19 @@ OUTPUT_TOPICS: tuple[tuple[str, str], ...] = (
 _JOINTS = JointStateLayout.build(JOINTS, with_effort=False)
 _CLUTCH = JointStateLayout.build(("clutch_damper",))
 _MESH = JointStateLayout.build(("headset_mesh", "unloaded_mesh"))
+_FLOAT64 = ENCAPSULATION + bytes(8)
+
+# The six messages of one sample lie side by side in one uint8 row (OUTPUT_TOPICS order):
+# the row template, where each message starts, where its stamp goes (JointStates only) and
+# where each of the 22 values goes (joints 10, clutch 3, mesh 6, metrics 3).
+_TEMPLATES = (_JOINTS.template, _CLUTCH.template, _MESH.template, _FLOAT64, _FLOAT64, _FLOAT64)
+_STARTS = np.cumsum([0, *(len(t) for t in _TEMPLATES)])
+_ROW = np.frombuffer(b"".join(_TEMPLATES), dtype=np.uint8)
+_STAMPS = _STARTS[:3] + 4
+_DEST = np.array([a + int(start) + 8 * k
+                  for lay, start in zip((_JOINTS, _CLUTCH, _MESH), _STARTS[:3], strict=True)
+                  for a in lay.fields if a is not None for k in range(lay.n)]
+                 + [int(start) + 4 for start in _STARTS[3:6]], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -63,40 +76,46 @@ def encode_outputs(published: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: 
     """Messages of a block of frames; stamps = model time + ``t_offset_ns``."""
     fr = np.ascontiguousarray(published, dtype=np.float64)
     m = fr.shape[0]
-    ns = stamps_ns(fr[:, F.T]) + int(t_offset_ns)
-    joints, clutch, mesh = np.empty((m, 10)), np.empty((m, 3)), np.empty((m, 6))
-    _field_values(fr, params.r_hi, params.r_ho, params.r_ui, params.r_uo, joints, clutch, mesh)
-    rows = {
-        "driveline/joint_states": _JOINTS.rows_from_values(ns, joints),
-        "driveline/clutch": _CLUTCH.rows_from_values(ns, clutch),
-        "driveline/gear_mesh": _MESH.rows_from_values(ns, mesh),
-        "driveline/metrics/theta01_dot_pp": encode_float64_rows(pp),
-        "driveline/metrics/rattle_23": encode_float64_rows(r23),
-        "driveline/metrics/rattle_34": encode_float64_rows(r34),
-    }
+    out, ns = np.empty((m, _ROW.size), dtype=np.uint8), np.empty(m, dtype=np.int64)
+    # contiguous copies: numba compiles once per array layout, and a metrics column is
+    # strided except when it has one row (a second compilation in mid-stream, ~1 s)
+    c = np.ascontiguousarray
+    _encode_rows(fr, c(pp, dtype=np.float64), c(r23, dtype=np.float64), c(r34, dtype=np.float64),
+                 params.r_hi, params.r_ho, params.r_ui, params.r_uo, int(t_offset_ns), _ROW,
+                 _STAMPS, _DEST, out, ns)
+    rows = {name: out[:, a:b] for (name, _), a, b in zip(OUTPUT_TOPICS, _STARTS[:-1], _STARTS[1:],
+                                                          strict=True)}
     return OutputMessages(ns, rows)
 
 
 @njit(cache=True, error_model="numpy")
-def _field_values(fr: np.ndarray, r_hi: float, r_ho: float, r_ui: float, r_uo: float,
-                  joints: np.ndarray, clutch: np.ndarray, mesh: np.ndarray) -> None:
-    """The JointState arrays of each frame row, in field order (position, velocity, effort).
-    One compiled pass: the live node encodes single rows, where numpy's per-call cost would
-    exceed the arithmetic many times over."""
+def _encode_rows(fr: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: np.ndarray, r_hi: float,
+                 r_ho: float, r_ui: float, r_uo: float, t_offset_ns: int, row: np.ndarray,
+                 stamps: np.ndarray, dest: np.ndarray, out: np.ndarray, ns: np.ndarray) -> None:
+    """Every output message of each frame in one compiled pass (the live node encodes
+    single rows, where numpy's per-call cost would exceed the arithmetic many times over)."""
+    v = np.empty(dest.size)
+    vb = v.view(np.uint8)
     for i in range(fr.shape[0]):
+        out[i, :] = row
+        ns[i] = np.int64(np.rint(fr[i, F.T] * 1e9)) + t_offset_ns  # as stamps_ns
+        for a in stamps:
+            write_stamp(out[i], a, ns[i])
         # absolute angles from the elastic coordinates (models/frame.py)
         th1 = fr[i, F.THETA0] - fr[i, F.THETA01]
         th2 = th1 - fr[i, F.THETA12]
         th3 = (fr[i, F.DELTA23] - r_hi * th2) / r_ho
         th4 = (fr[i, F.DELTA34] - r_ui * th3) / r_uo
-        joints[i, 0], joints[i, 1], joints[i, 2], joints[i, 3], joints[i, 4] = (
-            fr[i, F.THETA0], th1, th2, th3, th4)
-        for k, col in enumerate((F.OMEGA0, F.OMEGA1, F.OMEGA2, F.OMEGA3, F.OMEGA4)):
-            joints[i, 5 + k] = fr[i, col]
-        clutch[i, 0] = fr[i, F.THETA01]
-        clutch[i, 1] = fr[i, F.OMEGA0] - fr[i, F.OMEGA1]  # dtheta01
-        clutch[i, 2] = fr[i, F.T01]
-        mesh[i, 0], mesh[i, 1] = fr[i, F.DELTA23], fr[i, F.DELTA34]
-        mesh[i, 2] = r_hi * fr[i, F.OMEGA2] + r_ho * fr[i, F.OMEGA3]  # d(delta23)/dt
-        mesh[i, 3] = r_ui * fr[i, F.OMEGA3] + r_uo * fr[i, F.OMEGA4]  # d(delta34)/dt
-        mesh[i, 4], mesh[i, 5] = fr[i, F.F23], fr[i, F.F34]
+        v[0], v[1], v[2], v[3], v[4] = fr[i, F.THETA0], th1, th2, th3, th4  # joints: position
+        v[5], v[6], v[7] = fr[i, F.OMEGA0], fr[i, F.OMEGA1], fr[i, F.OMEGA2]  # velocity
+        v[8], v[9] = fr[i, F.OMEGA3], fr[i, F.OMEGA4]
+        v[10] = fr[i, F.THETA01]  # clutch: theta01, dtheta01, T01
+        v[11] = fr[i, F.OMEGA0] - fr[i, F.OMEGA1]
+        v[12] = fr[i, F.T01]
+        v[13], v[14] = fr[i, F.DELTA23], fr[i, F.DELTA34]  # mesh: delta, d(delta)/dt, force
+        v[15] = r_hi * fr[i, F.OMEGA2] + r_ho * fr[i, F.OMEGA3]
+        v[16] = r_ui * fr[i, F.OMEGA3] + r_uo * fr[i, F.OMEGA4]
+        v[17], v[18] = fr[i, F.F23], fr[i, F.F34]
+        v[19], v[20], v[21] = pp[i], r23[i], r34[i]  # metrics (std_msgs/Float64)
+        for k in range(dest.size):
+            out[i, dest[k]: dest[k] + 8] = vb[8 * k: 8 * k + 8]

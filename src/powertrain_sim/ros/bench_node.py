@@ -1,7 +1,7 @@
 """Benchmark of the live node over real DDS: latency, sustained rate without drops, CPU.
 
 Spawns the node, publishes JointState samples stamped with the wall clock (CLOCK_REALTIME,
-the node's clock) at a fixed rate from a busy-waiting thread, and measures on
+the node's clock) at a fixed rate from another process, and measures on
 ``driveline/clutch``: latency = arrival wall time - output stamp (which is the input
 stamp), and the node's own count of accepted samples (``/diagnostics``) against the sent
 count (drops), and whether it keeps up (``REAL_TIME_P99_MS``). CPU is the node process's
@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Any
 
@@ -27,6 +28,7 @@ from sensor_msgs.msg import JointState
 #: the node keeps up instead of working through a growing queue (which costs no drops at
 #: first, thanks to the input queue of 1000).
 REAL_TIME_P99_MS = 20.0
+NO_RECORDING = "''"  # record_dir:='' (an empty string parameter)
 
 
 def _cpu_s(pid: int) -> float:
@@ -64,6 +66,42 @@ print(n, flush=True)
 """
 
 
+RELAY = """
+import time, numpy as np, rclpy
+from collections import deque
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node("bench_relay")
+out = node.create_publisher(JointState, "driveline/clutch", 10)
+diag = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+lat, n = deque(maxlen=10000), [0]
+def relay(raw):  # the input bytes, unchanged, as the output
+    out.publish(raw)
+    n[0] += 1
+    sec, nsec = int.from_bytes(raw[4:8], "little", signed=True), int.from_bytes(raw[8:12], "little")
+    lat.append((time.time_ns() - sec * 10**9 - nsec) * 1e-9)
+def report():
+    vals = {"input_accepted": str(n[0])}
+    if lat:
+        p50, p99 = np.percentile(np.fromiter(lat, float), [50, 99]) * 1e3
+        vals.update(stamp_to_publish_p50_ms=str(p50), stamp_to_publish_p99_ms=str(p99))
+    st = DiagnosticStatus(name="bench_relay: estimator",
+                          values=[KeyValue(key=k, value=v) for k, v in vals.items()])
+    diag.publish(DiagnosticArray(status=[st]))
+qos = QoSProfile(depth=1000)
+qos.reliability = qos_profile_sensor_data.reliability
+node.create_subscription(JointState, "flywheel/joint_states", relay, qos, raw=True)
+node.create_timer(1.0, report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
 def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list) -> dict:
     n = int(rate * seconds)
     spin_for(node, 0.5)
@@ -90,13 +128,26 @@ def spin_for(node: Any, seconds: float) -> None:
 
 
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
-                   seconds: float = 4.0, batch_period_s: float = 0.0) -> dict[str, Any]:
+                   seconds: float = 4.0, batch_period_s: float = 0.0, record: bool = False,
+                   baseline: bool = False) -> dict[str, Any]:
+    """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
+    the same way right after: the floor that rclpy and this machine set."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", "node", "--ros-args", "-p",
-                             "record_dir:=''", "-p", f"batch_period_s:={batch_period_s}",
-                             "-p", "diagnostics_period_s:=1.0"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
+        result = _measure([sys.executable, "-m", "powertrain_sim", "node", "--ros-args",
+                           "-p", f"record_dir:={tmp if record else NO_RECORDING}",
+                           "-p", f"batch_period_s:={batch_period_s}",
+                           "-p", "diagnostics_period_s:=1.0"], rates, seconds)
+    result.update(batch_period_s=batch_period_s, recording=record)
+    if baseline:
+        relay = _measure([sys.executable, "-c", RELAY], (1000.0,), seconds)
+        result["relay_baseline"] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
+    return result
+
+
+def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> dict[str, Any]:
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node("powertrain_bench")
     lat: list[float] = []
@@ -150,7 +201,6 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
         "max_rate_without_drops_hz": max(no_drop) if no_drop else 0.0,
         "max_rate_in_real_time_hz": max(real_time) if real_time else 0.0,
         "cpu_percent_of_one_core_at_1kHz": cpu,
-        "batch_period_s": batch_period_s,
         "runs": results,
         "note": "the node, a publisher process and this probe share the 2-core VM; cpu is "
                 "averaged over the 1 kHz run including 1 s of start-up and 2 s of draining",

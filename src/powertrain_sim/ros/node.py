@@ -31,7 +31,7 @@ from ..estimator import GateConfig
 from ..live import STALE, LiveSession, Thresholds
 from ..messages import OUTPUT_TOPICS, encode_outputs
 from ..offline import provenance
-from ..params import DEFAULT_CONFIG, load_params
+from ..params import DEFAULT_CONFIG, DrivelineParams, load_params
 from ..signals.inputs import RPM
 from . import parameters as P
 
@@ -56,13 +56,7 @@ class DrivelineEstimator(Node):
             self.params, self._thresholds({}), model=g("model"), average=g("output_filter") == "mean",
             gate=GateConfig(max_speed=g("max_speed_rpm") * RPM, max_gap=g("max_gap_s")),
             event_window_s=g("event_window_s"))
-        # compile (or load from the cache) every kernel before the first sample can arrive
-        warm, _ = LiveSession(self.params, model=g("model"), average=g("output_filter") == "mean"
-                              ).push(np.array([0.0, 1e-3]), np.array([0.0, 1.0]))
-        encode_outputs(warm.published, warm.theta01_dot_pp, warm.rattle_23, warm.rattle_34, self.params)
-        decode_joint_velocity(encode_outputs(warm.published, warm.theta01_dot_pp, warm.rattle_23,
-                                             warm.rattle_34, self.params).messages("driveline/clutch"),
-                              "clutch_damper")
+        compile_kernels(self.params, g("model"), g("output_filter") == "mean")
         self.t0_ns: int | None = None  # model time counts from this whole second of the stamps
         self.skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0, "wrong_type": 0,
                         "lost_in_dds": 0, "late_ticks": 0, "stale_ticks": 0, "internal_errors": 0}
@@ -182,6 +176,8 @@ class DrivelineEstimator(Node):
             return arrivals[ok] * 1e-9, w * self.float_scale
         joint = self.joint
         t, w, status = decode_joint_velocity(raws, joint)
+        if len(raws) == 1 and status[0] == 0:  # the usual call: nothing to count
+            return t, w
         self._count("wrong_joint", int((status == 1).sum()))
         self._count("empty_velocity", int((status == 2).sum()))
         for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
@@ -233,15 +229,18 @@ class DrivelineEstimator(Node):
         if block.frames.shape[0]:
             msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
                                   block.rattle_34, self.params, self.t0_ns)
+            payloads = {name: msgs.messages(name) for name in self.pubs}
             for name, pub in self.pubs.items():
-                for data in msgs.messages(name):
+                for data in payloads[name]:
                     pub.publish(data)
             # input stamp -> publish, meaningful when the stamps are this machine's clock
-            self.stamp_latency.extend(((self.get_clock().now().nanoseconds - msgs.stamps_ns)
-                                       * 1e-9).tolist())
-            if self.writer is not None:
-                for name in self.pubs:
-                    self.writer.write_many([self.writer_names[name]], msgs.stamps_ns, msgs.rows[name])
+            now_ns = self.get_clock().now().nanoseconds
+            self.stamp_latency.extend([(now_ns - int(ns)) * 1e-9 for ns in msgs.stamps_ns])
+            if self.writer is not None:  # one call for all topics: its cost is per call
+                m = msgs.stamps_ns.size
+                self.writer.write_many([self.writer_names[n] for n in self.pubs for _ in range(m)],
+                                       np.tile(msgs.stamps_ns, len(self.pubs)),
+                                       [d for n in self.pubs for d in payloads[n]])
         for ev in events:
             self._publish_event(ev)
 
@@ -272,9 +271,9 @@ class DrivelineEstimator(Node):
                               hardware_id="driveline")
         extra = {f"skipped_{k}": str(v) for k, v in self.skipped.items()}
         if self.stamp_latency:
-            lat = np.array(self.stamp_latency) * 1e3
-            extra["stamp_to_publish_p50_ms"] = f"{np.percentile(lat, 50):.3f}"
-            extra["stamp_to_publish_p99_ms"] = f"{np.percentile(lat, 99):.3f}"
+            p50, p99 = np.percentile(np.fromiter(self.stamp_latency, float), [50, 99]) * 1e3
+            extra["stamp_to_publish_p50_ms"] = f"{p50:.3f}"
+            extra["stamp_to_publish_p99_ms"] = f"{p99:.3f}"
         if self.writer is not None:
             extra["recording"] = str(self.writer.dir)
             extra["recording_dropped"] = str(self.writer.dropped)
@@ -355,6 +354,17 @@ def _resolve(path: str) -> Path:
     if p.is_absolute() or p.exists():
         return p
     return DEFAULT_CONFIG.parents[1] / p
+
+
+def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
+    """Compile (or load from the cache) every kernel of the stream before the first sample
+    arrives, for the array layouts the stream uses: a block, then a single sample."""
+    session = LiveSession(params, model=model, average=average)
+    for t, w in (([0.0, 1e-3], [0.0, 1.0]), ([2e-3], [1.0])):
+        block, _ = session.push(np.array(t), np.array(w))
+        msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
+                              block.rattle_34, params)
+        decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
 
 
 def typ_class(type_name: str) -> type:
