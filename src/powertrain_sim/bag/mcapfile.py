@@ -114,7 +114,8 @@ class McapFile:
         """Close the open chunk: write it and its message indexes, hand it to the OS."""
         if not self._pending:
             return
-        head = np.concatenate([h for h, _ in self._pending])
+        # as bytes: concatenating a thousand structured arrays costs ~10 ms in dtype promotion
+        head = np.concatenate([h.view(np.uint8) for h, _ in self._pending]).view(_MESSAGE)
         body = b"".join(b for _, b in self._pending)
         self._pending = []
         offsets = np.concatenate([[0], np.cumsum(head["len"] + 9)[:-1]]).astype(np.uint64)

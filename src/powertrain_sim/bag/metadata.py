@@ -87,17 +87,24 @@ def bag_info_dict(
     }
 
 
+# libyaml's emitter where PyYAML has it: the live recorder rewrites metadata.yaml every
+# few seconds, and the pure-Python emitter took ~11 ms of the node's callback for it
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def _yaml(data: object) -> str:
+    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False, default_flow_style=False, width=1000)
+
+
 def dump_info(info: Mapping[str, Any]) -> str:
     """YAML of the info mapping (the ``serialized_metadata`` of the MCAP record)."""
-    return yaml.safe_dump(dict(info), sort_keys=False, default_flow_style=False, width=1000)
+    return _yaml(dict(info))
 
 
 def write_metadata_yaml(bag_dir: Path, info: Mapping[str, Any]) -> None:
-    text = yaml.safe_dump({"rosbag2_bagfile_information": dict(info)}, sort_keys=False,
-                          default_flow_style=False, width=1000)
-    atomic_write_text(bag_dir / "metadata.yaml", text)
+    atomic_write_text(bag_dir / "metadata.yaml", _yaml({"rosbag2_bagfile_information": dict(info)}))
 
 
 def qos_yaml(qos: Qos) -> str:
     """The channel metadata value ``offered_qos_profiles``: a YAML list of one profile."""
-    return yaml.safe_dump([qos.as_dict()], sort_keys=False, default_flow_style=False)
+    return _yaml([qos.as_dict()])
