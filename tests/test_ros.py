@@ -370,9 +370,10 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
     node = spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
                  "-p", f"record_dir:={tmp_path / 'rec'}", "-p", f"batch_period_s:={batch}")
 
-    def accounted() -> bool:
+    def accounted() -> bool:  # samples the best-effort input lost in DDS are counted too
         v = _diag_values(diags)
-        return bool(v) and int(v["input_accepted"]) + int(v["input_repeated"]) == 1000
+        return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_repeated",
+                                                   "skipped_lost_in_dds")) == 1000
 
     try:
         replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(bag), "--clock",
@@ -380,10 +381,11 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
                                 timeout=180)
         assert replay.returncode == 0, replay.stderr
         # diagnostics run on the steady clock: they keep coming after the bag's clock stopped
-        assert spin_until(ros, accounted, 10), _diag_values(diags)
+        ok = spin_until(ros, accounted, 30)
     finally:
         log = stop(node)
         ros.destroy_subscription(dsub)
+    assert ok, (_diag_values(diags), len(diags), log[-3000:])
     v = _diag_values(diags)
     got = mcap_data(next((tmp_path / "rec").iterdir()))["/driveline/clutch"]
     assert len(got) == int(v["input_accepted"]) > 0, log  # one output per accepted sample

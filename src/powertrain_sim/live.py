@@ -11,6 +11,8 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .estimator import Block, Estimator, GateConfig
 from .params import DrivelineParams
 from .signals.events import StartupDetector, StartupEvent
@@ -50,7 +52,8 @@ class LiveSession:
         self.events = StartupDetector(params.b, window=event_window_s)
         self.thresholds = thresholds or Thresholds()
         self._clock = clock
-        self._arrivals: deque[float] = deque()
+        self._arrivals: deque[tuple[float, int]] = deque()  # (wall time, samples) per push
+        self._recent = 0  # samples within the last second
         self._last_arrival: float | None = None
         self.busy_s = 0.0  # wall time spent stepping
         self.model_s = 0.0  # model time advanced
@@ -61,10 +64,12 @@ class LiveSession:
 
     def push(self, t: float, omega0: float) -> tuple[Block, list[StartupEvent]]:
         now = self._clock()
-        self._arrivals.append(now)
+        n = int(np.size(t))
+        self._arrivals.append((now, n))
+        self._recent += n
         self._last_arrival = now
-        while self._arrivals and now - self._arrivals[0] > 1.0:
-            self._arrivals.popleft()
+        while now - self._arrivals[0][0] > 1.0:
+            self._recent -= self._arrivals.popleft()[1]
         t_before = self.estimator.stepper.t
         block = self.estimator.push(t, omega0)
         events = self.events.update(block.frames)
@@ -82,7 +87,7 @@ class LiveSession:
 
     @property
     def input_rate_hz(self) -> float:
-        return float(len(self._arrivals))  # arrivals within the last second
+        return float(self._recent)  # samples pushed within the last second (a block counts each)
 
     def status(self) -> Status:
         th, c = self.thresholds, self.estimator.counts
