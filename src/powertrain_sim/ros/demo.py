@@ -40,7 +40,9 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
                                          EVENTS_QOS),
             listener.create_subscription(Float64, "driveline/metrics/theta01_dot_pp",
                                          lambda _m: seen.__setitem__(0, seen[0] + 1), 1000)]
-    node = _spawn("node", "--ros-args", "-p", f"record_dir:={out_dir}")
+    # simulated time from the replay's /clock: the recording logs the input at its arrival
+    # (node clock) and the outputs at their sample stamps, one time base only with the bag's
+    node = _spawn("node", "--ros-args", "-p", f"record_dir:={out_dir}", "-p", "use_sim_time:=true")
     try:
         # match our subscriptions to the node before replaying, or the first outputs are missed
         end = time.monotonic() + 30.0
@@ -48,7 +50,8 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
                and time.monotonic() < end):
             rclpy.spin_once(listener, timeout_sec=0.05)
         print(f"node driveline_estimator started (pid {node.pid}); replaying {bag} at {rate:g}x")
-        replay = _spawn("replay", str(bag), "--rate", str(rate), "--wait-for-subscribers", "30")
+        replay = _spawn("replay", str(bag), "--rate", str(rate), "--clock",
+                        "--wait-for-subscribers", "30")
         while replay.poll() is None:
             rclpy.spin_once(listener, timeout_sec=0.05)
         print(replay.stdout.read().strip())
