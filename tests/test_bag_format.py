@@ -171,7 +171,7 @@ def test_vectorised_decoder_handles_mixed_layouts() -> None:
     """Messages of other layouts fall back to the general decoder; skips are classified."""
     from rosbags.typesys import Stores, get_typestore
 
-    from powertrain_sim.bag.cdr import decode_joint_velocity
+    from powertrain_sim.bag.cdr import SMALL_BATCH, decode_joint_velocity
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     js, hdr, tm = (ts.types[n] for n in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
@@ -189,16 +189,20 @@ def test_vectorised_decoder_handles_mixed_layouts() -> None:
                                       name=["flywheel"], position=np.zeros(1),
                                       velocity=np.array([7.0]), effort=np.zeros(0)),
                                    "sensor_msgs/msg/JointState", little_endian=False))]
-    t, w, status = decode_joint_velocity(raws, "flywheel")
+    k = SMALL_BATCH // len(raws) + 1  # more messages than SMALL_BATCH: decoded in groups
+    t, w, status = decode_joint_velocity(raws * k, "flywheel")
     # 'crank' and 'flyWHEEL' share the length of the first layout but not its bytes, and
     # the big-endian one is not little-endian CDR: those three go to the general decoder
-    assert status.tolist() == [0, 0, 0, 3, 2, 3, 3]
+    assert status.tolist() == [0, 0, 0, 3, 2, 3, 3] * k
     np.testing.assert_allclose(w[:3], [1.0, 2.0, 3.0])
     np.testing.assert_allclose(t[:3], [0.0000005, 1.0000005, 2.0000005])
-    # one message at a time (the live node's path) parses each layout itself: same numbers
-    alone = [decode_joint_velocity([r], "flywheel") for r in raws]
-    assert [int(a[2][0]) for a in alone] == [0, 0, 0, 1, 2, 1, 3]
-    assert [(a[0][0], a[1][0]) for a in alone[:3]] == list(zip(t[:3], w[:3], strict=True))
+    # one message at a time or a few (the live node's path) parses each layout itself:
+    # same numbers
+    for few in ([decode_joint_velocity([r], "flywheel") for r in raws],
+                [[a[i : i + 1] for a in decode_joint_velocity(raws, "flywheel")]
+                 for i in range(len(raws))]):
+        assert [int(a[2][0]) for a in few] == [0, 0, 0, 1, 2, 1, 3]
+        assert [(a[0][0], a[1][0]) for a in few[:3]] == list(zip(t[:3], w[:3], strict=True))
 
     class Reader:  # the general decoder, as the bag reader provides it
         def deserialize(self, raw: bytes, msgtype: str) -> object:
@@ -218,7 +222,7 @@ def test_decoder_ignores_alignment_padding() -> None:
     have one layout, in the vectorised and in the one-message decoder."""
     from rosbags.typesys import Stores, get_typestore
 
-    from powertrain_sim.bag.cdr import _parse_joint_state, decode_joint_velocity
+    from powertrain_sim.bag.cdr import SMALL_BATCH, _parse_joint_state, decode_joint_velocity
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     js, hdr, tm = (ts.types[n] for n in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
@@ -234,8 +238,10 @@ def test_decoder_ignores_alignment_padding() -> None:
         for a, b in pads:
             raw[a:b] = bytes([fill]) * (b - a)
         raws.append(bytes(raw))
-    t, w, status = decode_joint_velocity(raws, "flywheel")
-    assert status.tolist() == [0, 0, 0] and w.tolist() == [10.0, 11.0, 12.0] and t.tolist() == [0, 1, 2]
+    k = SMALL_BATCH // len(raws) + 1  # decoded in groups
+    t, w, status = decode_joint_velocity(raws * k, "flywheel")
+    assert status.tolist() == [0] * 3 * k and w[:3].tolist() == [10.0, 11.0, 12.0]
+    assert t[:3].tolist() == [0, 1, 2]
     alone = [decode_joint_velocity([r], "flywheel") for r in raws]
     assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0.0, 10.0, 0), (1.0, 11.0, 0),
                                                             (2.0, 12.0, 0)]

@@ -116,7 +116,7 @@ def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
         got = mcap_data(bag)
         assert set(got) == set(want), log
         for topic in want:
-            assert got[topic] == want[topic], (rate, topic, len(got[topic]), len(want[topic]))
+            assert got[topic] == want[topic], (rate, topic, len(got[topic]), len(want[topic]), log[-3000:])
         assert len(events) == 1
         vals = {kv.key: float(kv.value) for kv in events[0].values}
         assert 0.3 < vals["t_max_s"] < 0.6 and vals["theta01_dot_pp_rpm"] > 200
@@ -193,7 +193,7 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         wrong.kill()
         wrong.wait()
         ros.destroy_subscription(sub)
-    assert "Traceback" not in log
+    assert "Traceback" not in log, log[-3000:]
 
 
 def _set(ros, name: str, value: object):
@@ -356,7 +356,8 @@ def test_replay_options(ros) -> None:
 def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> None:
     """A Float64 input is stamped on arrival by the node's clock: with use_sim_time and
     `replay --clock` that clock is the bag's, so outputs carry the bag's time. Arrivals that
-    share a /clock tick repeat a stamp: rejected and counted, every sample accounted for."""
+    share a /clock tick repeat a stamp, those before the first /clock have no time: both
+    rejected and counted, every sample accounted for."""
     from powertrain_sim.bag import BagWriter, Topic
     from powertrain_sim.bag.cdr import encode_float64
 
@@ -373,7 +374,7 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
     def accounted() -> bool:  # samples the best-effort input lost in DDS are counted too
         v = _diag_values(diags)
         return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_repeated",
-                                                   "skipped_lost_in_dds")) == 1000
+                                                   "skipped_lost_in_dds", "skipped_no_clock")) == 1000
 
     try:
         replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(bag), "--clock",

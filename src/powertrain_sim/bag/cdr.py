@@ -231,8 +231,9 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     decoder (another layout or not a little-endian JointState).
     """
     n = len(raws)
-    if n == 1:  # the live node's usual call: plain Python beats numpy's per-call overhead
-        return _decode_one_velocity(raws[0], joint)
+    if n <= SMALL_BATCH:  # the live node's usual calls: plain Python beats numpy's overhead
+        t, w, status = zip(*(_velocity_of(raw, joint) for raw in raws), strict=True)
+        return np.array(t), np.array(w), np.array(status, dtype=np.int8)
     t, w = np.full(n, np.nan), np.full(n, np.nan)
     status = np.full(n, 3, dtype=np.int8)
     for lay, rows, sub in _layout_groups(raws):
@@ -252,10 +253,11 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     return t, w, status
 
 
+SMALL_BATCH = 8  # up to this many messages, one by one: ~7 us each against ~95 us a group
 _LAST_LAYOUT: list[_JsLayout | None] = [None]  # the layout of the last message decoded alone
 
 
-def _decode_one_velocity(raw: bytes, joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _velocity_of(raw: bytes, joint: str) -> tuple[float, float, int]:
     """``decode_joint_velocity`` of one message, with the same arithmetic and status codes."""
     t = w = math.nan
     lay = _LAST_LAYOUT[0]
@@ -273,7 +275,7 @@ def _decode_one_velocity(raw: bytes, joint: str) -> tuple[np.ndarray, np.ndarray
         sec, nsec = struct.unpack_from("<iI", raw, 4)
         t = sec + nsec * 1e-9
         w = struct.unpack_from("<d", raw, lay.vel[0] + 8 * j)[0]
-    return np.array([t]), np.array([w]), np.array([status], dtype=np.int8)
+    return t, w, status
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import Any
 
@@ -23,6 +24,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
+
+from .direct import DirectSubscription
 
 #: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
 #: the node keeps up instead of working through a growing queue (which costs no drops at
@@ -67,7 +70,7 @@ print(n, flush=True)
 
 
 RELAY = """
-import time, numpy as np, rclpy
+import sys, time, numpy as np, rclpy
 from collections import deque
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -86,17 +89,21 @@ def relay(raw):  # the input bytes, unchanged, as the output
 def report():
     vals = {"input_accepted": str(n[0])}
     if lat:
-        p50, p99 = np.percentile(np.fromiter(lat, float), [50, 99]) * 1e3
+        p50, p99 = np.percentile(np.array(list(lat)), [50, 99]) * 1e3
         vals.update(stamp_to_publish_p50_ms=str(p50), stamp_to_publish_p99_ms=str(p99))
     st = DiagnosticStatus(name="bench_relay: estimator",
                           values=[KeyValue(key=k, value=v) for k, v in vals.items()])
     diag.publish(DiagnosticArray(status=[st]))
 qos = QoSProfile(depth=1000)
 qos.reliability = qos_profile_sensor_data.reliability
-node.create_subscription(JointState, "flywheel/joint_states", relay, qos, raw=True)
 node.create_timer(1.0, report, clock=Clock(clock_type=ClockType.STEADY_TIME))
 try:
-    rclpy.spin(node)
+    if sys.argv[1] == "direct":  # served as the node serves its input
+        from powertrain_sim.ros.direct import DirectSubscription, spin_beside
+        spin_beside(node, DirectSubscription(node, JointState, "flywheel/joint_states", relay, qos))
+    else:  # by rclpy's executor
+        node.create_subscription(JointState, "flywheel/joint_states", relay, qos, raw=True)
+        rclpy.spin(node)
 except KeyboardInterrupt:
     pass
 """
@@ -110,7 +117,7 @@ def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list)
     proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n)],
                             stdout=subprocess.PIPE, text=True)
     while proc.poll() is None:
-        rclpy.spin_once(node, timeout_sec=0.01)
+        rclpy.spin_once(node, timeout_sec=0.05)
     if proc.returncode != 0:
         raise RuntimeError(f"the benchmark publisher failed with {proc.returncode}")
     spin_for(node, 2.0)
@@ -131,7 +138,8 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
                    seconds: float = 4.0, batch_period_s: float = 0.0, record: bool = False,
                    baseline: bool = False) -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
-    the same way right after: the floor that rclpy and this machine set."""
+    the same way right after: served as the node serves its input (the floor that rclpy and
+    this machine set), and dispatched by rclpy's executor (what that costs)."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
@@ -141,8 +149,9 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
                            "-p", "diagnostics_period_s:=1.0"], rates, seconds)
     result.update(batch_period_s=batch_period_s, recording=record)
     if baseline:
-        relay = _measure([sys.executable, "-c", RELAY], (1000.0,), seconds)
-        result["relay_baseline"] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
+        for key, how in (("relay_baseline", "direct"), ("relay_by_executor", "executor")):
+            relay = _measure([sys.executable, "-c", RELAY, how], (1000.0,), seconds)
+            result[key] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
     return result
 
 
@@ -166,7 +175,11 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
                 accepted.append(int(vals["input_accepted"]))
                 node_side.update({k: float(v) for k, v in vals.items() if k.startswith("stamp_to")})
 
-    node.create_subscription(JointState, "driveline/clutch", on_out, QoSProfile(depth=10000), raw=True)
+    # the probe takes the outputs as the node takes its input: rclpy's executor would cost
+    # it ~25 % of a core, taken from the cores the node runs on
+    probe = DirectSubscription(node, JointState, "driveline/clutch", on_out, QoSProfile(depth=10000))
+    probing = threading.Thread(target=probe.spin, daemon=True)
+    probing.start()
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
         end = time.monotonic() + 60
@@ -184,6 +197,9 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
             if rate == 1000.0:
                 cpu = (_cpu_s(proc.pid) - c0) / (time.monotonic() - w0) * 100
     finally:
+        probe.stop()
+        probing.join()
+        probe.destroy()
         node.destroy_node()
         rclpy.shutdown()
         proc.send_signal(signal.SIGINT)

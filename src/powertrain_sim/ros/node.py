@@ -10,6 +10,8 @@ from __future__ import annotations
 import datetime as dt
 import gc
 import math
+import threading
+import time
 from collections import deque
 from pathlib import Path
 
@@ -34,6 +36,7 @@ from ..offline import provenance
 from ..params import DEFAULT_CONFIG, DrivelineParams, load_params
 from ..signals.inputs import RPM
 from . import parameters as P
+from .direct import DirectSubscription, spin_beside
 
 NAME = "driveline_estimator"
 # Start-up events are rare and wanted whole: reliable and latched (transient local, the last
@@ -58,11 +61,15 @@ class DrivelineEstimator(Node):
             event_window_s=g("event_window_s"))
         compile_kernels(self.params, g("model"), g("output_filter") == "mean")
         self.t0_ns: int | None = None  # model time counts from this whole second of the stamps
-        self.skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0, "wrong_type": 0,
-                        "lost_in_dds": 0, "late_ticks": 0, "stale_ticks": 0, "internal_errors": 0}
+        # The input is served on the main thread (``direct``), timers, services and QoS
+        # events by rclpy's executor on another: every callback holds this lock.
+        self._lock = threading.RLock()
+        self.skipped = dict.fromkeys(("wrong_joint", "empty_velocity", "undecodable", "wrong_type",
+                                      "lost_in_dds", "no_clock", "late_ticks", "stale_ticks",
+                                      "internal_errors"), 0)
         self.add_on_set_parameters_callback(self._on_set)
-        # No QoS-event handlers on the publishers: each one is a waitable that the executor
-        # rebuilds into its wait set for every message received (~0.5 ms per message here)
+        # No QoS-event handlers on the publishers: each one is a waitable that rclpy's
+        # executor rebuilds into its wait set at every wake-up (~0.5 ms each time here)
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self.pubs = {name: self.create_publisher(typ_class(typ), name, 10, event_callbacks=quiet)
                      for name, typ in OUTPUT_TOPICS}
@@ -79,13 +86,12 @@ class DrivelineEstimator(Node):
         self.float_input = g("input_type") == "float64"
         self.input_topic = "flywheel/joint_states"
         events = SubscriptionEventCallbacks(
-            incompatible_type=lambda _s: self._count("wrong_type", 1),
-            message_lost=lambda s: self._count("lost_in_dds", s.total_count_change),
+            incompatible_type=self._guarded(lambda _s: self._count("wrong_type", 1)),
+            message_lost=self._guarded(lambda s: self._count("lost_in_dds", s.total_count_change)),
             use_default_callbacks=False)
-        self.sub = self.create_subscription(Float64 if self.float_input else JointState,
-                                            self.input_topic, self._guarded(self._on_input), qos,
-                                            raw=True,
-                                            event_callbacks=events)
+        self.sub = DirectSubscription(self, Float64 if self.float_input else JointState,
+                                      self.input_topic, self._guarded(self._on_input), qos,
+                                      event_callbacks=events)
         self.writer = self._open_recording(g("record_dir"), qos)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
         # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
@@ -116,15 +122,17 @@ class DrivelineEstimator(Node):
                                f"model {g('model')}")
 
     def _guarded(self, callback):
-        """A callback that logs and counts an unexpected error instead of ending the node."""
+        """A callback that holds the node's lock, and logs and counts an unexpected error
+        instead of ending the node."""
 
         def run(*args: object) -> None:
-            try:
-                callback(*args)
-            except Exception as exc:  # the node must outlive a bug met by one message
-                self.skipped["internal_errors"] += 1
-                self._warn("internal", f"internal error in {callback.__name__}: {exc!r}",
-                           error=True)
+            with self._lock:
+                try:
+                    callback(*args)
+                except Exception as exc:  # the node must outlive a bug met by one message
+                    self.skipped["internal_errors"] += 1
+                    self._warn("internal", f"internal error in {callback.__name__}: {exc!r}",
+                               error=True)
 
         return run
 
@@ -137,20 +145,18 @@ class DrivelineEstimator(Node):
         if self.input_driven and self.batch_period == 0:
             # take what else is queued already, so that one step serves them all: single
             # samples while the node keeps up, larger batches when it has fallen behind
-            while (more := self._take()) is not None:
+            while (more := self.sub.take()) is not None:
                 self._receive(more)
             self._drain()
 
     def _receive(self, raw: bytes) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns == 0:  # simulated time before the first /clock: no time to log it at
+            self._count("no_clock", 1)
+            return
         self.pending.append(raw)
-        self.pending_ns.append(self.get_clock().now().nanoseconds)
+        self.pending_ns.append(now_ns)
         self.last_input_wall = self._wall()
-
-    def _take(self) -> bytes | None:
-        """The next queued input message without waiting (rclpy's own take, as the executor's)."""
-        with self.sub.handle:
-            taken = self.sub.handle.take_message(self.sub.msg_type, True)
-        return None if taken is None else taken[0]
 
     def _drain(self) -> None:
         """Record, decode and step every pending input message, in arrival order."""
@@ -235,7 +241,7 @@ class DrivelineEstimator(Node):
                     pub.publish(data)
             # input stamp -> publish, meaningful when the stamps are this machine's clock
             now_ns = self.get_clock().now().nanoseconds
-            self.stamp_latency.extend([(now_ns - int(ns)) * 1e-9 for ns in msgs.stamps_ns])
+            self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
             if self.writer is not None:  # one call for all topics: its cost is per call
                 m = msgs.stamps_ns.size
                 self.writer.write_many([self.writer_names[n] for n in self.pubs for _ in range(m)],
@@ -301,6 +307,10 @@ class DrivelineEstimator(Node):
         return Thresholds(**vals)
 
     def _on_set(self, params: list) -> SetParametersResult:
+        with self._lock:
+            return self._apply(params)
+
+    def _apply(self, params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
         for name, value in changes.items():
             why = P.check(name, value)
@@ -331,8 +341,6 @@ class DrivelineEstimator(Node):
         return writer
 
     def _wall(self) -> float:
-        import time
-
         return time.monotonic()
 
     def close(self) -> None:
@@ -385,9 +393,7 @@ def main(args: list[str] | None = None) -> int:
         node = DrivelineEstimator()
         gc.collect()
         gc.freeze()  # start-up objects out of the collector's way: fewer long pauses later
-        # The single-threaded executor: rclpy's (experimental) EventsExecutor measured
-        # within noise of it here (p50 1.05 vs 1.3 ms, p99 3.3 vs 3.0 ms at 1 kHz).
-        rclpy.spin(node)
+        spin_beside(node, node.sub)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:
