@@ -13,7 +13,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from powertrain_sim.bag import SENSOR_DATA, BagError, BagWriter, Topic
+from powertrain_sim.bag import SENSOR_DATA, BagError, BagWriter, Topic, WriteBatch
 from powertrain_sim.bag.cdr import JointStateLayout, encode_float64
 from powertrain_sim.bag.schemas import schema_text, type_hash
 
@@ -245,3 +245,29 @@ def test_decoder_ignores_alignment_padding() -> None:
     alone = [decode_joint_velocity([r], "flywheel") for r in raws]
     assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0.0, 10.0, 0), (1.0, 11.0, 0),
                                                             (2.0, 12.0, 0)]
+
+
+def test_write_batch_writes_what_single_calls_write(tmp_path: Path) -> None:
+    """Gathered calls give the bag that one call per sample gives: same messages, order,
+    times, counts; the tail that did not fill a batch is written by ``flush``."""
+    topics = [Topic("/a", "std_msgs/msg/Float64"), Topic("/b", "std_msgs/msg/Float64")]
+    rng = np.random.default_rng(1)
+    samples = [(["/a", "/b"], np.array([i, i + 1]) * 1_000_000, list(encode_float64(rng.random(2))))
+               for i in range(0, 1001, 2)]  # 1002 messages: the last 490 left for flush
+    for name, batched in (("single", False), ("batched", True)):
+        with BagWriter(tmp_path / name, topics) as w:
+            batch = WriteBatch(w, max_messages=512)
+            for names, ns, data in samples:
+                batch.add(names, ns, data) if batched else w.write_many(names, ns, data)
+            batch.flush()
+
+    def read(name: str) -> list[tuple[str, int, bytes]]:
+        with next((tmp_path / name).glob("*.mcap")).open("rb") as fh:
+            return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(fh).iter_messages()]
+
+    got, want = read("batched"), read("single")
+    assert len(want) == 1002 and got == want
+    meta = [yaml.safe_load((tmp_path / n / "metadata.yaml").read_text()) for n in ("batched", "single")]
+    assert meta[0]["rosbag2_bagfile_information"]["message_count"] == 1002
+    assert (meta[0]["rosbag2_bagfile_information"]["topics_with_message_count"]
+            == meta[1]["rosbag2_bagfile_information"]["topics_with_message_count"])

@@ -4,7 +4,7 @@ through rosbags), summary and recovery. Needs no rclpy."""
 from .metadata import RELIABLE, SENSOR_DATA, Qos
 from .reader import FlywheelInput, bag_summary, open_bag, read_flywheel
 from .recover import RecoveryReport, recover
-from .writer import BagError, BagWriter, Topic
+from .writer import BagError, BagWriter, Topic, WriteBatch
 
 __all__ = [
     "RELIABLE",
@@ -15,6 +15,7 @@ __all__ = [
     "Qos",
     "RecoveryReport",
     "Topic",
+    "WriteBatch",
     "bag_summary",
     "open_bag",
     "read_flywheel",

@@ -206,3 +206,33 @@ class BagWriter:
         if self.error is None:
             self.error = f"{self.dir}: writing stopped ({exc.strerror or exc})"
         self.dropped += lost
+
+
+class WriteBatch:
+    """``BagWriter.write_many`` calls gathered into one every ``max_messages``: for a caller
+    that writes a few messages at a time (the live node, one sample), as a call costs
+    ~20 us whatever it holds. Nothing is lost to a crash that the open chunk would not have
+    lost too (it reaches the disk only when it closes); ``flush`` before closing the writer.
+    """
+
+    def __init__(self, writer: BagWriter, max_messages: int = 512) -> None:
+        self.writer = writer
+        self.max_messages = max_messages
+        self._topics: list[str] = []
+        self._log_ns: list[int] = []
+        self._data: list[bytes] = []
+
+    def add(self, topics: Sequence[str], log_times_ns: Sequence[int] | np.ndarray,
+            data: Sequence[bytes]) -> None:
+        """Messages in order: one topic name per message."""
+        self._topics.extend(topics)
+        self._log_ns.extend(np.asarray(log_times_ns, dtype=np.int64).tolist())
+        self._data.extend(data)
+        if len(self._data) >= self.max_messages:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._data:
+            topics, log_ns, data = self._topics, self._log_ns, self._data
+            self._topics, self._log_ns, self._data = [], [], []
+            self.writer.write_many(topics, np.array(log_ns, dtype=np.int64), data)

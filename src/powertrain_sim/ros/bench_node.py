@@ -4,8 +4,10 @@ Spawns the node, publishes JointState samples stamped with the wall clock (CLOCK
 the node's clock) at a fixed rate from another process, and measures on
 ``driveline/clutch``: latency = arrival wall time - output stamp (which is the input
 stamp), and the node's own count of accepted samples (``/diagnostics``) against the sent
-count (drops), and whether it keeps up (``REAL_TIME_P99_MS``). CPU is the node process's
-user + system time over the 1 kHz run.
+count (drops), and whether it keeps up (``REAL_TIME_P99_MS``). ``stamp_to_publish_*`` are
+the node's own figures (``/diagnostics``: input stamp -> its publish call returned) over the
+1 kHz run, which lasts the node's latency window for that. CPU is the node process's user +
+system time while the stream lasts.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from .direct import DirectSubscription
+from .node import LATENCY_WINDOW
 
 #: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
 #: the node keeps up instead of working through a growing queue (which costs no drops at
@@ -80,7 +83,7 @@ rclpy.init()
 node = rclpy.create_node("bench_relay")
 out = node.create_publisher(JointState, "driveline/clutch", 10)
 diag = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
-lat, n = deque(maxlen=10000), [0]
+lat, n = deque(maxlen=int(sys.argv[2])), [0]
 def relay(raw):  # the input bytes, unchanged, as the output
     out.publish(raw)
     n[0] += 1
@@ -109,21 +112,27 @@ except KeyboardInterrupt:
 """
 
 
-def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list) -> dict:
+def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
+              pid: int) -> dict:
     n = int(rate * seconds)
     spin_for(node, 0.5)
     start_acc = accepted[-1] if accepted else 0
     lat.clear()
     proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n)],
                             stdout=subprocess.PIPE, text=True)
+    first = None  # (node CPU s, wall s) at the first output: CPU counts while streaming
     while proc.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.05)
+        if first is None and lat:
+            first = (_cpu_s(pid), time.monotonic())
+    cpu = None if first is None else (_cpu_s(pid) - first[0]) / (time.monotonic() - first[1]) * 100
     if proc.returncode != 0:
         raise RuntimeError(f"the benchmark publisher failed with {proc.returncode}")
     spin_for(node, 2.0)
     got = (accepted[-1] if accepted else 0) - start_acc
     arr = np.array(lat) * 1e3
     return {"rate_hz": rate, "sent": n, "accepted_by_node": got, "drops": n - got,
+            "cpu_percent_of_one_core": cpu,
             "latency_p50_ms": float(np.percentile(arr, 50)) if arr.size else None,
             "latency_p99_ms": float(np.percentile(arr, 99)) if arr.size else None}
 
@@ -150,7 +159,8 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
     result.update(batch_period_s=batch_period_s, recording=record)
     if baseline:
         for key, how in (("relay_baseline", "direct"), ("relay_by_executor", "executor")):
-            relay = _measure([sys.executable, "-c", RELAY, how], (1000.0,), seconds)
+            relay = _measure([sys.executable, "-c", RELAY, how, str(LATENCY_WINDOW)], (1000.0,),
+                             seconds)
             result[key] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
     return result
 
@@ -187,15 +197,13 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() > end:
                 raise RuntimeError("the node did not come up within 60 s")
-        _run_rate(node, 1000.0, 1.0, lat, accepted)  # warm-up, discarded
+        _run_rate(node, 1000.0, 1.0, lat, accepted, proc.pid)  # warm-up, discarded
         results = []
-        cpu = None
         for rate in rates:
-            c0, w0 = _cpu_s(proc.pid), time.monotonic()
-            results.append(_run_rate(node, rate, seconds, lat, accepted))
+            # at 1 kHz as long as the node's latency window, so that it holds this run alone
+            run_s = max(seconds, LATENCY_WINDOW / rate) if rate == 1000.0 else seconds
+            results.append(_run_rate(node, rate, run_s, lat, accepted, proc.pid))
             results[-1].update({f"node_{k}": v for k, v in node_side.items()})
-            if rate == 1000.0:
-                cpu = (_cpu_s(proc.pid) - c0) / (time.monotonic() - w0) * 100
     finally:
         probe.stop()
         probing.join()
@@ -216,8 +224,8 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
         "latency_p99_ms_at_1kHz": at_1k["latency_p99_ms"],
         "max_rate_without_drops_hz": max(no_drop) if no_drop else 0.0,
         "max_rate_in_real_time_hz": max(real_time) if real_time else 0.0,
-        "cpu_percent_of_one_core_at_1kHz": cpu,
+        "cpu_percent_of_one_core_at_1kHz": at_1k["cpu_percent_of_one_core"],
         "runs": results,
         "note": "the node, a publisher process and this probe share the 2-core VM; cpu is "
-                "averaged over the 1 kHz run including 1 s of start-up and 2 s of draining",
+                "the node's from its first output to the publisher's exit",
     }

@@ -27,7 +27,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Topic
+from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Topic, WriteBatch
 from ..bag.cdr import decode_joint_velocity
 from ..estimator import GateConfig
 from ..live import STALE, LiveSession, Thresholds
@@ -43,6 +43,8 @@ NAME = "driveline_estimator"
 # 10 kept), so that a subscriber that matches after the start-up, or asks with the same
 # durability later, still gets them.
 EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: samples behind the stamp -> publish p50/p99 in /diagnostics
+LATENCY_WINDOW = 10_000
 
 
 class DrivelineEstimator(Node):
@@ -93,6 +95,8 @@ class DrivelineEstimator(Node):
                                       self.input_topic, self._guarded(self._on_input), qos,
                                       event_callbacks=events)
         self.writer = self._open_recording(g("record_dir"), qos)
+        # a writer call costs the same for one sample as for many: gathered, ~70 per call
+        self.record = None if self.writer is None else WriteBatch(self.writer)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
         # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
         # diagnostics are wall-clock duties. Stamps still come from the node's clock.
@@ -115,7 +119,7 @@ class DrivelineEstimator(Node):
             self.last_tick = None
             self.create_timer(self.period, self._guarded(self._on_tick), clock=steady)
         self._warned: dict[str, float] = {}
-        self.stamp_latency: deque[float] = deque(maxlen=10_000)  # s, the last samples published
+        self.stamp_latency: deque[float] = deque(maxlen=LATENCY_WINDOW)  # s, the last published
         # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
         # the middle of a stream
         self.get_logger().info(f"ready: {g('mode')}, input {self.sub.topic_name}, "
@@ -164,8 +168,8 @@ class DrivelineEstimator(Node):
             return
         raws, arrivals = self.pending, np.array(self.pending_ns, dtype=np.int64)
         self.pending, self.pending_ns = [], []
-        if self.writer is not None:
-            self.writer.write_many([self.writer_input], arrivals, raws)
+        if self.record is not None:
+            self.record.add([self.writer_input] * len(raws), arrivals, raws)
         t, w = self._decode(raws, arrivals)
         if not self.input_driven:
             if w.size:
@@ -242,11 +246,11 @@ class DrivelineEstimator(Node):
             # input stamp -> publish, meaningful when the stamps are this machine's clock
             now_ns = self.get_clock().now().nanoseconds
             self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
-            if self.writer is not None:  # one call for all topics: its cost is per call
+            if self.record is not None:
                 m = msgs.stamps_ns.size
-                self.writer.write_many([self.writer_names[n] for n in self.pubs for _ in range(m)],
-                                       np.tile(msgs.stamps_ns, len(self.pubs)),
-                                       [d for n in self.pubs for d in payloads[n]])
+                self.record.add([self.writer_names[n] for n in self.pubs for _ in range(m)],
+                                np.tile(msgs.stamps_ns, len(self.pubs)),
+                                [d for n in self.pubs for d in payloads[n]])
         for ev in events:
             self._publish_event(ev)
 
@@ -281,6 +285,7 @@ class DrivelineEstimator(Node):
             extra["stamp_to_publish_p50_ms"] = f"{p50:.3f}"
             extra["stamp_to_publish_p99_ms"] = f"{p99:.3f}"
         if self.writer is not None:
+            self.record.flush()  # a slow stream reaches the open chunk at least this often
             extra["recording"] = str(self.writer.dir)
             extra["recording_dropped"] = str(self.writer.dropped)
             if self.writer.error:
@@ -347,6 +352,7 @@ class DrivelineEstimator(Node):
         """Step what is pending, then finalise the recording (input counts included)."""
         self._drain()
         if self.writer is not None:
+            self.record.flush()
             self.writer.custom_data.update(provenance(self.params, {
                 "input_counts": {**self.session.estimator.counts.as_dict(), **self.skipped}}))
             self.writer.close()
