@@ -241,8 +241,11 @@ class DrivelineEstimator(Node):
                                   block.rattle_34, self.params, self.t0_ns)
             payloads = {name: msgs.messages(name) for name in self.pubs}
             for name, pub in self.pubs.items():
-                for data in payloads[name]:
-                    pub.publish(data)
+                # lazy publishing: a volatile topic without subscribers would drop the
+                # message anyway, and each publish costs 5-40 us here (more right after idle)
+                if pub.get_subscription_count():
+                    for data in payloads[name]:
+                        pub.publish(data)
             # input stamp -> publish, meaningful when the stamps are this machine's clock
             now_ns = self.get_clock().now().nanoseconds
             self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
