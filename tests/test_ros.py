@@ -393,3 +393,48 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
     stamps = np.array([int(np.frombuffer(r[4:8], "<i4")[0]) * 10**9 + int(np.frombuffer(r[8:12], "<u4")[0])
                        for r in got])
     assert stamps.min() >= start and stamps.max() <= ns[-1] + 10**9  # the bag's time, not wall time
+
+
+def test_input_before_the_first_clock_is_held(tmp_path: Path, ros) -> None:
+    """With use_sim_time, samples that arrive before any /clock are held and logged at the
+    first /clock, none lost; arrival-stamped Float64 samples then share that stamp (one
+    accepted, the rest counted as repeated)."""
+    from rosgraph_msgs.msg import Clock
+
+    diags: list[DiagnosticArray] = []
+    dsub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.create_publisher(Float64, "flywheel/joint_states", 10)  # reliable: none lost
+    clock = ros.create_publisher(Clock, "/clock", 10)
+    node = spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
+                 "-p", f"record_dir:={tmp_path / 'rec'}", "-p", "diagnostics_period_s:=0.2")
+    try:
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0
+                          and clock.get_subscription_count() > 0, 90)
+        time.sleep(0.5)
+        for _ in range(5):
+            pub.publish(Float64(data=80.0))
+        spin_until(ros, lambda: False, 1.0)  # received, held: no time to log them at yet
+        msg = Clock()
+        msg.clock.sec = 1_767_225_600
+        clock.publish(msg)
+        spin_until(ros, lambda: False, 0.5)
+        pub.publish(Float64(data=80.0))
+
+        def counted() -> bool:
+            v = _diag_values(diags)
+            return bool(v) and int(v["input_accepted"]) + int(v["input_repeated"]) == 6
+        ok = spin_until(ros, counted, 15)
+    finally:
+        log = stop(node)
+        ros.destroy_subscription(dsub)
+        ros.destroy_publisher(pub)
+        ros.destroy_publisher(clock)
+    v = _diag_values(diags)
+    assert ok, (v, log[-2000:])
+    assert v["input_accepted"] == "1" and v["skipped_no_clock"] == "0"
+    from mcap.reader import make_reader
+
+    with next(next((tmp_path / "rec").iterdir()).glob("*.mcap")).open("rb") as fh:
+        times = [m.log_time for _, ch, m in make_reader(fh).iter_messages()
+                 if ch.topic == "/flywheel/joint_states"]
+    assert times == [1_767_225_600 * 10**9] * 6  # all recorded, at the first /clock, not at 0

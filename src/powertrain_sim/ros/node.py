@@ -45,6 +45,8 @@ NAME = "driveline_estimator"
 EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: samples behind the stamp -> publish p50/p99 in /diagnostics
 LATENCY_WINDOW = 10_000
+#: input messages held while simulated time has no /clock yet; beyond, counted as no_clock
+MAX_UNCLOCKED = 1000
 
 
 class DrivelineEstimator(Node):
@@ -107,6 +109,7 @@ class DrivelineEstimator(Node):
         self.last_input_wall = None
         self.pending: list[bytes] = []  # input messages received, not yet stepped
         self.pending_ns: list[int] = []  # their arrival times (node clock, ns)
+        self.unclocked: list[bytes] = []  # received under use_sim_time before any /clock
         self.input_driven = g("mode") == "input-driven"
         # read per message: kept as attributes (get_parameter costs more than the decode)
         self.float_scale = RPM if g("input_units") == "rpm" else 1.0
@@ -155,9 +158,16 @@ class DrivelineEstimator(Node):
 
     def _receive(self, raw: bytes) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if now_ns == 0:  # simulated time before the first /clock: no time to log it at
-            self._count("no_clock", 1)
+        if now_ns == 0:  # simulated time before the first /clock (served by the other thread)
+            if len(self.unclocked) < MAX_UNCLOCKED:
+                self.unclocked.append(raw)  # held: logged at the first /clock
+            else:
+                self._count("no_clock", 1)
             return
+        if self.unclocked:
+            self.pending += self.unclocked
+            self.pending_ns += [now_ns] * len(self.unclocked)
+            self.unclocked = []
         self.pending.append(raw)
         self.pending_ns.append(now_ns)
         self.last_input_wall = self._wall()
@@ -353,6 +363,7 @@ class DrivelineEstimator(Node):
 
     def close(self) -> None:
         """Step what is pending, then finalise the recording (input counts included)."""
+        self._count("no_clock", len(self.unclocked))  # /clock never came: no time for them
         self._drain()
         if self.writer is not None:
             self.record.flush()
