@@ -583,7 +583,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", action="store_true",
                    help="--node: the node records (to a temporary folder), as by default")
     p.add_argument("--baseline", action="store_true",
-                   help="--node: then measure a bare rclpy relay the same way (the floor)")
+                   help="--node: then measure a bare rclpy relay the same way, on the node's "
+                        "input path (the floor) and on rclpy's executor")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -47,6 +47,10 @@ EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LATENCY_WINDOW = 10_000
 #: input messages held while simulated time has no /clock yet; beyond, counted as no_clock
 MAX_UNCLOCKED = 1000
+#: the recording closes a chunk this often (s): its flush runs in the input callback and
+#: costs ~0.7 ms at 0.1 s of 1 kHz samples (~2 ms at the writer's default 0.5 s); a crash
+#: loses at most that much
+LIVE_CHUNK_S = 0.1
 
 
 class DrivelineEstimator(Node):
@@ -354,7 +358,7 @@ class DrivelineEstimator(Node):
         topics += [Topic(self.resolve_topic_name(n), t) for n, t in OUTPUT_TOPICS]
         self.writer_names = {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
         custom = provenance(self.params, {"node": self.get_fully_qualified_name()})
-        writer = BagWriter(path, topics, custom_data=custom)
+        writer = BagWriter(path, topics, custom_data=custom, chunk_period_s=LIVE_CHUNK_S)
         self.get_logger().info(f"recording to {path}")
         return writer
 
