@@ -438,3 +438,39 @@ def test_input_before_the_first_clock_is_held(tmp_path: Path, ros) -> None:
         times = [m.log_time for _, ch, m in make_reader(fh).iter_messages()
                  if ch.topic == "/flywheel/joint_states"]
     assert times == [1_767_225_600 * 10**9] * 6  # all recorded, at the first /clock, not at 0
+
+
+def test_direct_subscription_takes_what_the_executor_leaves(ros) -> None:
+    """A DirectSubscription's messages reach its callback through ``spin`` on its own
+    thread, and never through rclpy's executor: spun, the executor leaves them queued for
+    ``take``."""
+    import threading
+
+    from rclpy.qos import QoSProfile
+    from rclpy.serialization import deserialize_message
+
+    from powertrain_sim.ros.direct import DirectSubscription
+
+    got: list[bytes] = []
+    direct = DirectSubscription(ros, Float64, "direct_test", got.append, QoSProfile(depth=100))
+    pub = ros.create_publisher(Float64, "direct_test", 100)
+    thread = threading.Thread(target=direct.spin, daemon=True)
+    thread.start()
+    try:
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        for i in range(20):
+            pub.publish(Float64(data=float(i)))
+        assert spin_until(ros, lambda: len(got) == 20, 10)
+        assert [deserialize_message(r, Float64).data for r in got] == [float(i) for i in range(20)]
+    finally:
+        direct.stop()
+        thread.join(timeout=5)
+    assert not thread.is_alive()
+    pub.publish(Float64(data=99.0))
+    spin_until(ros, lambda: False, 1.0)  # the executor runs nothing of the direct subscription
+    assert len(got) == 20
+    left = direct.take()
+    assert left is not None and deserialize_message(left, Float64).data == 99.0
+    direct.destroy()
+    ros.destroy_subscription(direct.sub)
+    ros.destroy_publisher(pub)

@@ -1,10 +1,10 @@
 """A subscription served straight from its own wait set, beside rclpy's executor.
 
 Why: rclpy's (Jazzy) executor rebuilds its wait set in Python and wraps every callback in a
-task for each message it dispatches. Measured here at 1 kHz, a relay that does nothing else
-spends 26 % of a core that way; served like this, 8 %, and its stamp -> publish p50 falls
-from 0.50 to 0.33 ms. On a 2-core machine the CPU saved is latency saved: every process that
-handles the stream competes for the same cores.
+task for each message it dispatches. Measured here at 1 kHz (``bench --node --baseline``),
+a relay that does nothing else spends 54-61 % of a core that way, 19-23 % served like this.
+On a 2-core machine the CPU saved is latency saved: every process that handles the stream
+competes for the same cores.
 
 How: the subscription is created in a callback group whose entities rclpy's executor never
 runs; ``spin`` waits on the subscription, its QoS-event handlers (message lost, incompatible
