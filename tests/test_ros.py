@@ -1,12 +1,12 @@
 """The live node over real DDS (Fast DDS from the ros-jazzy wheels), no mocks.
 
-Each test module run gets its own ROS_DOMAIN_ID and localhost-only discovery.
+Every test has a ROS domain of its own (tests/dds.py) and localhost-only discovery: a node
+that crashed in one test is never met by the next.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -15,9 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-os.environ["ROS_DOMAIN_ID"] = str(40 + os.getpid() % 150)
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
@@ -30,42 +27,26 @@ from powertrain_sim.bag import bag_summary  # noqa: E402
 from powertrain_sim.offline import estimate_bag  # noqa: E402
 from powertrain_sim.ros.node import EVENTS_QOS  # noqa: E402
 
+from . import dds  # noqa: E402
 from .conftest import ROOT  # noqa: E402
 
+pytestmark = pytest.mark.dds
 DEMO = ROOT / "bags" / "startup_demo"
-
-
-def spawn(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-
-
-def stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> str:
-    proc.send_signal(sig)
-    out, _ = proc.communicate(timeout=60)
-    return out
+stop = dds.stop
 
 
 @pytest.fixture(scope="module")
-def ros(params):
+def compiled(params) -> None:
     # compile the kernels into the shared cache first, so that spawned nodes start fast
     from powertrain_sim.ros.node import compile_kernels
 
     compile_kernels(params)
-    rclpy.init()
-    node = rclpy.create_node("powertrain_test")
-    yield node
-    node.destroy_node()
-    rclpy.shutdown()
 
 
-def spin_until(node, cond, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if cond():
-            return True
-    return False
+@pytest.fixture
+def ros(compiled):
+    with dds.session() as d:
+        yield d
 
 
 def mcap_data(bag: Path) -> dict[str, list[bytes]]:
@@ -81,24 +62,23 @@ def mcap_data(bag: Path) -> dict[str, list[bytes]]:
 def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
     rec = tmp / f"rec_{rate:g}"
     events: list[DiagnosticStatus] = []
-    sub = ros.create_subscription(DiagnosticStatus, "driveline/events", events.append, EVENTS_QOS)
-    node = spawn("node", "--ros-args", "-p", f"record_dir:={rec}", *node_args)
+    sub = ros.node.create_subscription(DiagnosticStatus, "driveline/events", events.append, EVENTS_QOS)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", *node_args)
     try:
-        assert spin_until(ros, lambda: sub.get_publisher_count() > 0, 60.0), "events never matched"
-        replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(DEMO), "--rate",
-                                 str(rate), "--wait-for-subscribers", "60"], capture_output=True,
-                                text=True, timeout=180)
+        assert ros.spin_until(lambda: sub.get_publisher_count() > 0, 60.0), "events never matched"
+        replay = ros.run("replay", str(DEMO), "--rate",
+                                 str(rate), "--wait-for-subscribers", "60")
         assert replay.returncode == 0, replay.stdout + replay.stderr
         # a subscriber that joins after the start-up still gets its event (latched topic)
         late: list[DiagnosticStatus] = []
-        late_sub = ros.create_subscription(DiagnosticStatus, "driveline/events", late.append,
+        late_sub = ros.node.create_subscription(DiagnosticStatus, "driveline/events", late.append,
                                            EVENTS_QOS)
-        spin_until(ros, lambda: bool(events) and bool(late), 10.0)
+        ros.spin_until(lambda: bool(events) and bool(late), 10.0)
         time.sleep(1.0)
     finally:
         log = stop(node)
-    ros.destroy_subscription(sub)
-    ros.destroy_subscription(late_sub)
+    ros.node.destroy_subscription(sub)
+    ros.node.destroy_subscription(late_sub)
     bags = sorted(rec.iterdir())
     assert len(bags) == 1, log
     assert [e.values for e in late] == [e.values for e in events], "late joiner missed events"
@@ -152,12 +132,12 @@ while time.monotonic() < end:
 
 def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
     diags: list[DiagnosticArray] = []
-    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = ros.create_publisher(JointState, "flywheel/joint_states", 50)
-    wrong = subprocess.Popen([sys.executable, "-c", WRONG_TYPE])  # another process: DDS refuses
-    node = spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
+    sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 50)
+    wrong = subprocess.Popen([sys.executable, "-c", WRONG_TYPE], env=ros.env)  # another process: DDS refuses
+    node = ros.spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 90)
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 90)
         time.sleep(0.5)
         t = 100.0
         sent = []
@@ -179,7 +159,7 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         def done() -> bool:
             v = _diag_values(diags)
             return int(v.get("input_accepted", 0)) >= 190 and int(v.get("skipped_wrong_type", 0)) >= 1
-        assert spin_until(ros, done, 15), str(_diag_values(diags))[-900:]
+        assert ros.spin_until(done, 15), str(_diag_values(diags))[-900:]
         v = _diag_values(diags)
         assert v["input_nonfinite"] == "2" and v["input_negative"] == "1" and v["input_absurd"] == "1"
         assert v["input_gaps"] == "1"
@@ -189,15 +169,15 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         assert node.poll() is None  # still running
     finally:
         log = stop(node)
-        ros.destroy_publisher(pub)
+        ros.node.destroy_publisher(pub)
         wrong.kill()
         wrong.wait()
-        ros.destroy_subscription(sub)
+        ros.node.destroy_subscription(sub)
     assert "Traceback" not in log, log[-3000:]
 
 
 def _set(ros, name: str, value: object):
-    cli = ros.create_client(SetParameters, "/driveline_estimator/set_parameters")
+    cli = ros.node.create_client(SetParameters, "/driveline_estimator/set_parameters")
     assert cli.wait_for_service(timeout_sec=30)
     pv = ParameterValue()
     if isinstance(value, float):
@@ -205,16 +185,16 @@ def _set(ros, name: str, value: object):
     else:
         pv.type, pv.string_value = ParameterType.PARAMETER_STRING, str(value)
     fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
-    rclpy.spin_until_future_complete(ros, fut, timeout_sec=10)
-    ros.destroy_client(cli)
+    ros.spin_until(fut.done, 10)
+    ros.node.destroy_client(cli)
     return fut.result().results[0]
 
 
 def test_runtime_parameters_validated(ros) -> None:
     diags: list[DiagnosticArray] = []
-    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = ros.create_publisher(JointState, "flywheel/joint_states", 50)
-    node = spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
+    sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 50)
+    node = ros.spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
     try:
         ok = _set(ros, "rattle_warn_pct", 20.0)
         assert ok.successful
@@ -225,37 +205,37 @@ def test_runtime_parameters_validated(ros) -> None:
         assert not ro.successful
         # the flywheel joint can be renamed at run time: it applies to the next message
         assert _set(ros, "flywheel_joint", "crankshaft").successful
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
         time.sleep(0.5)
         for i in range(21):
             pub.publish(_js(100.0 + i * 1e-3, ["flywheel" if i == 20 else "crankshaft"], [80.0]))
             time.sleep(0.001)
-        assert spin_until(ros, lambda: _diag_values(diags).get("skipped_wrong_joint") == "1", 10)
+        assert ros.spin_until(lambda: _diag_values(diags).get("skipped_wrong_joint") == "1", 10)
         assert _diag_values(diags)["input_accepted"] == "20"
     finally:
         stop(node)
-        ros.destroy_publisher(pub)
-        ros.destroy_subscription(sub)
+        ros.node.destroy_publisher(pub)
+        ros.node.destroy_subscription(sub)
 
 
 def test_fixed_rate_mode_and_sigterm(tmp_path: Path, ros) -> None:
     rec = tmp_path / "hil"
     got: list[Float64] = []
-    sub = ros.create_subscription(Float64, "driveline/metrics/rattle_23", got.append, 1000)
-    pub = ros.create_publisher(Float64, "flywheel/joint_states", 10)
-    node = spawn("node", "--ros-args", "-p", "mode:=fixed-rate", "-p", "rate_hz:=200.0",
+    sub = ros.node.create_subscription(Float64, "driveline/metrics/rattle_23", got.append, 1000)
+    pub = ros.node.create_publisher(Float64, "flywheel/joint_states", 10)
+    node = ros.spawn("node", "--ros-args", "-p", "mode:=fixed-rate", "-p", "rate_hz:=200.0",
                  "-p", "input_type:=float64", "-p", "input_units:=rpm", "-p", f"record_dir:={rec}")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0
                           and sub.get_publisher_count() > 0, 90)
         for _ in range(20):
             pub.publish(Float64(data=800.0))
-            spin_until(ros, lambda: False, 0.05)
-        spin_until(ros, lambda: False, 1.0)
+            ros.spin_for(0.05)
+        ros.spin_for(1.0)
     finally:
         log = stop(node, signal.SIGTERM)
-        ros.destroy_subscription(sub)
-        ros.destroy_publisher(pub)
+        ros.node.destroy_subscription(sub)
+        ros.node.destroy_publisher(pub)
     assert len(got) > 100, log  # published every tick, input held after it stopped
     bag = next(rec.iterdir())
     info = bag_summary(bag)  # finalised on SIGTERM: readable with its summary
@@ -265,22 +245,22 @@ def test_fixed_rate_mode_and_sigterm(tmp_path: Path, ros) -> None:
 
 def test_namespace_and_remap(ros) -> None:
     got: list[Float64] = []
-    sub = ros.create_subscription(Float64, "/truck/driveline/metrics/theta01_dot_pp", got.append, 100)
-    pub = ros.create_publisher(JointState, "/truck/sensors/flywheel", 10)
-    node = spawn("node", "--ros-args", "-r", "__ns:=/truck", "-r",
+    sub = ros.node.create_subscription(Float64, "/truck/driveline/metrics/theta01_dot_pp", got.append, 100)
+    pub = ros.node.create_publisher(JointState, "/truck/sensors/flywheel", 10)
+    node = ros.spawn("node", "--ros-args", "-r", "__ns:=/truck", "-r",
                  "flywheel/joint_states:=sensors/flywheel", "-p", "record_dir:=''")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0
                           and sub.get_publisher_count() > 0, 90)
         time.sleep(0.5)
         for i in range(50):
             pub.publish(_js(10.0 + i * 1e-3, ["flywheel"], [50.0]))
             time.sleep(0.002)
-        assert spin_until(ros, lambda: len(got) >= 49, 10)
+        assert ros.spin_until(lambda: len(got) >= 49, 10)
     finally:
         stop(node)
-        ros.destroy_subscription(sub)
-        ros.destroy_publisher(pub)
+        ros.node.destroy_subscription(sub)
+        ros.node.destroy_publisher(pub)
     assert np.all(np.isfinite([m.data for m in got]))
 
 
@@ -311,17 +291,17 @@ def test_colcon_package_installs_a_working_node(tmp_path: Path, ros) -> None:
     assert exe.exists()
     params = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros" / "config"
     diags: list[DiagnosticArray] = []
-    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     cmd = (f"source {tmp_path / 'install' / 'setup.bash'} && exec {exe} --ros-args --params-file "
            f"{params / 'driveline_estimator.yaml'} -p \"record_dir:=''\"")
     proc = subprocess.Popen(["bash", "-c", cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, cwd=tmp_path)
+                            text=True, cwd=tmp_path, env=ros.env)
     try:
-        assert spin_until(ros, lambda: any(s.name == "driveline_estimator: estimator"
+        assert ros.spin_until(lambda: any(s.name == "driveline_estimator: estimator"
                                            for a in diags for s in a.status), 60)
     finally:
         out = stop(proc)
-        ros.destroy_subscription(sub)
+        ros.node.destroy_subscription(sub)
     assert proc.returncode == 0, out
 
 
@@ -334,18 +314,18 @@ def test_replay_options(ros) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     best_effort = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)  # as recorded
-    sub = ros.create_subscription(JointState, "/replayed/flywheel", got.append, best_effort, raw=True)
-    csub = ros.create_subscription(Clock, "/clock", clocks.append, 5000)
-    proc = spawn("replay", str(DEMO), "--topics", "/flywheel/joint_states", "--remap",
+    sub = ros.node.create_subscription(JointState, "/replayed/flywheel", got.append, best_effort, raw=True)
+    csub = ros.node.create_subscription(Clock, "/clock", clocks.append, 5000)
+    proc = ros.spawn("replay", str(DEMO), "--topics", "/flywheel/joint_states", "--remap",
                  "/flywheel/joint_states:=/replayed/flywheel", "--start-offset", "3.0", "--rate", "2",
                  "--clock", "--wait-for-subscribers", "30")
     try:
-        spin_until(ros, lambda: proc.poll() is not None, 60)
-        spin_until(ros, lambda: False, 1.0)
+        ros.spin_until(lambda: proc.poll() is not None, 60)
+        ros.spin_for(1.0)
     finally:
         out = proc.communicate(timeout=30)[0]
-        ros.destroy_subscription(sub)
-        ros.destroy_subscription(csub)
+        ros.node.destroy_subscription(sub)
+        ros.node.destroy_subscription(csub)
     assert "1001 messages published" in out  # 3.0 s .. 4.0 s of a 1 kHz bag
     assert len(got) >= 990
     assert clocks and clocks[0].clock.sec == 1_767_225_603  # the bag's clock, from 3 s on
@@ -367,8 +347,8 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
     with BagWriter(bag, [Topic("/flywheel/joint_states", "std_msgs/msg/Float64")]) as w:
         w.write_many(["/flywheel/joint_states"], ns, encode_float64(np.full(1000, 80.0)))
     diags: list[DiagnosticArray] = []
-    dsub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    node = spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
+    dsub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    node = ros.spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
                  "-p", f"record_dir:={tmp_path / 'rec'}", "-p", f"batch_period_s:={batch}")
 
     def accounted() -> bool:  # samples the best-effort input lost in DDS are counted too
@@ -377,15 +357,14 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
                                                    "skipped_lost_in_dds", "skipped_no_clock")) == 1000
 
     try:
-        replay = subprocess.run([sys.executable, "-m", "powertrain_sim", "replay", str(bag), "--clock",
-                                 "--wait-for-subscribers", "90"], capture_output=True, text=True,
-                                timeout=180)
+        replay = ros.run("replay", str(bag), "--clock",
+                                 "--wait-for-subscribers", "90")
         assert replay.returncode == 0, replay.stderr
         # diagnostics run on the steady clock: they keep coming after the bag's clock stopped
-        ok = spin_until(ros, accounted, 30)
+        ok = ros.spin_until(accounted, 30)
     finally:
         log = stop(node)
-        ros.destroy_subscription(dsub)
+        ros.node.destroy_subscription(dsub)
     assert ok, (_diag_values(diags), len(diags), log[-3000:])
     v = _diag_values(diags)
     got = mcap_data(next((tmp_path / "rec").iterdir()))["/driveline/clutch"]
@@ -402,33 +381,33 @@ def test_input_before_the_first_clock_is_held(tmp_path: Path, ros) -> None:
     from rosgraph_msgs.msg import Clock
 
     diags: list[DiagnosticArray] = []
-    dsub = ros.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = ros.create_publisher(Float64, "flywheel/joint_states", 10)  # reliable: none lost
-    clock = ros.create_publisher(Clock, "/clock", 10)
-    node = spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
+    dsub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.node.create_publisher(Float64, "flywheel/joint_states", 10)  # reliable: none lost
+    clock = ros.node.create_publisher(Clock, "/clock", 10)
+    node = ros.spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
                  "-p", f"record_dir:={tmp_path / 'rec'}", "-p", "diagnostics_period_s:=0.2")
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0
                           and clock.get_subscription_count() > 0, 90)
         time.sleep(0.5)
         for _ in range(5):
             pub.publish(Float64(data=80.0))
-        spin_until(ros, lambda: False, 1.0)  # received, held: no time to log them at yet
+        ros.spin_for(1.0)  # received, held: no time to log them at yet
         msg = Clock()
         msg.clock.sec = 1_767_225_600
         clock.publish(msg)
-        spin_until(ros, lambda: False, 0.5)
+        ros.spin_for(0.5)
         pub.publish(Float64(data=80.0))
 
         def counted() -> bool:
             v = _diag_values(diags)
             return bool(v) and int(v["input_accepted"]) + int(v["input_repeated"]) == 6
-        ok = spin_until(ros, counted, 15)
+        ok = ros.spin_until(counted, 15)
     finally:
         log = stop(node)
-        ros.destroy_subscription(dsub)
-        ros.destroy_publisher(pub)
-        ros.destroy_publisher(clock)
+        ros.node.destroy_subscription(dsub)
+        ros.node.destroy_publisher(pub)
+        ros.node.destroy_publisher(clock)
     v = _diag_values(diags)
     assert ok, (v, log[-2000:])
     assert v["input_accepted"] == "1" and v["skipped_no_clock"] == "0"
@@ -452,25 +431,25 @@ def test_direct_subscription_takes_what_the_executor_leaves(ros) -> None:
     from powertrain_sim.ros.direct import DirectSubscription
 
     got: list[bytes] = []
-    direct = DirectSubscription(ros, Float64, "direct_test", got.append, QoSProfile(depth=100))
-    pub = ros.create_publisher(Float64, "direct_test", 100)
+    direct = DirectSubscription(ros.node, Float64, "direct_test", got.append, QoSProfile(depth=100))
+    pub = ros.node.create_publisher(Float64, "direct_test", 100)
     thread = threading.Thread(target=direct.spin, daemon=True)
     thread.start()
     try:
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
         for i in range(20):
             pub.publish(Float64(data=float(i)))
-        assert spin_until(ros, lambda: len(got) == 20, 10)
+        assert ros.spin_until(lambda: len(got) == 20, 10)
         assert [deserialize_message(r, Float64).data for r in got] == [float(i) for i in range(20)]
     finally:
         direct.stop()
         thread.join(timeout=5)
     assert not thread.is_alive()
     pub.publish(Float64(data=99.0))
-    spin_until(ros, lambda: False, 1.0)  # the executor runs nothing of the direct subscription
+    ros.spin_for(1.0)  # the executor runs nothing of the direct subscription
     assert len(got) == 20
     left = direct.take()
     assert left is not None and deserialize_message(left, Float64).data == 99.0
     direct.destroy()
-    ros.destroy_subscription(direct.sub)
-    ros.destroy_publisher(pub)
+    ros.node.destroy_subscription(direct.sub)
+    ros.node.destroy_publisher(pub)

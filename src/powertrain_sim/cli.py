@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from . import __version__, interrupt
 from .bag.writer import BagError
 from .params import DEFAULT_CONFIG, FIELDS, UNITS, ParamError, load_params
 
@@ -334,23 +333,16 @@ def cmd_estimate(args: argparse.Namespace) -> None:
 
 
 def cmd_replay(args: argparse.Namespace) -> None:
-    import rclpy
-
-    from .ros.replay import ReplayOptions, parse_remap, replay
+    from .ros.replay import ReplayOptions, parse_remap
+    from .ros.replay import main as replay_main
 
     opts = ReplayOptions(rate=args.rate, clock=args.clock, loop=args.loop,
                          start_offset_s=args.start_offset, topics=tuple(args.topics or ()),
                          remap=parse_remap(args.remap or ()),
                          wait_for_subscribers_s=args.wait_for_subscribers)
-    rclpy.init(args=args.ros_args)
-    node = rclpy.create_node("powertrain_replay")
-    try:
-        n = replay(node, args.bag, opts)
-        print(f"{args.bag}: {n} messages published")
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    n = replay_main(args.bag, opts, args.ros_args)
+    print(f"{args.bag}: {n} messages published")
+    interrupt.check()
 
 
 def cmd_node(args: argparse.Namespace) -> None:
@@ -362,9 +354,13 @@ def cmd_node(args: argparse.Namespace) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
-    from .ros.demo import run_demo
+    from .ros.demo import DemoError, run_demo
 
-    run_demo(out_dir=args.out, rate=args.rate, bag=args.bag)
+    try:
+        run_demo(out_dir=args.out, rate=args.rate, bag=args.bag)
+    except DemoError as exc:
+        print(f"{PROG}: error: demo: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 _SDOF_FLAGS = ("eta", "tp", "th", "gamma_a", "zeta", "alpha")
@@ -731,10 +727,6 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _terminate(signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
@@ -743,12 +735,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv, ros_args = argv[:i], argv[i:]
     args = build_parser().parse_args(argv)
     args.ros_args = ros_args
-    signal.signal(signal.SIGTERM, _terminate)  # unwind like SIGINT: bags get finalised
+    interrupt.install()  # SIGINT/SIGTERM set a flag; loops stop at safe points
     try:
         args.func(args)
-    except KeyboardInterrupt:
+    except interrupt.Interrupted as exc:
         print(f"{PROG}: interrupted; files closed", file=sys.stderr)
-        return 130
+        return exc.exit_code
     except (ParamError, UsageError, ValueError, OSError, BagError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

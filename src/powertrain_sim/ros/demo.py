@@ -4,9 +4,11 @@ over real DDS, the outputs recorded, both stopped cleanly, the event summary pri
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -14,25 +16,67 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import Float64
 
+from .. import interrupt
 from ..bag import bag_summary
 from ..paper import TABLE2
+from . import runtime
 from .node import EVENTS_QOS
 
+#: how long the node gets to finalise its recording after SIGINT (s)
+STOP_TIMEOUT_S = 60.0
+_CLOSED = re.compile(r"recording closed: (.+)$")
 
-def _spawn(*args: str) -> subprocess.Popen:
-    env = {**os.environ}
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+class DemoError(RuntimeError):
+    """The demo could not finish: the message says why, with the node's log when it failed."""
+
+
+class _Proc:
+    """A child ``powertrain-sim`` process whose output is collected on a thread (a full
+    pipe would block it)."""
+
+    def __init__(self, *args: str) -> None:
+        env = {**os.environ}
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self.popen = subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args], env=env,
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None
+        for line in self.popen.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def finish(self, timeout: float) -> int:
+        """Wait for the exit (killed after ``timeout``); the exit status."""
+        try:
+            self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait()
+        self._reader.join(timeout=5.0)
+        return self.popen.returncode
+
+    @property
+    def log(self) -> str:
+        return "\n".join(self.lines)
+
+
+def _spin(node, seconds: float) -> None:
+    rclpy.spin_once(node, timeout_sec=seconds)
 
 
 def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
+    """Node + replay over DDS + recording; the event summary and the finished bag.
+
+    The recording is read only after the node has exited 0 and said where it closed it; a
+    node that fails ends the demo with its log and exit status (``DemoError``)."""
     bag = Path(bag) if bag is not None else Path(__file__).resolve().parents[3] / "bags" / "startup_demo"
     n_in = bag_summary(bag)["messages"]
     out_dir.mkdir(parents=True, exist_ok=True)
-    before = set(out_dir.iterdir())
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init()
+    runtime.init()
     listener = rclpy.create_node("powertrain_demo")
     events: list[DiagnosticStatus] = []
     seen = [0]
@@ -42,37 +86,52 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
                                          lambda _m: seen.__setitem__(0, seen[0] + 1), 1000)]
     # simulated time from the replay's /clock: the recording logs the input at its arrival
     # (node clock) and the outputs at their sample stamps, one time base only with the bag's
-    node = _spawn("node", "--ros-args", "-p", f"record_dir:={out_dir}", "-p", "use_sim_time:=true")
+    node = _Proc("node", "--ros-args", "-p", f"record_dir:={out_dir}", "-p", "use_sim_time:=true")
+    replay: _Proc | None = None
     try:
         # match our subscriptions to the node before replaying, or the first outputs are missed
         end = time.monotonic() + 30.0
-        while (any(s.get_publisher_count() == 0 for s in subs) and node.poll() is None
-               and time.monotonic() < end):
-            rclpy.spin_once(listener, timeout_sec=0.05)
-        print(f"node driveline_estimator started (pid {node.pid}); replaying {bag} at {rate:g}x")
-        replay = _spawn("replay", str(bag), "--rate", str(rate), "--clock",
-                        "--wait-for-subscribers", "30")
-        while replay.poll() is None:
-            rclpy.spin_once(listener, timeout_sec=0.05)
-        print(replay.stdout.read().strip())
-        quiet_since = time.monotonic()
-        last = seen[0]
-        while seen[0] < n_in and time.monotonic() - quiet_since < 3.0:
-            rclpy.spin_once(listener, timeout_sec=0.05)
-            if seen[0] != last:
-                last, quiet_since = seen[0], time.monotonic()
+        while (any(s.get_publisher_count() == 0 for s in subs) and node.popen.poll() is None
+               and time.monotonic() < end and not interrupt.requested()):
+            _spin(listener, 0.05)
+        if node.popen.poll() is None and not interrupt.requested():
+            print(f"node driveline_estimator started (pid {node.popen.pid}); replaying {bag} at {rate:g}x")
+            replay = _Proc("replay", str(bag), "--rate", str(rate), "--clock",
+                           "--wait-for-subscribers", "30")
+            while replay.popen.poll() is None and not interrupt.requested():
+                _spin(listener, 0.05)
+            replay.finish(STOP_TIMEOUT_S)
+            print(replay.log.strip())
+            quiet_since = time.monotonic()
+            last = seen[0]
+            while (seen[0] < n_in and time.monotonic() - quiet_since < 3.0
+                   and node.popen.poll() is None and not interrupt.requested()):
+                _spin(listener, 0.05)
+                if seen[0] != last:
+                    last, quiet_since = seen[0], time.monotonic()
     finally:
-        node.send_signal(signal.SIGINT)
-        try:
-            log, _ = node.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            log, _ = node.communicate()
+        if node.popen.poll() is None:
+            node.popen.send_signal(signal.SIGINT)
+        status = node.finish(STOP_TIMEOUT_S)
+        if replay is not None and replay.popen.poll() is None:
+            replay.popen.send_signal(signal.SIGINT)
+            replay.finish(STOP_TIMEOUT_S)
+        for sub in subs:
+            listener.destroy_subscription(sub)
         listener.destroy_node()
-        rclpy.shutdown()
-    new = sorted(set(out_dir.iterdir()) - before)
-    recorded = new[-1] if new else None
+        runtime.shutdown()
+    closed = [m.group(1).strip() for line in node.lines if (m := _CLOSED.search(line))]
+    if status != 0 or not closed:
+        detail = f"exit status {status}" + ("" if closed else ", no 'recording closed' line")
+        raise DemoError(f"the node failed ({detail}); its log:\n{node.log}\n"
+                        f"a recording it left unfinished can be repaired with "
+                        f"`powertrain-sim bag recover BAG`")
+    interrupt.check()
+    recorded = Path(closed[-1])
     print(f"outputs received by the demo: {seen[0]} of {n_in} input samples")
+    if seen[0] < n_in:
+        print(f"note: {n_in - seen[0]} outputs did not reach the demo (best-effort DDS under load); "
+              f"the recording holds what the node received")
     for ev in events:
         vals = {kv.key: float(kv.value) for kv in ev.values}
         print("start-up event summary (model time, this model vs the paper's Table 2):")
@@ -83,11 +142,11 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
             print(f"  {k:22s} {vals[k]:9.3f}")
     if not events:
         print("no start-up event was reported")
-    if recorded is not None:
-        info = bag_summary(recorded)
-        print(f"recorded bag: {recorded} ({info['messages']} messages, "
-              f"{len(info['topics'])} topics); open {recorded.name}_0.mcap in Foxglove or PlotJuggler")
-    if node.returncode not in (0, -signal.SIGINT):
-        print(log)
-        raise RuntimeError(f"the node exited with {node.returncode}")
-    return {"events": len(events), "received": seen[0], "bag": str(recorded)}
+    info = bag_summary(recorded)
+    counts = {t["topic"]: t["count"] for t in info["topics"]}
+    n_rec = counts.get("/flywheel/joint_states", 0)
+    print(f"recorded bag: {recorded} ({info['messages']} messages, "
+          f"{len(info['topics'])} topics); open {recorded.name}_0.mcap in Foxglove or PlotJuggler")
+    if n_rec < n_in:
+        print(f"note: the node received {n_rec} of {n_in} input samples (best-effort DDS under load)")
+    return {"events": len(events), "received": seen[0], "recorded_input": n_rec, "bag": str(recorded)}

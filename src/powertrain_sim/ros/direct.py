@@ -23,14 +23,17 @@ from collections.abc import Callable
 from typing import Any
 
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerGuardCondition
+
+from .. import interrupt
 
 RCLError = _rclpy.RCLError
-# how often the wait returns to check the context and the stop request without a message
-POLL_NS = 100_000_000
+# how often each wait returns to look at the stop request and the signal flag (s): the
+# longest a SIGINT/SIGTERM waits before the node winds down
+POLL_S = 0.1
 
 
 class _ServedHere(ReentrantCallbackGroup):
@@ -44,7 +47,12 @@ class _ServedHere(ReentrantCallbackGroup):
 
 
 class DirectSubscription:
-    """``node.create_subscription(..., raw=True)`` whose messages ``spin`` delivers."""
+    """``node.create_subscription(..., raw=True)`` whose messages ``spin`` delivers.
+
+    Life cycle: create, ``spin`` (on one thread), ``stop`` (from any thread) or a signal,
+    then ``destroy`` on the spinning thread once ``spin`` has returned: nothing is destroyed
+    while a wait uses it (rclpy 7.1.6 crashes natively when that happens).
+    """
 
     def __init__(self, node: Node, msg_type: type, topic: str, callback: Callable[[bytes], None],
                  qos: Any, **kwargs: Any) -> None:
@@ -52,7 +60,7 @@ class DirectSubscription:
                                             callback_group=_ServedHere(), **kwargs)
         self.callback = callback
         self._context = node.context
-        self._sigint = SignalHandlerGuardCondition(node.context)
+        self._wake = GuardCondition(None, None, node.context)  # ``stop`` ends a wait at once
         self._stop = threading.Event()
 
     @property
@@ -65,57 +73,59 @@ class DirectSubscription:
             taken = self.sub.handle.take_message(self.sub.msg_type, True)
         return None if taken is None else taken[0]
 
+    def running(self) -> bool:
+        return self._context.ok() and not self._stop.is_set() and not interrupt.requested()
+
     def spin(self) -> None:
-        """Deliver messages until the context shuts down or ``stop`` is called."""
+        """Deliver messages until ``stop``, a SIGINT/SIGTERM (``interrupt``) or the context's
+        shutdown."""
         events = list(self.sub.event_handlers)
-        try:
-            ws = _rclpy.WaitSet(1, 1, 0, 0, 0, len(events), self._context.handle)
-            handle = self.sub.handle
-            while self._context.ok() and not self._stop.is_set():
-                ws.clear_entities()
-                ws.add_subscription(handle)
-                ws.add_guard_condition(self._sigint.handle)
-                for ev in events:
-                    ev.add_to_wait_set(ws)
-                ws.wait(POLL_NS)  # releases the GIL; a signal's guard condition ends it at once
-                while (raw := self.take()) is not None:
-                    self.callback(raw)
-                for ev in events:
-                    if ev.is_ready(ws) and (status := ev.take_data()) is not None:
-                        ev.callback(status)
-        except RCLError:
-            if self._context.ok():
-                raise
-            # else a signal shut the context down under us (rclpy's handler runs on its own)
+        ws = _rclpy.WaitSet(1, 1, 0, 0, 0, len(events), self._context.handle)
+        handle = self.sub.handle
+        timeout_ns = int(POLL_S * 1e9)
+        while self.running():
+            ws.clear_entities()
+            ws.add_subscription(handle)
+            ws.add_guard_condition(self._wake.handle)
+            for ev in events:
+                ev.add_to_wait_set(ws)
+            ws.wait(timeout_ns)  # releases the GIL; Python's signal handler runs after it
+            while (raw := self.take()) is not None:
+                self.callback(raw)
+            for ev in events:
+                if ev.is_ready(ws) and (status := ev.take_data()) is not None:
+                    ev.callback(status)
 
     def stop(self) -> None:
         self._stop.set()
+        self._wake.trigger()
 
     def destroy(self) -> None:
-        self._sigint.destroy()
+        self._wake.destroy()
 
 
 def spin_beside(node: Node, direct: DirectSubscription) -> None:
     """``direct.spin()`` on this thread, rclpy's executor for the rest of ``node`` on another;
-    returns when the context shuts down (SIGINT/SIGTERM) or ``direct.stop()`` is called, with
-    both stopped. KeyboardInterrupt passes through, after the executor has stopped."""
+    returns when ``direct`` stops (``stop``, a signal, the context's shutdown), after the
+    executor's thread has ended and the executor is shut down. Stops, joins, destroys: in
+    that order, so that no wait ever holds an entity being destroyed."""
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    done = threading.Event()
 
     def serve() -> None:
-        try:
-            executor.spin()
-        except (ExternalShutdownException, RCLError):
-            # a signal shuts the context down whenever it comes, also while the executor
-            # builds its wait set (RCLError: context not valid)
-            if node.context.ok():
-                raise
+        # spin_once with a timeout, not spin(): rclpy 7.1.6's Executor.shutdown destroys its
+        # guard conditions without waiting for a thread in spin() (a native crash); this
+        # thread leaves by itself within POLL_S, and only then is the executor shut down
+        while not done.is_set() and node.context.ok():
+            executor.spin_once(timeout_sec=POLL_S)
 
     thread = threading.Thread(target=serve, name="rclpy-executor", daemon=True)
     thread.start()
     try:
         direct.spin()
     finally:
-        executor.shutdown(timeout_sec=0)
-        thread.join(timeout=5.0)
+        done.set()
+        thread.join()
+        executor.shutdown()
         direct.destroy()

@@ -16,7 +16,6 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -36,6 +35,7 @@ from ..offline import provenance
 from ..params import DEFAULT_CONFIG, DrivelineParams, load_params
 from ..signals.inputs import RPM
 from . import parameters as P
+from . import runtime
 from .direct import DirectSubscription, spin_beside
 
 NAME = "driveline_estimator"
@@ -404,11 +404,12 @@ def typ_class(type_name: str) -> type:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: ``powertrain-sim node [--ros-args ...]`` and ``ros2 run``."""
-    from rclpy.executors import ExternalShutdownException
+    """Entry point: ``powertrain-sim node [--ros-args ...]`` and ``ros2 run``.
 
+    SIGINT and SIGTERM end the spin within ``direct.POLL_S``, whatever the node was doing;
+    then the executor thread is joined, the recording finalised, the node destroyed."""
     try:
-        rclpy.init(args=args)
+        runtime.init(args)
     except Exception as exc:  # rclpy reports bad --ros-args as RCLError
         print(f"{NAME}: error: {str(exc).splitlines()[0]}")
         return 2
@@ -418,8 +419,6 @@ def main(args: list[str] | None = None) -> int:
         gc.collect()
         gc.freeze()  # start-up objects out of the collector's way: fewer long pauses later
         spin_beside(node, node.sub)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     except ValueError as exc:
         print(f"{NAME}: error: {exc}")
         return 2
@@ -427,6 +426,5 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.close()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        runtime.shutdown()
     return 0

@@ -20,8 +20,10 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from .. import interrupt
 from ..bag import BagError, open_bag
 from ..bag.reader import bag_qos
+from . import runtime
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,7 @@ def _linger(pubs: Sequence[Publisher]) -> None:
         if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
             left = max(0.0, end - time.monotonic())
             pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-    time.sleep(max(0.0, end - time.monotonic()))
+    interrupt.wait(max(0.0, end - time.monotonic()))
 
 
 def parse_remap(items: Sequence[str]) -> tuple[tuple[str, str], ...]:
@@ -103,19 +105,20 @@ def replay(node: Node, bag: str | Path, opts: ReplayOptions) -> int:
         deadline = time.monotonic() + opts.wait_for_subscribers_s
         waited = False
         watched = [*pubs.values(), *([clock_pub] if clock_pub is not None else [])]
-        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in watched):
+        while (time.monotonic() < deadline and not interrupt.requested()
+               and not all(p.get_subscription_count() for p in watched)):
             waited = True
             time.sleep(0.05)
         if waited:
-            time.sleep(0.5)  # discovery is two-sided: let the subscriber match us too
+            interrupt.wait(0.5)  # discovery is two-sided: let the subscriber match us too
         start_ns = reader.start_time + int(opts.start_offset_s * 1e9)
         while True:
             t_wall0 = time.monotonic()
             for conn, log_ns, data in reader.messages(connections=conns, start=start_ns):
                 target = t_wall0 + (log_ns - start_ns) * 1e-9 / opts.rate
                 delay = target - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
+                if (delay > 0 and interrupt.wait(delay)) or interrupt.requested():
+                    return count  # SIGINT/SIGTERM: stop between two messages
                 if clock_pub is not None:
                     from rosgraph_msgs.msg import Clock
 
@@ -124,8 +127,18 @@ def replay(node: Node, bag: str | Path, opts: ReplayOptions) -> int:
                     clock_pub.publish(msg)
                 pubs[conn.topic].publish(bytes(data))
                 count += 1
-                if not rclpy.ok():
-                    return count
             if not opts.loop:
                 _linger(watched)
                 return count
+
+
+def main(bag: str | Path, opts: ReplayOptions, ros_args: Sequence[str] = ()) -> int:
+    """``powertrain-sim replay``: a node of its own, the bag replayed, everything destroyed
+    after the loop has stopped (SIGINT/SIGTERM end it between two messages)."""
+    runtime.init(["powertrain-sim", *ros_args])
+    node = rclpy.create_node("powertrain_replay")
+    try:
+        return replay(node, bag, opts)
+    finally:
+        node.destroy_node()
+        runtime.shutdown()

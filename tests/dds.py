@@ -1,0 +1,145 @@
+"""Isolation for tests over real DDS: a ROS domain of their own, held while they run.
+
+Each DDS test takes a domain ID nobody on this machine holds (a lock file per ID, so that
+parallel pytest runs do not meet either) and that none used in the last LINGER_S seconds:
+a crashed node's participant lingers until its lease expires, and a test that met it
+would take it for its own node. Spawned processes get the ID through ROS_DOMAIN_ID.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+LOCKS = Path("/tmp/powertrain_sim_dds")
+#: domain IDs usable on Linux with Fast DDS's default port mapping
+DOMAINS = range(1, 233)
+#: a domain used more recently than this is left alone (Fast DDS's lease is 20 s)
+LINGER_S = 30.0
+
+
+@contextmanager
+def domain() -> Iterator[int]:
+    """A free ROS domain ID, locked for the duration."""
+    LOCKS.mkdir(exist_ok=True)
+    ids = list(DOMAINS)
+    random.shuffle(ids)
+    for d in ids:
+        path = LOCKS / f"{d}.lock"
+        fh = path.open("a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        if time.time() - path.stat().st_mtime < LINGER_S and path.stat().st_size:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+            continue
+        try:
+            yield d
+        finally:
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"{os.getpid()} {time.time()}\n")  # size > 0 and mtime: recently used
+            fh.flush()
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+        return
+    raise RuntimeError("no free ROS domain ID")
+
+
+@dataclass
+class Dds:
+    """A test's own rclpy context, node and executor on its own domain."""
+
+    domain_id: int
+    context: Any
+    node: Any
+    executor: Any
+
+    @property
+    def env(self) -> dict[str, str]:
+        return {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id),
+                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+    def spawn(self, *args: str) -> subprocess.Popen:
+        """``python -m powertrain_sim ARGS`` on this domain, output captured."""
+        return subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                env=self.env)
+
+    def run(self, *args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "powertrain_sim", *args],
+                              capture_output=True, text=True, timeout=timeout, env=self.env)
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+            if cond():
+                return True
+        return False
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+
+@contextmanager
+def session(name: str = "powertrain_test") -> Iterator[Dds]:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    with domain() as d:
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=d, signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node(name, context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        try:
+            yield Dds(d, ctx, node, ex)
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+            ctx.shutdown()
+
+
+def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 60) -> str:
+    """Signal a spawned process and return its output once it has exited."""
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=timeout)
+    return out
+
+
+def wait_for_line(proc: subprocess.Popen, text: str, timeout: float) -> list[str]:
+    """Read the process's output up to a line containing ``text``; the lines read."""
+    import selectors
+
+    lines: list[str] = []
+    sel = selectors.DefaultSelector()
+    assert proc.stdout is not None
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if not sel.select(timeout=0.1):
+            if proc.poll() is not None:
+                break
+            continue
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if text in line:
+            return lines
+    raise AssertionError(f"{text!r} not seen (exit {proc.poll()}):\n" + "".join(lines))
