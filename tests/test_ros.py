@@ -180,7 +180,9 @@ def _set(ros, name: str, value: object):
     cli = ros.node.create_client(SetParameters, "/driveline_estimator/set_parameters")
     assert cli.wait_for_service(timeout_sec=30)
     pv = ParameterValue()
-    if isinstance(value, float):
+    if isinstance(value, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
         pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
     else:
         pv.type, pv.string_value = ParameterType.PARAMETER_STRING, str(value)
@@ -201,6 +203,7 @@ def test_runtime_parameters_validated(ros) -> None:
         bad = _set(ros, "rattle_warn_pct", 90.0)  # above rattle_error_pct (60)
         assert not bad.successful and "warn <= error" in bad.reason
         assert not _set(ros, "pp_warn_rpm", -3.0).successful  # outside its range
+        assert _set(ros, "pp_warn_rpm", 300).successful  # an integer for a double
         ro = _set(ros, "model", "2dof")  # structural: read-only
         assert not ro.successful
         # the flywheel joint can be renamed at run time: it applies to the next message
@@ -453,3 +456,60 @@ def test_direct_subscription_takes_what_the_executor_leaves(ros) -> None:
     direct.destroy()
     ros.node.destroy_subscription(direct.sub)
     ros.node.destroy_publisher(pub)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("moment", ["before_first", "mid_stream", "after_last"])
+def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: str) -> None:
+    """SIGINT or SIGTERM before the first sample, in the middle of a 1 kHz stream, or right
+    after its last sample: the node exits 0 with no native crash and its bag is finalised
+    (summary and footer: readable without recovery), holding every sample it took."""
+    rec = tmp_path / "rec"
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}")
+    early = dds.wait_for_line(node, "ready", 90)
+    signalled = False
+    try:
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        if moment != "before_first":
+            for i in range(400):
+                pub.publish(_js(50.0 + i * 1e-3, ["flywheel"], [80.0 + 10 * math.sin(i / 20)]))
+                if moment == "mid_stream" and i == 200:
+                    node.send_signal(sig)  # once: a second signal would end it the hard way
+                    signalled = True
+                time.sleep(0.001)
+            if moment == "after_last":
+                ros.spin_for(0.3)
+    finally:
+        rest = node.communicate(timeout=60)[0] if signalled else stop(node, sig)
+        log = "".join(early) + rest
+        ros.node.destroy_publisher(pub)
+    assert node.returncode == 0, log[-3000:]
+    assert "Traceback" not in log and "recording closed" in log, log[-3000:]
+    info = bag_summary(next(rec.iterdir()))  # finalised: opens without `bag recover`
+    counts = {t["topic"]: t["count"] for t in info["topics"]}
+    n_in = counts["/flywheel/joint_states"]
+    if moment == "before_first":
+        assert info["messages"] == 0
+    else:
+        assert n_in >= 150 if moment == "mid_stream" else n_in >= 390  # best effort: few lost
+        assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped
+
+
+def test_start_up_parameters_checked(tmp_path: Path, ros) -> None:
+    """An integer for a double (-p and a params file alike) is that double; a value out of
+    range, or of the wrong type, ends the node with one line and status 2."""
+    pfile = tmp_path / "p.yaml"
+    pfile.write_text("driveline_estimator:\n  ros__parameters:\n    pp_error_rpm: 900\n")
+    node = ros.spawn("node", "--ros-args", "--params-file", str(pfile), "-p", "pp_warn_rpm:=300",
+                     "-p", "record_dir:=''")
+    early = dds.wait_for_line(node, "ready", 90)
+    log = "".join(early) + stop(node)
+    assert node.returncode == 0 and "Traceback" not in log, log
+    for arg, why in (("pp_warn_rpm:=-5.0", "pp_warn_rpm must lie in [0, 100000]"),
+                     ("model:=4", "model must be a string"),
+                     ("max_gap_s:=fast", "max_gap_s must be a number")):
+        out = ros.run("node", "--ros-args", "-p", arg, "-p", "record_dir:=''", timeout=90)
+        assert out.returncode == 2, out.stdout + out.stderr
+        lines = (out.stdout + out.stderr).strip().splitlines()
+        assert lines == [f"driveline_estimator: error: {why}" + lines[0].split(why, 1)[1]], lines

@@ -21,6 +21,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -56,11 +57,15 @@ LIVE_CHUNK_S = 0.1
 class DrivelineEstimator(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NAME, **kwargs)
+        self.add_pre_set_parameters_callback(P.coerce_all)  # integers for doubles, at any time
         for name, spec in P.SPECS.items():
+            given = self._parameter_overrides.get(name)  # -p and --params-file, checked here:
+            if given is not None:  # one clear line, not rclpy's exception
+                value = P.coerce(name, given.value)
+                if why := P.check(name, value):
+                    raise ValueError(why)
+                self._parameter_overrides[name] = Parameter(name, value=value)
             self.declare_parameter(name, spec.default, P.descriptor(name, spec))
-        bad = [msg for n in P.SPECS if (msg := P.check(n, self.get_parameter(n).value))]
-        if bad:
-            raise ValueError(bad[0])
         g = self._p
         self.params = load_params(_resolve(g("config")))
         self.session = LiveSession(

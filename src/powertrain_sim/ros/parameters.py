@@ -15,6 +15,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.parameter import Parameter
 
 from ..params import DEFAULT_CONFIG
 
@@ -83,13 +84,42 @@ def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
     return d
 
 
+def coerce(name: str, value: Any) -> Any:
+    """An integer given for a double parameter (``-p pp_warn_rpm:=300``, ``300`` in a YAML
+    params file) as that double; everything else as it is."""
+    spec = SPECS.get(name)
+    if (spec is not None and isinstance(spec.default, float) and isinstance(value, int)
+            and not isinstance(value, bool)):
+        return float(value)
+    return value
+
+
+def coerce_all(params: list[Parameter]) -> list[Parameter]:
+    """``coerce`` over a set request: rclpy's pre-set hook, before its type check."""
+    return [Parameter(p.name, value=v) if (v := coerce(p.name, p.value)) is not p.value else p
+            for p in params]
+
+
 def check(name: str, value: Any) -> str | None:
     """Why a value is invalid, or None."""
     spec = SPECS.get(name)
     if spec is None:
         return None
+    kind = type(spec.default)
+    if not isinstance(value, kind) or isinstance(value, bool):
+        want = "a number" if kind is float else "a string"
+        return f"{name} must be {want}, got {value!r}"
     if spec.choices and value not in spec.choices:
         return f"{name} must be one of {spec.choices}, got {value!r}"
     if spec.range and not (spec.range[0] <= float(value) <= spec.range[1]):
         return f"{name} must lie in [{spec.range[0]:g}, {spec.range[1]:g}], got {value!r}"
     return None
+
+
+def help_text() -> str:
+    """Every parameter with its default, for ``node --help``."""
+    lines = ["parameters (-p NAME:=VALUE or --params-file FILE; * = read-only after start):"]
+    for name, spec in SPECS.items():
+        d = descriptor(name, spec)
+        lines.append(f"  {name}{'*' if spec.read_only else ''} = {spec.default!r}: {d.description}")
+    return "\n".join(lines)
