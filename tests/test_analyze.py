@@ -14,7 +14,7 @@ import pytest
 
 from powertrain_sim.bag import read_flywheel
 from powertrain_sim.bag.cdr import JointStateLayout, decode_joint_states
-from powertrain_sim.bag.driveline import read_driveline
+from powertrain_sim.outputs import read_driveline
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.models import frame as F
 from powertrain_sim.offline import estimate_bag, synth_bag

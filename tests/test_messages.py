@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from powertrain_sim.messages import JOINTS, OUTPUT_TOPICS, encode_outputs
+from powertrain_sim.outputs import JOINTS, OUTPUT_TOPICS, encode_outputs
 from powertrain_sim.models import frame as F
 
 

@@ -4,64 +4,39 @@ One object serves every driver: the live ROS node, bag-in/bag-out estimation, ``
 and the tests feed it flywheel samples and take its blocks; none of them repeats its logic.
 It knows nothing of ROS, files or wall-clock time.
 
-Input gate (each rejected sample is counted, never reaches the model, and is dropped):
-  nonfinite   NaN or inf stamp or speed
-  negative    speed below 0 rad/s
-  absurd      speed above ``max_speed`` (rad/s)
-  backwards   stamp earlier than the last accepted one
-  repeated    stamp equal to the last accepted one
-A gap longer than ``max_gap`` (s) between accepted samples cannot be bridged by the
-linear hold: the model is re-initialised at the new sample (drag equilibrium at its speed)
-and the gap is counted. Metrics keep accumulating across it.
+Time. Stamps arrive as int64 nanoseconds (``push_ns``: the node, bags) or as model seconds
+(``push``: synthetic traces, studies). For stamps, the model's time origin is the whole
+second at or before the first stamp, subtracted here as integers, once; the model runs in
+float seconds from there, and every output stamp is that origin plus the frame time
+rounded to the nanosecond, which gives back each input stamp exactly for 2**51 ns (26
+days) after the origin.
+
+The input gate (``gate.py``) rejects and counts bad samples and decides on gaps and time
+that jumps; a segment that restarts re-initialises the model at its first sample (drag
+equilibrium at its speed). Metrics keep accumulating across it.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field
-from itertools import pairwise
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from .gate import GateConfig, InputCounts, InputGate
 from .integrate import DEFAULT_H_MAX, Divergence, Stepper
 from .integrate.stepper import as_samples
 from .models import frame as F
 from .params import DrivelineParams
-from .signals.inputs import RPM
 from .signals.metrics import RunningMetrics, TransientMetrics
 
+__all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "model_origin_ns"]
 
-@dataclass(frozen=True)
-class GateConfig:
-    """Input gate thresholds: ``max_speed`` (rad/s), ``max_gap`` (s)."""
-
-    max_speed: float = 10000.0 * RPM
-    max_gap: float = 0.05
-
-    def __post_init__(self) -> None:
-        if not (self.max_speed > 0 and self.max_gap > 0):
-            raise ValueError("max_speed and max_gap must be > 0")
+NS = 1_000_000_000
 
 
-@dataclass
-class InputCounts:
-    """How many input samples went where."""
-
-    accepted: int = 0
-    nonfinite: int = 0
-    negative: int = 0
-    absurd: int = 0
-    backwards: int = 0
-    repeated: int = 0
-    gaps: int = 0
-    resets: int = 0  # model re-initialised after a diverged state
-
-    @property
-    def rejected(self) -> int:
-        return self.nonfinite + self.negative + self.absurd + self.backwards + self.repeated
-
-    def as_dict(self) -> dict[str, int]:
-        return {**asdict(self), "rejected": self.rejected}
+def model_origin_ns(first_stamp_ns: int) -> int:
+    """The model's time origin for a stream whose first stamp is this: its whole second."""
+    return (int(first_stamp_ns) // NS) * NS
 
 
 @dataclass
@@ -79,6 +54,7 @@ class Block:
     rattle_23: np.ndarray
     rattle_34: np.ndarray
     resets: list[Divergence] = field(default_factory=list)
+    stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
 
 
 class Estimator:
@@ -94,20 +70,37 @@ class Estimator:
         average: bool = False,
     ) -> None:
         self.params = params
-        self.gate = gate or GateConfig()
+        self.gate = InputGate(gate)
         self.stepper = Stepper(params, model=model, h_max=h_max, n_out=n_out, average=average)
         self.metrics = RunningMetrics(params.b)
-        self.counts = InputCounts()
+        self.origin_ns: int | None = None  # set by the first push_ns
+
+    @property
+    def counts(self) -> InputCounts:
+        return self.gate.counts
+
+    def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray | float) -> Block:
+        """Take samples stamped in int64 nanoseconds (arrival order) and flywheel speeds
+        (rad/s); the block's ``stamps_ns`` are in the same time base."""
+        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        if self.origin_ns is None:
+            if ns.size == 0:
+                return self.push(np.empty(0), np.empty(0))
+            self.origin_ns = model_origin_ns(ns[0])
+        block = self.push((ns - self.origin_ns) * 1e-9, omega0)
+        block.stamps_ns += self.origin_ns
+        return block
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> Block:
-        """Take samples: stamps t (s) and flywheel speeds omega0 (rad/s), in arrival order."""
+        """Take samples: model times t (s) and flywheel speeds omega0 (rad/s), in arrival
+        order; the block's ``stamps_ns`` are the frame times in nanoseconds."""
         ts, ws = as_samples(t, omega0)
         pieces: list[np.ndarray] = []
         means: list[np.ndarray] = []
         resets: list[Divergence] = []
-        for seg_t, seg_w in self._segments(ts, ws):
-            if self.stepper.started and seg_t[0] - self.stepper.t > self.gate.max_gap:
-                self.counts.gaps += 1
+        for seg in self.gate.split(ts, ws):
+            seg_t, seg_w = seg.t, seg.w
+            if seg.restart is not None and self.stepper.started:
                 self.stepper.reset(seg_t[0], seg_w[0])
                 pieces.append(self.stepper.frame_now())
                 means.append(pieces[-1])
@@ -120,55 +113,13 @@ class Estimator:
         frames = F.joined(pieces)
         published = F.joined(means) if means else frames
         run = self.metrics.update(frames)
+        stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
         return Block(frames, published, run["theta01_dot_pp"], run["rattle_23"],
-                     run["rattle_34"], resets)
+                     run["rattle_34"], resets, stamps)
 
-    def _segments(self, ts: np.ndarray, ws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Accepted samples, split before each gap; rejects counted."""
-        last = self.stepper.t if self.stepper.started else -np.inf
-        ok = self._fast_path(ts, ws, last)
-        if not ok:
-            keep = np.zeros(ts.size, dtype=bool)
-            for i in range(ts.size):
-                reason = self._reject_reason(ts[i], ws[i], last)
-                if reason is None:
-                    keep[i] = True
-                    last = ts[i]
-                else:
-                    setattr(self.counts, reason, getattr(self.counts, reason) + 1)
-            ts, ws = ts[keep], ws[keep]
-        self.counts.accepted += ts.size
-        if ts.size <= 1:  # (the live node's usual call) a gap before it is handled by push
-            return [(ts, ws)] if ts.size else []
-        prev = np.concatenate([[self.stepper.t if self.stepper.started else ts[0]], ts[:-1]])
-        cuts = np.flatnonzero(ts - prev > self.gate.max_gap)
-        bounds = [0, *cuts.tolist(), ts.size]
-        return [(ts[a:b], ws[a:b]) for a, b in pairwise(bounds) if b > a]
-
-    def _fast_path(self, ts: np.ndarray, ws: np.ndarray, last: float) -> bool:
-        if ts.size == 0:
-            return True
-        if ts.size == 1:  # plain floats: numpy's reductions cost more than the test
-            t, w = float(ts[0]), float(ws[0])
-            return math.isfinite(t) and math.isfinite(w) and 0.0 <= w <= self.gate.max_speed and t > last
-        return bool(
-            np.all(np.isfinite(ts)) and np.all(np.isfinite(ws))
-            and np.all(ws >= 0.0) and np.all(ws <= self.gate.max_speed)
-            and ts[0] > last and np.all(np.diff(ts) > 0)
-        )
-
-    def _reject_reason(self, t: float, w: float, last: float) -> str | None:
-        if not (np.isfinite(t) and np.isfinite(w)):
-            return "nonfinite"
-        if w < 0.0:
-            return "negative"
-        if w > self.gate.max_speed:
-            return "absurd"
-        if t < last:
-            return "backwards"
-        if t == last:
-            return "repeated"
-        return None
+    def finish(self) -> None:
+        """The input has ended: samples held by the gate as a possible jump are rejected."""
+        self.gate.finish()
 
     def window_metrics(self) -> TransientMetrics:
         """Metrics over everything pushed since the last ``reset_metrics``."""

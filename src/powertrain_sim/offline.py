@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, interrupt
 from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel
 from .bag.cdr import JointStateLayout
 from .estimator import Estimator
-from .messages import JOINT_STATE, OUTPUT_TOPICS, encode_outputs, stamps_ns
+from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
 
@@ -85,11 +85,11 @@ def estimate_bag(
     """Run the estimator over a bag and record input and outputs; see the module doc."""
     t_wall = time.perf_counter()
     src = read_flywheel(bag, input_topic, joint)
-    if src.t.size < 2:
+    ns = src.stamps_ns
+    if ns.size < 2:
         raise BagError(f"{bag}: fewer than two usable samples on {src.topic}")
-    t0_ns = int(np.floor(src.t[0])) * 1_000_000_000  # model time counts from this second
-    t_model = src.t - t0_ns * 1e-9
-    rate_in = float(np.median(1.0 / np.diff(src.t)[np.diff(src.t) > 0]))
+    dt = np.diff(ns)
+    rate_in = float(np.median(1e9 / dt[dt > 0]))
     n_out = 1
     if output_rate_hz is not None:
         ratio = output_rate_hz / rate_in
@@ -105,37 +105,40 @@ def estimate_bag(
                                  "output_rate_hz": rate_in * n_out, "output_filter":
                                  "mean over substeps" if average else "none"})
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
-    edges = np.searchsorted(t_model, np.arange(t_model[0], t_model[-1] + block_s, block_s))
-    edges = np.unique(np.concatenate([edges, [t_model.size]]))
+    # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
+    edges = np.unique(np.concatenate([[0], np.flatnonzero(
+        np.diff((ns - ns[0]) // int(block_s * 1e9)) != 0) + 1, [ns.size]]))
     raw_cut = 0
     out_names = ["/" + name for name, _ in OUTPUT_TOPICS]
     try:
         for a, b in pairwise(edges):
-            block = est.push(t_model[a:b], src.omega0[a:b])
-            msgs = encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
-                                  block.rattle_34, params, t0_ns)
+            interrupt.check()  # a signal stops between two blocks: the bag is closed below
+            block = est.push_ns(ns[a:b], src.omega0[a:b])
+            if b == ns.size:
+                est.finish()
+            msgs = encode_block(block, params)
             end_ns = int(msgs.stamps_ns[-1]) if msgs.stamps_ns.size else -1
             raw_end = raw_cut + int(np.searchsorted(src.log_ns[raw_cut:], end_ns, side="right"))
-            if b == t_model.size:
+            if b == ns.size:
                 raw_end = len(src.raw)
             _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
             writer.flush()  # one chunk per block
             raw_cut = raw_end
             if progress is not None:
-                progress(t_model[b - 1] - t_model[0], t_model[-1] - t_model[0])
+                progress(b, ns.size)
         writer.custom_data.update(provenance(params, {"input_counts": {**est.counts.as_dict(),
                                                                        **src.skipped}}))
     finally:
         writer.close()
     wall = time.perf_counter() - t_wall
-    duration = float(t_model[-1] - t_model[0])
+    duration = float(ns.max() - ns.min()) * 1e-9
     try:
         metrics = est.window_metrics().to_json()
     except ValueError:
         metrics = {}
     summary = {
         "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic,
-        "samples": int(src.t.size), "duration_s": duration,
+        "samples": int(ns.size), "duration_s": duration,
         "input_counts": {**est.counts.as_dict(), **src.skipped},
         "resets": est.counts.resets, "messages_written": sum(writer.counts.values()),
         "messages_dropped": writer.dropped, "metrics": metrics,

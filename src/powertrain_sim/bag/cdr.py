@@ -223,7 +223,8 @@ def _layout_groups(raws: Sequence[bytes]) -> Iterator[tuple[_JsLayout, np.ndarra
 
 
 def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Stamps (s), velocity of ``joint`` (rad/s) and a status per message, vectorised.
+    """Stamps (int64 ns; 0 where status != 0), velocity of ``joint`` (rad/s) and a status
+    per message, vectorised.
 
     Messages are grouped by length; a group whose bytes outside the stamp and the float64
     arrays equal its first message's (same frame_id and names) is decoded in one pass.
@@ -233,8 +234,8 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     n = len(raws)
     if n <= SMALL_BATCH:  # the live node's usual calls: plain Python beats numpy's overhead
         t, w, status = zip(*(_velocity_of(raw, joint) for raw in raws), strict=True)
-        return np.array(t), np.array(w), np.array(status, dtype=np.int8)
-    t, w = np.full(n, np.nan), np.full(n, np.nan)
+        return np.array(t, dtype=np.int64), np.array(w), np.array(status, dtype=np.int8)
+    t, w = np.zeros(n, dtype=np.int64), np.full(n, np.nan)
     status = np.full(n, 3, dtype=np.int8)
     for lay, rows, sub in _layout_groups(raws):
         if joint not in lay.names:
@@ -247,7 +248,7 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
         sec = sub[:, 4:8].copy().view("<i4")[:, 0]
         nsec = sub[:, 8:12].copy().view("<u4")[:, 0]
         off = lay.vel[0] + 8 * j
-        t[rows] = sec + nsec * 1e-9
+        t[rows] = sec.astype(np.int64) * 1_000_000_000 + nsec
         w[rows] = sub[:, off: off + 8].copy().view("<f8")[:, 0]
         status[rows] = 0
     return t, w, status
@@ -257,9 +258,9 @@ SMALL_BATCH = 8  # up to this many messages, one by one: ~7 us each against ~95 
 _LAST_LAYOUT: list[_JsLayout | None] = [None]  # the layout of the last message decoded alone
 
 
-def _velocity_of(raw: bytes, joint: str) -> tuple[float, float, int]:
+def _velocity_of(raw: bytes, joint: str) -> tuple[int, float, int]:
     """``decode_joint_velocity`` of one message, with the same arithmetic and status codes."""
-    t = w = math.nan
+    t, w = 0, math.nan
     lay = _LAST_LAYOUT[0]
     if lay is None or not lay.fits(raw):  # a stream keeps its layout: parse it once
         lay = _parse_joint_state(raw)
@@ -273,7 +274,7 @@ def _velocity_of(raw: bytes, joint: str) -> tuple[float, float, int]:
     else:
         status = 0
         sec, nsec = struct.unpack_from("<iI", raw, 4)
-        t = sec + nsec * 1e-9
+        t = sec * 1_000_000_000 + nsec
         w = struct.unpack_from("<d", raw, lay.vel[0] + 8 * j)[0]
     return t, w, status
 

@@ -26,12 +26,13 @@ INPUT_TYPES = (JOINT_STATE, FLOAT64)
 
 @dataclass
 class FlywheelInput:
-    """Flywheel samples of one topic: the usable samples' stamps t (s) and speeds omega0
-    (rad/s), and every raw message with its log time (ns), for copying into an output bag."""
+    """Flywheel samples of one topic: the usable samples' stamps (int64 ns) and speeds
+    omega0 (rad/s), and every raw message with its log time (ns), for copying into an output
+    bag."""
 
     topic: str
     msgtype: str
-    t: np.ndarray
+    stamps_ns: np.ndarray
     omega0: np.ndarray
     log_ns: np.ndarray
     raw: list[bytes]
@@ -115,8 +116,9 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
             raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
         if not raw:
             raise BagError(f"{path}: topic {topic} has no messages")
-        t, w, skipped = _decode(reader, chosen[0].msgtype, raw, np.array(logs, dtype=np.int64), joint)
-    ok = np.isfinite(t)  # decoded samples (a NaN speed is kept for the input gate to count)
+        t, w, ok, skipped = _decode(reader, chosen[0].msgtype, raw, np.array(logs, dtype=np.int64),
+                                    joint)
+    # ok: decoded samples (a NaN speed is kept for the input gate to count)
     if not ok.any():
         raise BagError(f"{path}: topic {topic} has no usable sample ({skipped})")
     return FlywheelInput(topic, msgtype, t[ok], w[ok], np.array(logs, dtype=np.int64), raw,
@@ -124,8 +126,9 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
 
 
 def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
-            joint: str) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
-    """Stamps (s, NaN where unusable) and speeds; the vectorised path first, rosbags after."""
+            joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
+    """Stamps (int64 ns), speeds and which messages gave a sample; the vectorised path
+    first, rosbags after."""
     skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0}
     if msgtype == FLOAT64:
         ok = np.array([len(r) == 12 and r[:2] == b"\x00\x01" for r in raw])
@@ -133,7 +136,7 @@ def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
         if ok.any():
             w[ok] = np.frombuffer(b"".join(r[4:] for r, k in zip(raw, ok, strict=True) if k), "<f8")
         skipped["undecodable"] = int((~ok).sum())
-        return np.where(ok, logs * 1e-9, np.nan), w, skipped
+        return logs, w, ok, skipped
     t, w, status = decode_joint_velocity(raw, joint)
     skipped["wrong_joint"] = int((status == 1).sum())
     skipped["empty_velocity"] = int((status == 2).sum())
@@ -148,9 +151,10 @@ def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
         elif len(msg.velocity) <= list(msg.name).index(joint):
             skipped["empty_velocity"] += 1
         else:
-            t[i] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            t[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             w[i] = float(msg.velocity[list(msg.name).index(joint)])
-    return t, w, skipped
+            status[i] = 0
+    return t, w, status == 0, skipped
 
 
 

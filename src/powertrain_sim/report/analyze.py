@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..bag import bag_summary
-from ..bag.driveline import DrivelineRecording, has_driveline, read_driveline
+from ..outputs import DrivelineRecording, has_driveline, read_driveline
 from ..models import frame as F
 from ..models.fourdof import modes
 from ..paper import TABLE2

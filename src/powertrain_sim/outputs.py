@@ -1,0 +1,257 @@
+"""The one output schema: the estimator's outputs as ROS 2 messages (CDR bytes) for the
+bag writer and the node, and the same topics read back from a bag as model frames. No
+rclpy needed: the bytes come from ``bag.cdr``'s vectorised encoder.
+
+driveline/joint_states (sensor_msgs/JointState): flywheel, clutch_hub, input_shaft,
+    countershaft, output_gear; position (rad), velocity (rad/s)
+driveline/clutch (sensor_msgs/JointState): clutch_damper; position theta01 (rad),
+    velocity dtheta01 (rad/s), effort T01 (N m)
+driveline/gear_mesh (sensor_msgs/JointState): headset_mesh, unloaded_mesh; position
+    delta (m), velocity (m/s), effort elastic mesh force (N)
+driveline/metrics/theta01_dot_pp (std_msgs/Float64): running peak-to-peak of dtheta01 (rad/s)
+driveline/metrics/rattle_23, rattle_34 (std_msgs/Float64): running rattle, Eqs. (8)-(9) (%)
+
+Every message of a frame carries the frame's stamp (``Block.stamps_ns``), so the three
+JointState topics together give every frame column back (``read_driveline``). Topics are
+matched by their relative name, so a namespaced recording reads the same. The fixed layouts
+the project writes are decoded vectorised (``cdr.decode_joint_states``), anything else
+through rosbags.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .bag import BagError, bag_summary, open_bag
+from .bag.cdr import ENCAPSULATION, JointStateLayout, decode_joint_states, write_stamp
+from .bag.reader import _why
+from .estimator import Block, model_origin_ns
+from .models import frame as F
+from .params import DrivelineParams
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FLOAT64 = "std_msgs/msg/Float64"
+JOINTS = ("flywheel", "clutch_hub", "input_shaft", "countershaft", "output_gear")
+
+#: Output topics (relative names) and their types, in publishing order.
+OUTPUT_TOPICS: tuple[tuple[str, str], ...] = (
+    ("driveline/joint_states", JOINT_STATE),
+    ("driveline/clutch", JOINT_STATE),
+    ("driveline/gear_mesh", JOINT_STATE),
+    ("driveline/metrics/theta01_dot_pp", FLOAT64),
+    ("driveline/metrics/rattle_23", FLOAT64),
+    ("driveline/metrics/rattle_34", FLOAT64),
+)
+
+CLUTCH, MESH = ("clutch_damper",), ("headset_mesh", "unloaded_mesh")
+JOINT_TOPICS = {"driveline/joint_states": JOINTS, "driveline/clutch": CLUTCH,
+                "driveline/gear_mesh": MESH}
+METRIC_TOPICS = ("driveline/metrics/theta01_dot_pp", "driveline/metrics/rattle_23",
+                 "driveline/metrics/rattle_34")
+
+_JOINTS = JointStateLayout.build(JOINTS, with_effort=False)
+_CLUTCH = JointStateLayout.build(CLUTCH)
+_MESH = JointStateLayout.build(MESH)
+_FLOAT64 = ENCAPSULATION + bytes(8)
+
+# The six messages of one sample lie side by side in one uint8 row (OUTPUT_TOPICS order):
+# the row template, where each message starts, where its stamp goes (JointStates only) and
+# where each of the 22 values goes (joints 10, clutch 3, mesh 6, metrics 3).
+_TEMPLATES = (_JOINTS.template, _CLUTCH.template, _MESH.template, _FLOAT64, _FLOAT64, _FLOAT64)
+_STARTS = np.cumsum([0, *(len(t) for t in _TEMPLATES)])
+_ROW = np.frombuffer(b"".join(_TEMPLATES), dtype=np.uint8)
+_STAMPS = _STARTS[:3] + 4
+_DEST = np.array([a + int(start) + 8 * k
+                  for lay, start in zip((_JOINTS, _CLUTCH, _MESH), _STARTS[:3], strict=True)
+                  for a in lay.fields if a is not None for k in range(lay.n)]
+                 + [int(start) + 4 for start in _STARTS[3:6]], dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class OutputMessages:
+    """CDR payloads per output topic, all stamped with ``stamps_ns``: one message per row
+    of each (m, size) uint8 array (``messages(topic)`` gives them as bytes)."""
+
+    stamps_ns: np.ndarray
+    rows: dict[str, np.ndarray]
+
+    def messages(self, topic: str) -> list[bytes]:
+        return [row.tobytes() for row in self.rows[topic]]
+
+
+def stamps_ns(t: np.ndarray) -> np.ndarray:
+    """Model time (s) to integer nanoseconds, rounded."""
+    return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+def encode_block(block: Block, params: DrivelineParams) -> OutputMessages:
+    """Every output message of an estimator block, stamped with ``block.stamps_ns``."""
+    return encode_outputs(block.published, block.theta01_dot_pp, block.rattle_23,
+                          block.rattle_34, params, block.stamps_ns)
+
+
+def encode_outputs(published: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: np.ndarray,
+                   params: DrivelineParams, stamps: np.ndarray) -> OutputMessages:
+    """Messages of frames ``published`` with running metrics, stamped ``stamps`` (int64 ns)."""
+    fr = np.ascontiguousarray(published, dtype=np.float64)
+    m = fr.shape[0]
+    out = np.empty((m, _ROW.size), dtype=np.uint8)
+    ns = np.ascontiguousarray(stamps, dtype=np.int64)
+    # contiguous copies: numba compiles once per array layout, and a metrics column is
+    # strided except when it has one row (a second compilation in mid-stream, ~1 s)
+    c = np.ascontiguousarray
+    _encode_rows(fr, c(pp, dtype=np.float64), c(r23, dtype=np.float64), c(r34, dtype=np.float64),
+                 params.r_hi, params.r_ho, params.r_ui, params.r_uo, _ROW, _STAMPS, _DEST, out, ns)
+    rows = {name: out[:, a:b] for (name, _), a, b in zip(OUTPUT_TOPICS, _STARTS[:-1], _STARTS[1:],
+                                                          strict=True)}
+    return OutputMessages(ns, rows)
+
+
+@njit(cache=True, error_model="numpy")
+def _encode_rows(fr: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: np.ndarray, r_hi: float,
+                 r_ho: float, r_ui: float, r_uo: float, row: np.ndarray, stamps: np.ndarray,
+                 dest: np.ndarray, out: np.ndarray, ns: np.ndarray) -> None:
+    """Every output message of each frame in one compiled pass (the live node encodes
+    single rows, where numpy's per-call cost would exceed the arithmetic many times over)."""
+    v = np.empty(dest.size)
+    vb = v.view(np.uint8)
+    for i in range(fr.shape[0]):
+        out[i, :] = row
+        for a in stamps:
+            write_stamp(out[i], a, ns[i])
+        # absolute angles from the elastic coordinates (models/frame.py)
+        th1 = fr[i, F.THETA0] - fr[i, F.THETA01]
+        th2 = th1 - fr[i, F.THETA12]
+        th3 = (fr[i, F.DELTA23] - r_hi * th2) / r_ho
+        th4 = (fr[i, F.DELTA34] - r_ui * th3) / r_uo
+        v[0], v[1], v[2], v[3], v[4] = fr[i, F.THETA0], th1, th2, th3, th4  # joints: position
+        v[5], v[6], v[7] = fr[i, F.OMEGA0], fr[i, F.OMEGA1], fr[i, F.OMEGA2]  # velocity
+        v[8], v[9] = fr[i, F.OMEGA3], fr[i, F.OMEGA4]
+        v[10] = fr[i, F.THETA01]  # clutch: theta01, dtheta01, T01
+        v[11] = fr[i, F.OMEGA0] - fr[i, F.OMEGA1]
+        v[12] = fr[i, F.T01]
+        v[13], v[14] = fr[i, F.DELTA23], fr[i, F.DELTA34]  # mesh: delta, d(delta)/dt, force
+        v[15] = r_hi * fr[i, F.OMEGA2] + r_ho * fr[i, F.OMEGA3]
+        v[16] = r_ui * fr[i, F.OMEGA3] + r_uo * fr[i, F.OMEGA4]
+        v[17], v[18] = fr[i, F.F23], fr[i, F.F34]
+        v[19], v[20], v[21] = pp[i], r23[i], r34[i]  # metrics (std_msgs/Float64)
+        for k in range(dest.size):
+            out[i, dest[k]: dest[k] + 8] = vb[8 * k: 8 * k + 8]
+
+
+# --- the outputs read back from a bag --------------------------------------------------
+@dataclass(frozen=True)
+class DrivelineRecording:
+    """Frames of a recording on the time axis ``t`` = stamp - ``t0_ns`` (s), the running
+    metric topics (their stamps on the same axis), and the bag's ``custom_data``."""
+
+    frames: np.ndarray
+    t0_ns: int
+    running: dict[str, tuple[np.ndarray, np.ndarray]]
+    custom_data: dict[str, str]
+
+    @property
+    def params(self) -> dict[str, float] | None:
+        """The parameter set the recording was made with, if the bag says."""
+        text = self.custom_data.get("powertrain_sim.params")
+        return json.loads(text) if text else None
+
+    @property
+    def input_counts(self) -> dict[str, int] | None:
+        text = self.custom_data.get("powertrain_sim.input_counts")
+        return json.loads(text) if text else None
+
+
+def has_driveline(path: str | Path) -> bool:
+    """Whether a bag holds the estimator's outputs (else it is a bare input bag)."""
+    with open_bag(path) as reader:
+        return all(_topic(reader, name) is not None for name in JOINT_TOPICS)
+
+
+def _topic(reader: Any, name: str) -> str | None:
+    found = sorted({c.topic for c in reader.connections
+                    if c.topic.lstrip("/") == name or c.topic.endswith("/" + name)})
+    return found[0] if found else None
+
+
+def read_driveline(path: str | Path) -> DrivelineRecording:
+    """The recording's frames; BagError if a topic is missing, empty or the stamps disagree."""
+    path = Path(path)
+    arrays: dict[str, tuple[np.ndarray, ...]] = {}
+    running: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    with open_bag(path) as reader:
+        topics = {name: _topic(reader, name) for name in (*JOINT_TOPICS, *METRIC_TOPICS)}
+        for name in JOINT_TOPICS:
+            if topics[name] is None:
+                raise BagError(f"{path}: no topic {name} (not a driveline recording)")
+        raw = _raw(reader, path, [t for t in topics.values() if t is not None])
+        for name, joints in JOINT_TOPICS.items():
+            msgs = raw[topics[name]][1]
+            js = decode_joint_states(msgs, joints)
+            for i in np.flatnonzero(~js.ok):  # another layout: the general decoder
+                _general(reader, path, topics[name], msgs[i], joints, js, i)
+            arrays[name] = (js.stamps_ns, js.position, js.velocity, js.effort)
+        for name in METRIC_TOPICS:
+            if topics[name] is not None:
+                logs, msgs = raw[topics[name]]
+                ok = np.array([len(r) == 12 for r in msgs], dtype=bool)
+                values = np.frombuffer(b"".join(r[4:] for r, k in zip(msgs, ok, strict=True) if k),
+                                       "<f8")
+                running[name.rsplit("/", 1)[1]] = (np.array(logs, dtype=np.int64)[ok], values)
+    ns = arrays["driveline/joint_states"][0]
+    if any(a[0].shape != ns.shape or np.any(a[0] != ns) for a in arrays.values()):
+        raise BagError(f"{path}: the driveline topics' stamps disagree (a partial recording?)")
+    if ns.size == 0:
+        raise BagError(f"{path}: no driveline messages")
+    order = np.argsort(ns, kind="stable")
+    t0_ns = model_origin_ns(ns[order[0]])  # the estimator's model-time origin
+    _, pos, vel, _ = (a[order] for a in arrays["driveline/joint_states"])
+    _, th01, _, t01 = (a[order] for a in arrays["driveline/clutch"])
+    _, dl, _, force = (a[order] for a in arrays["driveline/gear_mesh"])
+    fr = np.empty((ns.size, F.NCOL))
+    fr[:, F.T] = (ns[order] - t0_ns) * 1e-9
+    fr[:, F.THETA0], fr[:, F.OMEGA0] = pos[:, 0], vel[:, 0]
+    fr[:, F.THETA01] = th01[:, 0]
+    fr[:, F.THETA12] = pos[:, 1] - pos[:, 2]
+    fr[:, [F.DELTA23, F.DELTA34]] = dl
+    fr[:, [F.OMEGA1, F.OMEGA2, F.OMEGA3, F.OMEGA4]] = vel[:, 1:]
+    fr[:, F.T01] = t01[:, 0]
+    fr[:, [F.F23, F.F34]] = force
+    running = {k: ((s - t0_ns) * 1e-9, v) for k, (s, v) in running.items()}
+    return DrivelineRecording(fr, t0_ns, running, bag_summary(path)["custom_data"])
+
+
+def _raw(reader: Any, path: Path, topics: list[str]) -> dict[str, tuple[list[int], list[bytes]]]:
+    """Log times and raw messages of several topics, in one pass over the bag."""
+    conns = [c for c in reader.connections if c.topic in topics]
+    out: dict[str, tuple[list[int], list[bytes]]] = {t: ([], []) for t in topics}
+    try:
+        for conn, log_ns, data in reader.messages(connections=conns):
+            logs, raw = out[conn.topic]
+            logs.append(log_ns)
+            raw.append(bytes(data))
+    except Exception as exc:
+        raise BagError(f"{path}: cannot read {', '.join(topics)} ({_why(exc)})") from None
+    return out
+
+
+def _general(reader: Any, path: Path, topic: str, raw: bytes, joints: tuple[str, ...],
+             js: Any, i: int) -> None:
+    """One message through rosbags into row i of ``js`` (joints looked up by name)."""
+    try:
+        msg = reader.deserialize(raw, "sensor_msgs/msg/JointState")
+        names = list(msg.name)
+        cols = [names.index(j) for j in joints]
+    except Exception as exc:
+        raise BagError(f"{path}: {topic}: undecodable message ({_why(exc)})") from None
+    js.stamps_ns[i] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    for out, values in zip((js.position, js.velocity, js.effort),
+                           (msg.position, msg.velocity, msg.effort), strict=True):
+        if len(values) == len(names):
+            out[i] = np.asarray(values)[cols]
