@@ -14,10 +14,10 @@ import pytest
 
 from powertrain_sim.bag import read_flywheel
 from powertrain_sim.bag.cdr import JointStateLayout, decode_joint_states
-from powertrain_sim.outputs import read_driveline
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.models import frame as F
 from powertrain_sim.offline import estimate_bag, synth_bag
+from powertrain_sim.outputs import read_driveline
 from powertrain_sim.report.analyze import analyze, stage_transitions
 from powertrain_sim.report.write import write_analysis
 from powertrain_sim.signals import startup_trace, transient_metrics
@@ -39,7 +39,7 @@ def _estimator(bags: dict[str, Path], params) -> tuple[Estimator, np.ndarray]:
     (stamps from the whole second of the first one), and its frames."""
     src = read_flywheel(bags["bare"])
     est = Estimator(params)
-    frames = est.push(src.t - np.floor(src.t[0]) * 1e9 * 1e-9, src.omega0).frames
+    frames = est.push_ns(src.stamps_ns, src.omega0).frames
     return est, frames
 
 

@@ -195,7 +195,7 @@ def test_vectorised_decoder_handles_mixed_layouts() -> None:
     # the big-endian one is not little-endian CDR: those three go to the general decoder
     assert status.tolist() == [0, 0, 0, 3, 2, 3, 3] * k
     np.testing.assert_allclose(w[:3], [1.0, 2.0, 3.0])
-    np.testing.assert_allclose(t[:3], [0.0000005, 1.0000005, 2.0000005])
+    assert t[:3].tolist() == [500, 1_000_000_500, 2_000_000_500]  # int64 ns, exact
     # one message at a time or a few (the live node's path) parses each layout itself:
     # same numbers
     for few in ([decode_joint_velocity([r], "flywheel") for r in raws],
@@ -210,11 +210,12 @@ def test_vectorised_decoder_handles_mixed_layouts() -> None:
 
     from powertrain_sim.bag.reader import _decode
 
-    t, w, skipped = _decode(Reader(), "sensor_msgs/msg/JointState", raws,
-                            np.arange(7, dtype=np.int64), "flywheel")
+    t, w, ok, skipped = _decode(Reader(), "sensor_msgs/msg/JointState", raws,
+                                np.arange(7, dtype=np.int64), "flywheel")
     assert skipped == {"wrong_joint": 2, "empty_velocity": 1, "undecodable": 0}
     np.testing.assert_allclose(w[[0, 1, 2, 6]], [1.0, 2.0, 3.0, 7.0])
-    assert np.isnan(t[[3, 4, 5]]).all()
+    assert ok.tolist() == [True, True, True, False, False, False, True]
+    assert t[6] == 6_000_000_000  # through rosbags, also exact
 
 
 def test_decoder_ignores_alignment_padding() -> None:
@@ -241,7 +242,7 @@ def test_decoder_ignores_alignment_padding() -> None:
     k = SMALL_BATCH // len(raws) + 1  # decoded in groups
     t, w, status = decode_joint_velocity(raws * k, "flywheel")
     assert status.tolist() == [0] * 3 * k and w[:3].tolist() == [10.0, 11.0, 12.0]
-    assert t[:3].tolist() == [0, 1, 2]
+    assert t[:3].tolist() == [0, 1_000_000_000, 2_000_000_000]
     alone = [decode_joint_velocity([r], "flywheel") for r in raws]
     assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0.0, 10.0, 0), (1.0, 11.0, 0),
                                                             (2.0, 12.0, 0)]

@@ -66,9 +66,9 @@ def test_reads_foreign_bags(tmp_path: Path, storage: str, version: int) -> None:
     bag = tmp_path / "foreign"
     _foreign_bag(bag, storage, version)
     src = read_flywheel(bag)
-    assert src.t.size == 500
+    assert src.stamps_ns.size == 500
     np.testing.assert_allclose(src.omega0, 50.0 + np.arange(500))
-    np.testing.assert_allclose(src.t, 1.0 + np.arange(500) * 2e-3)
+    np.testing.assert_array_equal(src.stamps_ns, 10**9 + np.arange(500) * 2_000_000)
     assert bag_summary(bag)["messages"] == 500
 
 
@@ -141,7 +141,7 @@ def test_estimate_outputs_stamps_and_determinism(tmp_path: Path, params) -> None
         assert set(counts) == {"/flywheel/joint_states", "/driveline/joint_states", "/driveline/clutch",
                                "/driveline/gear_mesh", "/driveline/metrics/theta01_dot_pp",
                                "/driveline/metrics/rattle_23", "/driveline/metrics/rattle_34"}
-        assert set(counts.values()) == {src.t.size}
+        assert set(counts.values()) == {src.stamps_ns.size}
         clutch = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages()
                   if c.topic == "/driveline/clutch"]
         pp = [r.deserialize(raw, c.msgtype).data for c, _, raw in r.messages()
@@ -149,11 +149,11 @@ def test_estimate_outputs_stamps_and_determinism(tmp_path: Path, params) -> None
         js = next(r.deserialize(raw, c.msgtype) for c, _, raw in r.messages()
                   if c.topic == "/driveline/joint_states")
     assert list(js.name) == ["flywheel", "clutch_hub", "input_shaft", "countershaft", "output_gear"]
-    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in clutch])
-    np.testing.assert_allclose(stamps, src.t, atol=1e-9)  # output stamped with the sample time
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in clutch])
+    np.testing.assert_array_equal(stamps, src.stamps_ns)  # output stamped with the sample's stamp
     # the running pp at the end equals the estimator's window metric (rad/s)
     est = Estimator(params, average=True)
-    est.push(src.t - np.floor(src.t[0]), src.omega0)
+    est.push_ns(src.stamps_ns, src.omega0)
     assert pp[-1] == pytest.approx(est.window_metrics().theta01_dot_pp, rel=1e-12)
     assert ra.summary["metrics"]["theta01_dot_pp_rpm"] == pytest.approx(
         est.window_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
@@ -168,7 +168,7 @@ def test_estimate_outputs_stamps_and_determinism(tmp_path: Path, params) -> None
     info = yaml.safe_load((a / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     cd = info["custom_data"]
     assert json.loads(cd["powertrain_sim.params"]) == params.to_dict()
-    assert json.loads(cd["powertrain_sim.input_counts"])["accepted"] == src.t.size
+    assert json.loads(cd["powertrain_sim.input_counts"])["accepted"] == src.stamps_ns.size
     assert "powertrain_sim.version" in cd
 
 
@@ -250,8 +250,8 @@ def test_sigkill_then_recover(tmp_path: Path) -> None:
     written = meta["message_count"]
     assert rep.messages >= written - 200  # at most ~one 0.2 s chunk lost at 1 kHz
     src = read_flywheel(bag, "/m")
-    assert src.t.size == rep.messages
-    np.testing.assert_allclose(src.omega0, src.t)  # content intact, in order
+    assert src.stamps_ns.size == rep.messages
+    np.testing.assert_allclose(src.omega0, src.stamps_ns * 1e-9)  # content intact, in order
     assert (bag / "killed_0.mcap.truncated").exists()
     proc = cli("bag", "info", str(bag))
     assert proc.returncode == 0 and f"Messages:          {rep.messages}" in proc.stdout
@@ -269,7 +269,34 @@ def test_sigterm_finalises_the_bag(tmp_path: Path) -> None:
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "interrupted" in err
+    assert proc.returncode == 143 and "interrupted" in err  # 128 + SIGTERM
     s = bag_summary(out)  # complete: summary and indexes readable without recovery
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert 0 < s["messages"] == meta["message_count"]
+
+
+def test_estimate_recovers_from_time_that_jumps(tmp_path, params) -> None:
+    """A recording that loops (its stamps start over) with one far-future outlier: every
+    sample but the outlier is estimated, one time reset, and each output's stamp is its
+    input sample's stamp to the nanosecond."""
+    from powertrain_sim.bag import BagWriter, Topic
+    from powertrain_sim.bag.cdr import JointStateLayout
+    from powertrain_sim.offline import estimate_bag
+    from powertrain_sim.outputs import read_driveline
+
+    lay = JointStateLayout.build(("flywheel",))
+    one = 1_767_225_600_123_456_789 + np.arange(400, dtype=np.int64) * 1_000_000
+    ns = np.concatenate([one, one])
+    ns[150] = one[0] + 10**15  # far in the future
+    w = np.full((ns.size, 1), 80.0) + np.sin(np.arange(ns.size) / 30)[:, None]
+    src = tmp_path / "looped"
+    log = one[0] + np.arange(ns.size, dtype=np.int64) * 1_000_000  # arrival order
+    with BagWriter(src, [Topic("/flywheel/joint_states", "sensor_msgs/msg/JointState")]) as wr:
+        wr.write_many(["/flywheel/joint_states"], log, lay.encode(ns, np.zeros_like(w), w, np.zeros_like(w)))
+    res = estimate_bag(src, tmp_path / "out", params, average=False)
+    c = res.summary["input_counts"]
+    assert (c["future"], c["time_resets"], c["backwards"], c["accepted"]) == (1, 1, 0, ns.size - 1)
+    rec = read_driveline(tmp_path / "out")
+    got = np.sort(rec.frames[:, 0] * 1e9).round().astype(np.int64) + rec.t0_ns
+    want = np.sort(np.delete(ns, 150))
+    np.testing.assert_array_equal(got, want)

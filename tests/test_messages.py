@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from powertrain_sim.outputs import JOINTS, OUTPUT_TOPICS, encode_outputs
 from powertrain_sim.models import frame as F
+from powertrain_sim.outputs import JOINTS, OUTPUT_TOPICS, encode_outputs
 
 
 @pytest.mark.parametrize("m", [1, 7])
@@ -19,9 +19,10 @@ def test_fields_match_the_frames(params, m: int) -> None:
     fr[:, F.T] = 3.25 + np.arange(m) * 1e-3
     pp, r23, r34 = rng.random(m), rng.random(m) * 100, rng.random(m) * 100
     offset = 1_767_225_600 * 10**9
-    msgs = encode_outputs(fr, pp, r23, r34, params, offset)
+    stamps = offset + np.rint(fr[:, F.T] * 1e9).astype(np.int64) + 7
+    msgs = encode_outputs(fr, pp, r23, r34, params, stamps)
     assert set(msgs.rows) == {name for name, _ in OUTPUT_TOPICS}
-    np.testing.assert_array_equal(msgs.stamps_ns, offset + np.rint(fr[:, F.T] * 1e9).astype(np.int64))
+    np.testing.assert_array_equal(msgs.stamps_ns, stamps)
     dec = {name: [ts.deserialize_cdr(raw, typ) for raw in msgs.messages(name)]
            for name, typ in OUTPUT_TOPICS}
     for i in range(m):

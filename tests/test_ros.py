@@ -513,3 +513,41 @@ def test_start_up_parameters_checked(tmp_path: Path, ros) -> None:
         assert out.returncode == 2, out.stdout + out.stderr
         lines = (out.stdout + out.stderr).strip().splitlines()
         assert lines == [f"driveline_estimator: error: {why}" + lines[0].split(why, 1)[1]], lines
+
+
+def test_time_that_jumps_is_recovered(tmp_path: Path, ros) -> None:
+    """One sample stamped far in the future is rejected without blocking the stream; a
+    publisher that restarts its stamps (a loop) re-initialises the model: every later
+    sample is stepped, the count says so, and the status does not stay WARN."""
+    diags: list[DiagnosticArray] = []
+    sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 500)  # reliable
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={tmp_path / 'rec'}",
+                     "-p", "diagnostics_period_s:=0.2")
+    early = dds.wait_for_line(node, "ready", 90)
+    try:
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        stamps = [100.0 + i * 1e-3 for i in range(300)]
+        stamps[100] = 1e6  # far in the future
+        stamps += [100.0 + i * 1e-3 for i in range(300)]  # the publisher starts over
+        for t in stamps:
+            pub.publish(_js(t, ["flywheel"], [80.0]))
+            time.sleep(0.0005)
+
+        def done() -> bool:
+            v = _diag_values(diags)
+            return bool(v) and int(v["input_accepted"]) + int(v["input_future"]) == 600
+
+        ok = ros.spin_until(done, 20)
+        ros.spin_for(1.0)  # one more report after the stream
+    finally:
+        log = "".join(early) + stop(node)
+        ros.node.destroy_subscription(sub)
+        ros.node.destroy_publisher(pub)
+    v = _diag_values(diags)
+    assert ok, (v, log[-2000:])
+    assert (v["input_future"], v["input_time_resets"], v["input_backwards"]) == ("1", "1", "0")
+    last = [s for a in diags for s in a.status if s.name.endswith("estimator")][-1]
+    assert "rejected" not in last.message  # the rejection warned once, not for good
+    counts = {t["topic"]: t["count"] for t in bag_summary(next((tmp_path / "rec").iterdir()))["topics"]}
+    assert counts["/driveline/clutch"] == 599

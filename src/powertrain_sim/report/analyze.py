@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from ..bag import bag_summary
-from ..outputs import DrivelineRecording, has_driveline, read_driveline
 from ..models import frame as F
 from ..models.fourdof import modes
+from ..outputs import DrivelineRecording, has_driveline, read_driveline
 from ..paper import TABLE2
 from ..params import DrivelineParams, params_from_mapping
 from ..signals.envelope import Envelope, hilbert_envelope

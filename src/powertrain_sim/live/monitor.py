@@ -1,8 +1,8 @@
 """The live monitor around the estimator: rates, margins, thresholds and start-up events.
 
-Everything the node reports that is not ROS plumbing lives here, so it is tested without
-DDS: the node hands in samples and wall-clock times and publishes what comes out.
-Levels follow diagnostic_msgs: OK 0, WARN 1, ERROR 2, STALE 3.
+The session (``session.py``) hands in samples; the monitor steps the estimator and keeps
+what /diagnostics reports about it. Tested without DDS. Levels follow diagnostic_msgs:
+OK 0, WARN 1, ERROR 2, STALE 3.
 """
 
 from __future__ import annotations
@@ -10,13 +10,14 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .estimator import Block, Estimator, GateConfig
-from .params import DrivelineParams
-from .signals.events import StartupDetector, StartupEvent
-from .signals.inputs import RPM
+from ..estimator import Block, Estimator, GateConfig
+from ..params import DrivelineParams
+from ..signals.events import StartupDetector, StartupEvent
+from ..signals.inputs import RPM
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
@@ -44,7 +45,9 @@ class Status:
     values: dict[str, str] = field(default_factory=dict)
 
 
-class LiveSession:
+class Monitor:
+    """The estimator with input rates, real-time margin, start-up events and a status."""
+
     def __init__(self, params: DrivelineParams, thresholds: Thresholds | None = None,
                  gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
                  event_window_s: float = 1.5, clock=time.monotonic) -> None:
@@ -62,7 +65,15 @@ class LiveSession:
         self._seen_bad = 0  # rejected + resets at the previous status
         self.last_values = {"theta01_dot_pp": 0.0, "rattle_23": 0.0, "rattle_34": 0.0}
 
-    def push(self, t: float, omega0: float) -> tuple[Block, list[StartupEvent]]:
+    def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[Block, list[StartupEvent]]:
+        """Samples in model time (s)."""
+        return self._push(self.estimator.push, t, omega0)
+
+    def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray) -> tuple[Block, list[StartupEvent]]:
+        """Samples stamped in int64 ns."""
+        return self._push(self.estimator.push_ns, stamps_ns, omega0)
+
+    def _push(self, push: Any, t: Any, omega0: Any) -> tuple[Block, list[StartupEvent]]:
         now = self._clock()
         n = int(np.size(t))
         self._arrivals.append((now, n))
@@ -71,7 +82,7 @@ class LiveSession:
         while now - self._arrivals[0][0] > 1.0:
             self._recent -= self._arrivals.popleft()[1]
         t_before = self.estimator.stepper.t
-        block = self.estimator.push(t, omega0)
+        block = push(t, omega0)
         events = self.events.update(block.frames)
         if events:
             self.last_event = events[-1]

@@ -1,0 +1,273 @@
+"""The live session: everything the node does with its input that is not ROS plumbing.
+
+The node hands in raw input messages with their arrival time and a publish callback; the
+session holds samples that arrive before simulated time has a clock, decodes them
+(JointState or Float64 CDR, counted when unusable), steps the estimator (through the
+``Monitor``), hands the output messages to the publisher, keeps the stamp -> publish
+latency window, records input and outputs, and says what to report. Tested without DDS.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Topic, WriteBatch
+from ..bag.cdr import decode_joint_velocity
+from ..outputs import FLOAT64, JOINT_STATE, OUTPUT_TOPICS, OutputMessages, encode_block
+from ..signals.events import StartupEvent
+from .monitor import Monitor
+
+#: samples behind the stamp -> publish p50/p99 in /diagnostics
+LATENCY_WINDOW = 10_000
+#: input messages held while simulated time has no clock yet; beyond, counted as no_clock
+MAX_UNCLOCKED = 1000
+#: the recording closes a chunk this often (s): its flush runs in the input callback and
+#: costs ~0.7 ms at 0.1 s of 1 kHz samples (~2 ms at the writer's default 0.5 s); a crash
+#: loses at most that much
+LIVE_CHUNK_S = 0.1
+#: what the session counts besides the estimator's input gate
+SKIPS = ("wrong_joint", "empty_velocity", "undecodable", "wrong_type", "lost_in_dds",
+         "no_clock", "late_ticks", "stale_ticks", "internal_errors")
+
+Publish = Callable[[OutputMessages], None]
+Log = Callable[[str, bool], None]  # (text, is_error)
+
+
+@dataclass(frozen=True)
+class InputSpec:
+    """What arrives: ``float64`` (std_msgs/Float64 stamped on arrival, times ``scale`` to
+    rad/s) or a JointState with the flywheel under ``joint``."""
+
+    float64: bool = False
+    scale: float = 1.0
+    joint: str = "flywheel"
+
+    @property
+    def msgtype(self) -> str:
+        return FLOAT64 if self.float64 else JOINT_STATE
+
+
+@dataclass(frozen=True)
+class RecordingSpec:
+    """Where and under which (resolved) topic names the session records."""
+
+    folder: Path
+    input_topic: str
+    best_effort: bool
+    output_topics: dict[str, str]  # relative output topic -> resolved name
+    custom_data: dict[str, str]
+
+
+class LiveSession:
+    """Input -> estimator -> publish and record, with the node's counters and latency."""
+
+    def __init__(self, monitor: Monitor, spec: InputSpec, clock_ns: Callable[[], int],
+                 wall: Callable[[], float], log: Log, recording: RecordingSpec | None = None) -> None:
+        self.monitor = monitor
+        self.spec = spec
+        self._clock_ns = clock_ns  # the node's clock (simulated time: 0 before the first /clock)
+        self._wall = wall  # steady seconds, for rates and throttling
+        self._log = log
+        self.skipped = dict.fromkeys(SKIPS, 0)
+        self.pending: list[bytes] = []  # received, not yet stepped
+        self.pending_ns: list[int] = []  # their arrival times (clock ns)
+        self.unclocked: list[bytes] = []  # received under simulated time before any clock
+        self.held: float | None = None  # fixed-rate mode: the latest speed (rad/s)
+        self.last_input_wall: float | None = None
+        self.stamp_latency: deque[float] = deque(maxlen=LATENCY_WINDOW)  # s, the last published
+        self._warned: dict[str, float] = {}
+        self.writer: BagWriter | None = None
+        self.record: WriteBatch | None = None
+        self._names: dict[str, str] = {}
+        self._input_name = ""
+        if recording is not None:
+            self._open(recording)
+
+    @property
+    def estimator(self) -> Any:
+        return self.monitor.estimator
+
+    # --- input ------------------------------------------------------------------------------
+    def receive(self, raw: bytes) -> None:
+        """Queue one input message at its arrival time (held while there is no clock)."""
+        now_ns = self._clock_ns()
+        if now_ns == 0:  # simulated time before the first /clock (served by the other thread)
+            if len(self.unclocked) < MAX_UNCLOCKED:
+                self.unclocked.append(raw)  # held: logged at the first /clock
+            else:
+                self.count("no_clock", 1)
+            return
+        if self.unclocked:
+            self.pending += self.unclocked
+            self.pending_ns += [now_ns] * len(self.unclocked)
+            self.unclocked = []
+        self.pending.append(raw)
+        self.pending_ns.append(now_ns)
+        self.last_input_wall = self._wall()
+
+    def drain(self, publish: Publish, step: bool = True) -> list[StartupEvent]:
+        """Record, decode and (``step``) step every pending message, in arrival order;
+        without ``step`` (fixed-rate mode) only the latest speed is kept. The events found."""
+        if not self.pending:
+            return []
+        raws, arrivals = self.pending, np.array(self.pending_ns, dtype=np.int64)
+        self.pending, self.pending_ns = [], []
+        if self.record is not None:
+            self.record.add([self._input_name] * len(raws), arrivals, raws)
+        ns, w = self._decode(raws, arrivals)
+        if not step:
+            if w.size:
+                self.held = float(w[-1])
+            return []
+        return self._step(ns, w, publish)
+
+    def tick(self, publish: Publish, period_s: float, stale_after_s: float,
+             last_tick: float | None) -> list[StartupEvent]:
+        """Fixed-rate mode: one step to the clock's now with the latest speed held."""
+        now = self._wall()
+        if last_tick is not None and now - last_tick > 1.5 * period_s:
+            self.skipped["late_ticks"] += 1
+        if self.last_input_wall is None or now - self.last_input_wall > stale_after_s:
+            self.skipped["stale_ticks"] += 1
+        self.drain(publish, step=False)
+        if self.held is None:
+            return []
+        return self._step(np.array([self._clock_ns()], dtype=np.int64), np.array([self.held]),
+                          publish)
+
+    def _decode(self, raws: list[bytes], arrivals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stamps (int64 ns) and speeds (rad/s) of the usable messages; the others counted."""
+        if self.spec.float64:
+            ok = np.array([len(r) == 12 for r in raws])
+            self.count("undecodable", int((~ok).sum()))
+            w = np.frombuffer(b"".join(r[4:12] for r, k in zip(raws, ok, strict=True) if k), "<f8")
+            return arrivals[ok], w * self.spec.scale
+        joint = self.spec.joint
+        t, w, status = decode_joint_velocity(raws, joint)
+        if len(raws) == 1 and status[0] == 0:  # the usual call: nothing to count
+            return t, w
+        self.count("wrong_joint", int((status == 1).sum()))
+        self.count("empty_velocity", int((status == 2).sum()))
+        for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
+            status[i], t[i], w[i] = _general(raws[i], joint)
+            self.count(("", "wrong_joint", "empty_velocity", "undecodable")[status[i]],
+                       int(status[i] > 0))
+        keep = status == 0
+        return t[keep], w[keep]
+
+    # --- stepping ---------------------------------------------------------------------------
+    def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[StartupEvent]:
+        if ns.size == 0:
+            return []
+        block, events = self.monitor.push_ns(ns, w)
+        if block.frames.shape[0]:
+            msgs = encode_block(block, self.monitor.estimator.params)
+            publish(msgs)
+            # input stamp -> publish, meaningful when the stamps are this machine's clock
+            now_ns = self._clock_ns()
+            self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
+            if self.record is not None:
+                m = msgs.stamps_ns.size
+                names = [n for _, n in self._names.items() for _ in range(m)]
+                self.record.add(names, np.tile(msgs.stamps_ns, len(self._names)),
+                                [d for topic in self._names for d in msgs.messages(topic)])
+        return events
+
+    # --- counting and reporting -------------------------------------------------------------
+    def count(self, reason: str, n: int) -> None:
+        if n <= 0:
+            return
+        self.skipped[reason] += n
+        self.warn(reason, f"flywheel input skipped: {reason} ({self.skipped[reason]} so far)")
+
+    def warn(self, key: str, text: str, every_s: float = 5.0, error: bool = False) -> None:
+        """A throttled log line (rclpy's own throttle costs ~1.4 ms a call even when silent:
+        it inspects the caller's frame)."""
+        now = self._wall()
+        if now - self._warned.get(key, -math.inf) < every_s:
+            return
+        self._warned[key] = now
+        self._log(text, error)
+
+    def report(self) -> dict[str, str]:
+        """The session's values for /diagnostics (beside the monitor's status)."""
+        extra = {f"skipped_{k}": str(v) for k, v in self.skipped.items()}
+        if self.stamp_latency:
+            p50, p99 = np.percentile(np.fromiter(self.stamp_latency, float), [50, 99]) * 1e3
+            extra["stamp_to_publish_p50_ms"] = f"{p50:.3f}"
+            extra["stamp_to_publish_p99_ms"] = f"{p99:.3f}"
+        if self.writer is not None and self.record is not None:
+            self.record.flush()  # a slow stream reaches the open chunk at least this often
+            extra["recording"] = str(self.writer.dir)
+            extra["recording_dropped"] = str(self.writer.dropped)
+            if self.writer.error:
+                extra["recording_error"] = self.writer.error
+        return extra
+
+    # --- recording --------------------------------------------------------------------------
+    def _open(self, rec: RecordingSpec) -> None:
+        stamp = dt.datetime.now(tz=dt.UTC).strftime("%Y%m%d_%H%M%S_%f")
+        path = rec.folder / f"driveline_{stamp}"
+        self._input_name = rec.input_topic
+        topics = [Topic(rec.input_topic, self.spec.msgtype,
+                        SENSOR_DATA if rec.best_effort else RELIABLE)]
+        topics += [Topic(rec.output_topics[n], t) for n, t in OUTPUT_TOPICS]
+        self._names = {n: rec.output_topics[n] for n, _ in OUTPUT_TOPICS}
+        self.writer = BagWriter(path, topics, custom_data=rec.custom_data,
+                                chunk_period_s=LIVE_CHUNK_S)
+        # a writer call costs the same for one sample as for many: gathered, ~70 per call
+        self.record = WriteBatch(self.writer)
+
+    def close(self, publish: Publish, custom_data: dict[str, str] | None = None) -> Path | None:
+        """Step what is pending, then finalise the recording (with ``custom_data`` added);
+        the recording's folder, if any."""
+        self.count("no_clock", len(self.unclocked))  # the clock never came: no time for them
+        self.unclocked = []
+        self.drain(publish)
+        self.monitor.estimator.finish()
+        if self.writer is None or self.record is None:
+            return None
+        self.record.flush()
+        self.writer.custom_data.update(custom_data or {})
+        self.writer.close()
+        return self.writer.dir
+
+    @property
+    def input_counts(self) -> dict[str, int]:
+        return {**self.monitor.estimator.counts.as_dict(), **self.skipped}
+
+
+def _general(raw: bytes, joint: str) -> tuple[int, int, float]:
+    """A JointState of another layout through rosbags: (status, stamp ns, speed) with the
+    status codes of ``decode_joint_velocity`` (3: undecodable)."""
+    try:
+        msg = _typestore().deserialize_cdr(raw, JOINT_STATE)
+    except Exception:
+        return 3, 0, math.nan
+    names = list(msg.name)
+    if joint not in names:
+        return 1, 0, math.nan
+    j = names.index(joint)
+    if len(msg.velocity) <= j:
+        return 2, 0, math.nan
+    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    return 0, stamp, float(msg.velocity[j])
+
+
+_STORE: list[Any] = []
+
+
+def _typestore() -> Any:
+    if not _STORE:
+        from rosbags.typesys import Stores, get_typestore
+
+        _STORE.append(get_typestore(Stores.ROS2_JAZZY))
+    return _STORE[0]
