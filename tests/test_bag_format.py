@@ -244,8 +244,8 @@ def test_decoder_ignores_alignment_padding() -> None:
     assert status.tolist() == [0] * 3 * k and w[:3].tolist() == [10.0, 11.0, 12.0]
     assert t[:3].tolist() == [0, 1_000_000_000, 2_000_000_000]
     alone = [decode_joint_velocity([r], "flywheel") for r in raws]
-    assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0.0, 10.0, 0), (1.0, 11.0, 0),
-                                                            (2.0, 12.0, 0)]
+    assert [(a[0][0], a[1][0], a[2][0]) for a in alone] == [(0, 10.0, 0), (10**9, 11.0, 0),
+                                                            (2 * 10**9, 12.0, 0)]
 
 
 def test_write_batch_writes_what_single_calls_write(tmp_path: Path) -> None:
