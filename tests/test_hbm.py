@@ -1,4 +1,4 @@
-"""Harmonic balance of the SDOF model (study/hbm.py, hbm_sweep.py) and the hbm command."""
+"""Harmonic balance of the SDOF model (study/sdof/hbm.py, hbm_sweep.py) and the hbm command."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from scipy.integrate import solve_ivp
 
 from powertrain_sim.elements.smoothing import smooth_step, smooth_step_slope
 from powertrain_sim.models.sdof import SdofParams, restoring, restoring_slopes, rhs
-from powertrain_sim.study.cases import case
-from powertrain_sim.study.hbm import (
+from powertrain_sim.study.sdof.cases import case
+from powertrain_sim.study.sdof.hbm import (
     Balance,
     HbmError,
     HbmOptions,
@@ -22,7 +22,7 @@ from powertrain_sim.study.hbm import (
     on_sweep_path,
     solve,
 )
-from powertrain_sim.study.hbm_sweep import compare
+from powertrain_sim.study.sdof.hbm_sweep import compare
 
 FAST = HbmOptions(n_max=8, n_points=1024, eps_theta=0.02, eps_dtheta=0.02)
 CASE6 = SdofParams(eta=0.3, zeta=0.015)  # Table 3 Case 6: piecewise stiffness, folds
@@ -188,7 +188,7 @@ def test_cli_errors(args: tuple[str, ...], message: str) -> None:
 
 
 def test_analysis_modules_do_not_import_matplotlib() -> None:
-    code = ("import sys, powertrain_sim.study.hbm, powertrain_sim.study.hbm_sweep; "
+    code = ("import sys, powertrain_sim.study.sdof.hbm, powertrain_sim.study.sdof.hbm_sweep; "
             "print('matplotlib' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr

@@ -13,8 +13,8 @@ import yaml
 
 from powertrain_sim.models.fourdof import modes
 from powertrain_sim.params import ParamError, load_params
-from powertrain_sim.study import identify, load_targets
-from powertrain_sim.study.identify import DEFAULT_BOUNDS, ModalTargets
+from powertrain_sim.study.vehicle import identify, load_targets
+from powertrain_sim.study.vehicle.identify import DEFAULT_BOUNDS, ModalTargets
 
 from .conftest import CONFIG, ROOT
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.linalg import eig
 
 from powertrain_sim.models import fourdof, twodof
-from powertrain_sim.study import load_targets
+from powertrain_sim.study.vehicle import load_targets
 
 from .conftest import ROOT
 

@@ -12,7 +12,7 @@ import powertrain_sim, powertrain_sim.estimator, powertrain_sim.cli, powertrain_
 from powertrain_sim.params import load_params
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.signals import startup_trace
-from powertrain_sim.study import identify
+from powertrain_sim.study.vehicle import identify
 tr = startup_trace(duration_s=0.2)
 e = Estimator(load_params())
 e.push(tr.t, tr.omega0)

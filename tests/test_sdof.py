@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 from scipy.signal import fftconvolve
 
 from powertrain_sim.models.sdof import SdofParams, friction, restoring, rhs, spring
-from powertrain_sim.study.sweep import LEAD_PERIODS, run_sweep, steady_state
+from powertrain_sim.study.sdof.sweep import LEAD_PERIODS, run_sweep, steady_state
 
 
 def closed_form_T(theta: float, dtheta: float, p: SdofParams) -> float:

@@ -13,11 +13,11 @@ from powertrain_sim.cli import main
 from powertrain_sim.models.sdof import SdofParams
 from powertrain_sim.params import DrivelineParams
 from powertrain_sim.signals.inputs import RPM, ramp_trace
-from powertrain_sim.study.bridge import bridge, to_sdof
-from powertrain_sim.study.cases import ALPHA_GRID, case
-from powertrain_sim.study.formulas import emax_formula, omega_p_formula
-from powertrain_sim.study.grid import GridRow
-from powertrain_sim.study.reproduce import evaluate_claims, write_tables
+from powertrain_sim.study.sdof.bridge import bridge, to_sdof
+from powertrain_sim.study.sdof.cases import ALPHA_GRID, case
+from powertrain_sim.study.sdof.formulas import emax_formula, omega_p_formula
+from powertrain_sim.study.sdof.grid import GridRow
+from powertrain_sim.study.sdof.reproduce import evaluate_claims, write_tables
 
 # --- Table 3 ------------------------------------------------------------------------------
 

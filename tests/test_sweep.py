@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from powertrain_sim.models.sdof import SdofParams
-from powertrain_sim.study.cases import case
-from powertrain_sim.study.spectra import harmonic_ratio
-from powertrain_sim.study.sweep import SweepResult, run_sweep
+from powertrain_sim.study.sdof.cases import case
+from powertrain_sim.study.sdof.spectra import harmonic_ratio
+from powertrain_sim.study.sdof.sweep import SweepResult, run_sweep
 
 # Case 1 (every nonlinearity, slow) both ways; Case 10 with the most hysteresis, fastest rate
 CONVERGENCE_RUNS = [(c.params, c.alpha) for c in case(1, "both")] + [

@@ -12,7 +12,7 @@ import pytest
 
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.signals import startup_trace, transient_metrics
-from powertrain_sim.study.sweep4dof import compare, sweep
+from powertrain_sim.study.vehicle.sweep4dof import compare, sweep
 
 WINDOW = (0.0, 1.5)
 

@@ -154,7 +154,7 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     import numpy as np
 
     from .report.write import write_sweep
-    from .study.sweep4dof import sweep
+    from .study.vehicle.sweep4dof import sweep
 
     if args.param not in FIELDS:
         raise UsageError(f"--param: unknown parameter '{args.param}'")
@@ -185,7 +185,7 @@ def cmd_sweep(args: argparse.Namespace) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> None:
     from .report.write import write_compare
-    from .study.sweep4dof import compare
+    from .study.vehicle.sweep4dof import compare
 
     params = load_params(args.config)
     trace, window = _trace_window(args)
@@ -235,7 +235,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 
 def cmd_identify(args: argparse.Namespace) -> None:
-    from .study.identify import identify, load_targets, write_identified
+    from .study.vehicle.identify import identify, load_targets, write_identified
 
     base = load_params(args.config)
     targets = load_targets(args.targets)
@@ -373,7 +373,7 @@ _SDOF_FLAGS = ("eta", "tp", "th", "gamma_a", "zeta", "alpha")
 def _sdof_runs(args: argparse.Namespace) -> list[tuple[Any, float]]:
     """(SdofParams, signed alpha) of every run the sdof flags ask for."""
     from .models.sdof import SdofParams
-    from .study.cases import case
+    from .study.sdof.cases import case
 
     given = [f"--{k.replace('_', '-')}" for k in _SDOF_FLAGS if getattr(args, k) is not None]
     if args.case is not None:
@@ -392,8 +392,8 @@ def _sdof_runs(args: argparse.Namespace) -> list[tuple[Any, float]]:
 
 
 def cmd_sdof(args: argparse.Namespace) -> None:
-    from .study.formulas import formulas_json
-    from .study.sweep import run_sweep
+    from .study.sdof.formulas import formulas_json
+    from .study.sdof.sweep import run_sweep
 
     if args.from_config is not None:
         return _sdof_bridge(args)
@@ -404,7 +404,7 @@ def cmd_sdof(args: argparse.Namespace) -> None:
         r = run_sweep(p, alpha, args.omega_start, args.omega_end)
         out.append({**r.to_json(), "formula": formulas_json(p, alpha)})
         if args.plot is not None:
-            from .study.sweep_plots import plot_envelopes, plot_spectrograms
+            from .study.sdof.sweep_plots import plot_envelopes, plot_spectrograms
 
             name = f"sdof_{i:02d}_{r.direction}"
             plot_spectrograms([(name, r)], args.plot / f"{name}_spectrogram.png", cols=1)
@@ -420,7 +420,7 @@ def cmd_sdof(args: argparse.Namespace) -> None:
 
 
 def _sdof_bridge(args: argparse.Namespace) -> None:
-    from .study.bridge import bridge
+    from .study.sdof.bridge import bridge
 
     extra = ("case", *_SDOF_FLAGS, "direction", "omega_start", "omega_end", "plot")
     if any(getattr(args, k) is not None for k in extra):
@@ -445,7 +445,7 @@ def _sdof_bridge(args: argparse.Namespace) -> None:
 
 def cmd_paper(args: argparse.Namespace) -> None:
     from .offline import progress_bar
-    from .study.reproduce import reproduce
+    from .study.sdof.reproduce import reproduce
 
     progress = progress_bar if sys.stderr.isatty() and not args.json else None
     summary = reproduce(args.out, progress)
@@ -461,8 +461,8 @@ def cmd_paper(args: argparse.Namespace) -> None:
 def cmd_hbm(args: argparse.Namespace) -> None:
     import numpy as np
 
-    from .study.cases import case
-    from .study.hbm import HbmOptions, harmonic_balance
+    from .study.sdof.cases import case
+    from .study.sdof.hbm import HbmOptions, harmonic_balance
 
     if args.fig12 is not None:
         return _hbm_fig12(args)
@@ -495,8 +495,8 @@ def cmd_hbm(args: argparse.Namespace) -> None:
 
 
 def _hbm_fig12(args: argparse.Namespace) -> None:
-    from .study.hbm_plots import fig12
-    from .study.hbm_sweep import compare_cases
+    from .study.sdof.hbm_plots import fig12
+    from .study.sdof.hbm_sweep import compare_cases
 
     if args.case is not None or args.omega is not None or args.omega_range is not None or any(
             getattr(args, k) is not None for k in _SDOF_FLAGS):

@@ -95,11 +95,17 @@ def friction(theta: float, dtheta: float, p: np.ndarray) -> float:
     return hysteresis_torque(theta, dtheta, 1.0, 1.0, p[2], p[2], p[2], p[5], p[6])
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def acceleration(theta: float, dtheta: float, psi: float, p: np.ndarray) -> float:
+    """theta'' of Eq. (20) at excitation phase psi (``rhs`` and the tuple-state sweep)."""
+    return p[0] + p[3] * math.sin(psi) - 2.0 * p[4] * dtheta - restoring(theta, dtheta, p)
+
+
 @njit(cache=True, error_model="numpy")
 def rhs(x: np.ndarray, psi: float, p: np.ndarray, dx: np.ndarray) -> None:
     """dx/dt for x = (theta, theta') at excitation phase psi, Eq. (20); writes into dx."""
     dx[0] = x[1]
-    dx[1] = p[0] + p[3] * math.sin(psi) - 2.0 * p[4] * x[1] - restoring(x[0], x[1], p)
+    dx[1] = acceleration(x[0], x[1], psi, p)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

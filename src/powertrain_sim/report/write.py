@@ -15,7 +15,7 @@ from ..params import UNITS, DrivelineParams
 from ..signals import FlywheelTrace
 from ..signals.inputs import RPM
 from ..signals.spectra import order_tracks, spectrogram
-from ..study.sweep4dof import CompareResult, SweepResult
+from ..study.vehicle.sweep4dof import CompareResult, SweepResult
 from . import plots
 from .analyze import SIGNALS, Analysis
 from .html import esc, fmt, image, page, table

@@ -17,7 +17,7 @@ Start-up (defaults): starter engages 0 -> 250 rpm in 0.05 s, cranks at 250 rpm u
 near 0.4 s), flares at 1600 rpm until 1.5 s, then settles exponentially (tau 0.5 s) to a
 750 rpm idle (order 4 nears the 52 Hz mode from 3 s on). Shut-down: idle, ignition off at
 0.5 s, run-down to rest over 1.2 s with compression pulses. ``ramp_trace``: a constant-rate
-run-up or run-down with one order's ripple, for the SDOF bridge (study/bridge.py).
+run-up or run-down with one order's ripple, for the SDOF bridge (study/sdof/bridge.py).
 """
 
 from __future__ import annotations

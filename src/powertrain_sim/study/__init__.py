@@ -1,5 +1,10 @@
-"""Analyses built on the models: parameter identification (and, later, HBM and sweeps)."""
+"""Analyses built on the models, in two parts:
 
-from .identify import IdentificationResult, ModalTargets, identify, load_targets
+- ``study.vehicle``: the 4DOF vehicle model's parameters (identify, from Table 1's modal
+  targets) and parameter studies (sweep4dof: Fig. 6 sweep, Fig. 7 4DOF vs 2DOF);
+- ``study.sdof``: the dimensionless SDOF study of Secs. 6-7 (Table 3 cases, RK4 sweeps,
+  formulas, harmonic balance, the ``paper`` reproduction) and ``bridge``, which maps a
+  vehicle and an engine ramp onto the SDOF to check its predictions.
 
-__all__ = ["IdentificationResult", "ModalTargets", "identify", "load_targets"]
+``powertrain_sim.pool`` runs either part's cases over the local cores.
+"""

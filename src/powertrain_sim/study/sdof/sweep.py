@@ -13,9 +13,9 @@ phase), so the instantaneous excitation frequency is Omega(t) = Omega0 + alpha t
 Envelope E(t) = theta_m + |H[theta - theta_m]| (scipy.signal.hilbert, analytic signal);
 Emax = max E over the sweep, Omega_p = Omega(t) at that maximum.
 
-The integrator is classical RK4 at a fixed step compiled with numba, with the exact phase
-at every stage; ``tests/test_sweep.py`` checks it against scipy's solve_ivp and shows that
-halving the step or the smoothing scales changes Emax by < 0.1 %.
+The integrator is classical RK4 at a fixed step (``integrate.rk4.step``, compiled with
+numba for this rhs), with the exact phase at every stage; ``tests/test_sweep.py`` checks
+it against scipy's solve_ivp and shows that halving the step or the smoothing scales changes Emax by < 0.1 %.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ import numpy as np
 from numba import njit
 from scipy.signal import hilbert
 
-from ..models.sdof import SdofParams, rhs
+from ...integrate import rk4
+from ...models.sdof import SdofParams, acceleration
 
 #: Default sweep ends (run-up; a run-down swaps them).
 OMEGA_LOW, OMEGA_HIGH = 0.25, 1.8
@@ -67,6 +68,13 @@ class SweepResult:
                 "omega_end": self.omega_end, "h": self.h}
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _chirp_rhs(s: float, x: tuple[float, float], args: tuple) -> tuple[float, float]:
+    """Eq. (20) at segment time s, phase psi(s) = psi0 + omega0 s + alpha s^2 / 2."""
+    p, psi0, omega0, alpha = args
+    return x[1], acceleration(x[0], x[1], psi0 + s * (omega0 + 0.5 * alpha * s), p)
+
+
 @njit(cache=True, error_model="numpy")
 def _integrate(x: np.ndarray, p: np.ndarray, psi0: float, omega0: float, alpha: float,
                h: float, n_steps: int, every: int, out: np.ndarray) -> float:
@@ -75,26 +83,13 @@ def _integrate(x: np.ndarray, p: np.ndarray, psi0: float, omega0: float, alpha: 
     ``x`` (theta, theta') is advanced in place; out[k] = theta after step (k + 1) * every.
     Returns the phase at the end of the segment.
     """
-    k1, k2, k3, k4, xt = np.empty(2), np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+    args = (p, psi0, omega0, alpha)
+    y = (x[0], x[1])
     for i in range(n_steps):
-        s = i * h
-        rhs(x, psi0 + s * (omega0 + 0.5 * alpha * s), p, k1)
-        sm = s + 0.5 * h
-        psi_m = psi0 + sm * (omega0 + 0.5 * alpha * sm)
-        for j in range(2):
-            xt[j] = x[j] + 0.5 * h * k1[j]
-        rhs(xt, psi_m, p, k2)
-        for j in range(2):
-            xt[j] = x[j] + 0.5 * h * k2[j]
-        rhs(xt, psi_m, p, k3)
-        se = s + h
-        for j in range(2):
-            xt[j] = x[j] + h * k3[j]
-        rhs(xt, psi0 + se * (omega0 + 0.5 * alpha * se), p, k4)
-        for j in range(2):
-            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        y = rk4.step(_chirp_rhs, i * h, y, h, args)
         if (i + 1) % every == 0:
-            out[(i + 1) // every - 1] = x[0]
+            out[(i + 1) // every - 1] = y[0]
+    x[0], x[1] = y
     s = n_steps * h
     return psi0 + s * (omega0 + 0.5 * alpha * s)
 

@@ -1,32 +1,32 @@
 """Parameter studies with the models over one input: Fig. 6 (a metric sweep of one parameter)
 and Fig. 7 (the 4DOF against the reduced 2DOF model, Eq. 10).
 
-Cases run in parallel, one process per local core, each driving its own ``Estimator``
+Cases run in parallel (``pool.run_parallel``), one process per local core, each driving its own ``Estimator``
 (the compiled kernel loads from the on-disk cache in every process).
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..estimator import Estimator
-from ..models import frame as F
-from ..params import DrivelineParams
-from ..signals import FlywheelTrace, TransientMetrics, transient_metrics
-from ..signals.inputs import RPM
+from ...estimator import Estimator
+from ...models import frame as F
+from ...params import DrivelineParams
+from ...pool import run_parallel
+from ...signals import FlywheelTrace, TransientMetrics, transient_metrics
+from ...signals.inputs import RPM
 
 Progress = Callable[[float, float], None]
 
 
-def _run(params: DrivelineParams, model: str, t: np.ndarray, omega0: np.ndarray,
-         window: tuple[float, float], keep: bool) -> tuple[TransientMetrics, np.ndarray | None]:
+def _run(job: tuple[DrivelineParams, str, np.ndarray, np.ndarray, tuple[float, float], bool]
+         ) -> tuple[TransientMetrics, np.ndarray | None]:
     """One case (in a worker process): the window metrics, and the frames if ``keep``."""
+    params, model, t, omega0, window, keep = job
     frames = Estimator(params, model=model).push(t, omega0).frames
     return transient_metrics(frames, params.b, window), (frames if keep else None)
 
@@ -35,15 +35,8 @@ def run_cases(cases: Sequence[tuple[DrivelineParams, str]], trace: FlywheelTrace
               window: tuple[float, float], keep: bool = False,
               progress: Progress | None = None) -> list[tuple[TransientMetrics, np.ndarray | None]]:
     """(params, model) cases over one trace, in parallel; results in the cases' order."""
-    results: list[Any] = [None] * len(cases)
-    with ProcessPoolExecutor(min(os.cpu_count() or 1, len(cases))) as pool:
-        futures = {pool.submit(_run, p, m, trace.t, trace.omega0, window, keep): i
-                   for i, (p, m) in enumerate(cases)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
-            if progress is not None:
-                progress(done, len(cases))
-    return results
+    jobs = [(p, m, trace.t, trace.omega0, window, keep) for p, m in cases]
+    return run_parallel(_run, jobs, progress=progress)
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
-from ..models.sdof import SdofParams, restoring, restoring_slopes
+from ...models.sdof import SdofParams, restoring, restoring_slopes
 from .sweep import STEPS_PER_PERIOD, steady_state
 
 

@@ -34,12 +34,12 @@ from typing import Any
 import numpy as np
 from scipy.signal import hilbert
 
-from ..estimator import Estimator
-from ..models import frame as F
-from ..models.fourdof import damper_angle
-from ..models.sdof import SdofParams
-from ..params import DrivelineParams
-from ..signals.inputs import RPM, Pulsation, ramp_trace
+from ...estimator import Estimator
+from ...models import frame as F
+from ...models.fourdof import damper_angle
+from ...models.sdof import SdofParams
+from ...params import DrivelineParams
+from ...signals.inputs import RPM, Pulsation, ramp_trace
 from .formulas import emax_formula, omega_p_formula
 from .sweep import PAD_PERIODS, default_ends, default_settle_time, run_sweep
 

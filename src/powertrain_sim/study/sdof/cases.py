@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from ..models.sdof import SdofParams
+from ...models.sdof import SdofParams
 
 #: |alpha| of the rapid-sweep study (Figs. 13-17) and of ``powertrain-sim paper``.
 ALPHA_GRID: tuple[float, ...] = (0.001, 0.005, 0.01, 0.02, 0.03)

@@ -1,18 +1,17 @@
 """Many sweeps over local cores: the rows of the formula study (Figs. 13-17, Table 3C).
 
-``run_grid`` runs each ``SweepCase`` in a ``ProcessPoolExecutor(os.cpu_count())`` and
+``run_grid`` runs each ``SweepCase`` over the local cores (``pool.run_parallel``) and
 returns one ``GridRow`` per run: the numerical Emax and Omega_p beside Eqs. (46)-(48) in
 both groupings, with the relative errors.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from ...pool import run_parallel
 from .cases import SweepCase
 from .formulas import emax_formula, omega_p_formula
 from .sweep import run_sweep
@@ -63,10 +62,4 @@ def _row(job: tuple[int, SweepCase]) -> GridRow:
 def run_grid(jobs: Sequence[tuple[int, SweepCase]],
              progress: Callable[[float, float], None] | None = None) -> list[GridRow]:
     """Sweep every (case number, run) in parallel; rows in the order of ``jobs``."""
-    rows: list[GridRow] = []
-    with ProcessPoolExecutor(os.cpu_count()) as pool:
-        for row in pool.map(_row, jobs, chunksize=4):
-            rows.append(row)
-            if progress is not None:
-                progress(len(rows), len(jobs))
-    return rows
+    return run_parallel(_row, jobs, chunksize=4, progress=progress)

@@ -18,14 +18,13 @@ peaks Emax, Omega_p of each. The sweep rate can be overridden to show that the g
 
 from __future__ import annotations
 
-import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ...pool import run_parallel
 from .cases import SweepCase, case
 from .hbm import Fold, HbmOptions, continuation, on_sweep_path
 from .sweep import run_sweep
@@ -125,15 +124,10 @@ def fig12_runs(cases: tuple[int, ...] = FIG12_CASES) -> list[tuple[int, SweepCas
 def compare_cases(cases: tuple[int, ...] = FIG12_CASES, workers: int | None = None,
                   progress: bool = False) -> list[SweepAgreement]:
     """``compare`` for every run of the cases, in parallel over the local cores."""
-    from ..offline import progress_bar
+    from ...offline import progress_bar
 
-    jobs = fig12_runs(cases)
-    out: list[SweepAgreement] = []
-    with ProcessPoolExecutor(workers or os.cpu_count()) as pool:
-        for res in pool.map(_compare_job, jobs):
-            out.append(res)
-            if progress:
-                progress_bar(len(out), len(jobs))
+    out = run_parallel(_compare_job, fig12_runs(cases), workers=workers,
+                       progress=progress_bar if progress else None)
     if progress:
         print(file=sys.stderr)
     return out

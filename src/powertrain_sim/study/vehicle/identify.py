@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..fsutil import atomic_write_text
-from ..models.fourdof import STAGES, modes
-from ..params import FIELDS, DrivelineParams, ParamError, yaml_load
+from ...fsutil import atomic_write_text
+from ...models.fourdof import STAGES, modes
+from ...params import FIELDS, DrivelineParams, ParamError, yaml_load
 
 #: Default plausibility box (SI) for a light/medium-duty manual driveline.
 DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from ..models.sdof import SdofParams
+from ...models.sdof import SdofParams
 
 GROUPINGS = ("outside", "inside")
 
