@@ -14,6 +14,7 @@ from typing import Any
 from . import __version__
 from .bag.writer import BagError
 from .params import DEFAULT_CONFIG, FIELDS, UNITS, ParamError, load_params
+from .resources import bundled_bag
 
 PROG = "powertrain-sim"
 
@@ -724,8 +725,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("demo", help="the main job: node + replay of bags/startup_demo over DDS")
-    p.add_argument("--bag", type=Path, default=DEFAULT_CONFIG.parents[1] / "bags" / "startup_demo")
-    p.add_argument("--out", type=Path, default=DEFAULT_CONFIG.parents[1] / "bags" / "recordings")
+    p.add_argument("--bag", type=Path, default=bundled_bag("startup_demo"),
+                   help="flywheel bag to replay (default: the bundled startup_demo)")
+    # relative to the working directory, like the node's record_dir: never into the package
+    p.add_argument("--out", type=Path, default=Path("bags/recordings"),
+                   help="folder of the node's recording (default: ./bags/recordings)")
     p.add_argument("--rate", type=_positive, default=1.0)
     p.set_defaults(func=cmd_demo)
     return ap

@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .resources import config_path
+
 POSITIVE = "> 0"
 NON_NEGATIVE = ">= 0"
 
@@ -149,7 +151,7 @@ def yaml_load(text: str) -> Any:
     return yaml.load(text, Loader=_SafeLoader)
 
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "truck_4dof.yaml"
+DEFAULT_CONFIG = config_path("truck_4dof.yaml")  # package data: there in an installed copy too
 
 
 def params_from_mapping(data: Any, source: str = "parameters") -> DrivelineParams:

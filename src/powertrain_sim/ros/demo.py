@@ -16,6 +16,7 @@ from std_msgs.msg import Float64
 
 from ..bag import bag_summary
 from ..paper import TABLE2
+from ..resources import bundled_bag
 from .node import EVENTS_QOS
 
 
@@ -27,7 +28,7 @@ def _spawn(*args: str) -> subprocess.Popen:
 
 
 def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
-    bag = Path(bag) if bag is not None else Path(__file__).resolve().parents[3] / "bags" / "startup_demo"
+    bag = Path(bag) if bag is not None else bundled_bag("startup_demo")
     n_in = bag_summary(bag)["messages"]
     out_dir.mkdir(parents=True, exist_ok=True)
     before = set(out_dir.iterdir())

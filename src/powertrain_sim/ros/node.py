@@ -33,7 +33,8 @@ from ..estimator import GateConfig
 from ..live import STALE, LiveSession, Thresholds
 from ..messages import OUTPUT_TOPICS, encode_outputs
 from ..offline import provenance
-from ..params import DEFAULT_CONFIG, DrivelineParams, load_params
+from ..params import DrivelineParams, load_params
+from ..resources import config_path
 from ..signals.inputs import RPM
 from . import parameters as P
 from .direct import DirectSubscription, spin_beside
@@ -381,11 +382,13 @@ class DrivelineEstimator(Node):
 
 
 def _resolve(path: str) -> Path:
-    """A relative config path: against the working directory, else the project root."""
+    """A relative config path: against the working directory, else the package's bundled
+    config (``config/truck_4dof.yaml`` or ``truck_4dof.yaml`` alike, as in a checkout)."""
     p = Path(path)
     if p.is_absolute() or p.exists():
         return p
-    return DEFAULT_CONFIG.parents[1] / p
+    bundled = config_path(p.name if p.parent == Path("config") else str(p))
+    return bundled if bundled.exists() else p  # else the loader's error names the path given
 
 
 def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
