@@ -1,10 +1,11 @@
 """rosbag2 bags: writing (MCAP, Jazzy metadata v9), reading (MCAP and sqlite3, v5-v9,
 through rosbags), summary and recovery. Needs no rclpy."""
 
+from .errors import BagError, SchemaError, UnfinalisedBagError
 from .metadata import RELIABLE, SENSOR_DATA, Qos
 from .reader import FlywheelInput, bag_summary, open_bag, read_flywheel
 from .recover import RecoveryReport, recover
-from .writer import BagError, BagWriter, Topic, WriteBatch
+from .writer import BagWriter, Topic, WriteBatch
 
 __all__ = [
     "RELIABLE",
@@ -14,7 +15,9 @@ __all__ = [
     "FlywheelInput",
     "Qos",
     "RecoveryReport",
+    "SchemaError",
     "Topic",
+    "UnfinalisedBagError",
     "WriteBatch",
     "bag_summary",
     "open_bag",

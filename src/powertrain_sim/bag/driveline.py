@@ -20,8 +20,8 @@ import numpy as np
 from ..messages import JOINTS
 from ..models import frame as F
 from .cdr import decode_joint_states
+from .errors import BagError
 from .reader import _why, bag_summary, open_bag
-from .writer import BagError
 
 CLUTCH, MESH = ("clutch_damper",), ("headset_mesh", "unloaded_mesh")
 JOINT_TOPICS = {"driveline/joint_states": JOINTS, "driveline/clutch": CLUTCH,

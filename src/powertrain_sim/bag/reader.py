@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from .cdr import decode_joint_velocity
-from .writer import BagError
+from .errors import BagError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64 = "std_msgs/msg/Float64"

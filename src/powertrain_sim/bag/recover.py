@@ -20,8 +20,8 @@ from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
+from .errors import BagError
 from .metadata import Qos, TopicInfo, bag_info_dict, dump_info, write_metadata_yaml
-from .writer import BagError
 
 
 @dataclass(frozen=True)

@@ -1,97 +1,54 @@
-"""ROS 2 message definitions for MCAP schemas and channel metadata.
+"""ROS 2 message definitions for MCAP schemas and channel metadata, from rosbags.
 
-A ``ros2msg`` schema is the type's ``.msg`` text followed, for every nested type (each
-once, depth first), by a line of 80 '=' and ``MSG: pkg/Type`` and that type's text; the
-type hashes (RIHS01) come from the ``.json`` files the message packages install beside
-the ``.msg``. Both are looked up in ``<prefix>/share/<pkg>/msg/`` for every prefix in
-AMENT_PREFIX_PATH and the running interpreter's prefix (where the PyPI wheels put them).
+A ``ros2msg`` schema is the type's definition followed, for every nested type (each once,
+depth first), by a line of 80 '=' and ``MSG: pkg/Type`` and that type's definition;
+the channel's ``topic_type_hash`` is the type's RIHS01 hash. Both come from rosbags'
+Jazzy type store (``generate_msgdef``, ``hash_rihs01``), so writing a bag needs no ROS
+message package installed. rosbags writes the definitions normalised (no comments or
+blank lines, nested types with their package); the hashes equal those the message
+packages install (tests/test_bag_format.py compares both with the installed files).
 """
 
 from __future__ import annotations
 
-import json
-import os
-import re
-import sys
 from functools import cache
-from pathlib import Path
+from typing import Any
 
-PRIMITIVES = {
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-    "int32", "uint32", "int64", "uint64", "string", "wstring",
-}
+from .errors import SchemaError
 
-
-class SchemaError(LookupError):
-    """A message type whose definition cannot be found."""
-
-
-def _prefixes() -> list[Path]:
-    paths = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    return [*paths, Path(sys.prefix)]
-
-
-def _split(type_name: str) -> tuple[str, str]:
-    parts = type_name.split("/")
-    if len(parts) == 3 and parts[1] == "msg":
-        return parts[0], parts[2]
-    if len(parts) == 2:
-        return parts[0], parts[1]
-    raise SchemaError(f"not a message type name: {type_name!r}")
+__all__ = ["SchemaError", "schema_text", "type_hash"]
 
 
 @cache
-def _msg_file(type_name: str, suffix: str) -> Path:
-    pkg, name = _split(type_name)
-    for prefix in _prefixes():
-        path = prefix / "share" / pkg / "msg" / f"{name}{suffix}"
-        if path.is_file():
-            return path
-    raise SchemaError(f"no {name}{suffix} of package {pkg} under {[str(p) for p in _prefixes()]}")
+def _store() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
-def _nested(text: str, pkg: str) -> list[str]:
-    """Field types of a .msg text that are messages, as written ('pkg/Type' or 'Type')."""
-    out = []
-    for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line or "=" in line.split()[0]:
-            continue
-        words = line.split()
-        if len(words) < 2 or "=" in words[1]:  # constants: 'int8 FOO=1'
-            continue
-        base = re.sub(r"(\[.*\]|<=\d+)$", "", words[0])
-        if base in PRIMITIVES or re.match(r"^(w?string)<=\d+$", words[0]):
-            continue
-        out.append(base if "/" in base else f"{pkg}/{base}")
-    return out
+def _full(type_name: str) -> str:
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return type_name
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    raise SchemaError(f"not a message type name: {type_name!r}")
 
 
 @cache
 def schema_text(type_name: str) -> str:
     """The concatenated ros2msg definition of ``pkg/msg/Type`` with its dependencies."""
-    pkg, _ = _split(type_name)
-    top = _msg_file(type_name, ".msg").read_text(encoding="utf-8")
-    parts, seen = [top], set()
-    stack = list(reversed(_nested(top, pkg)))
-    while stack:
-        dep = stack.pop()
-        if dep in seen:
-            continue
-        seen.add(dep)
-        text = _msg_file(dep, ".msg").read_text(encoding="utf-8")
-        parts.append("=" * 80 + f"\nMSG: {dep}\n" + text)
-        stack.extend(reversed(_nested(text, dep.split("/")[0])))
-    return "\n".join(parts)
+    full = _full(type_name)
+    if full not in _store().fielddefs:
+        raise SchemaError(f"{full}: not a ROS 2 Jazzy message type known to rosbags")
+    text, _ = _store().generate_msgdef(full, ros_version=2)
+    return text
 
 
 @cache
 def type_hash(type_name: str) -> str:
-    """RIHS01 hash of ``pkg/msg/Type`` as installed."""
-    pkg, name = _split(type_name)
-    data = json.loads(_msg_file(type_name, ".json").read_text(encoding="utf-8"))
-    full = f"{pkg}/msg/{name}"
-    for entry in data.get("type_hashes", []):
-        if entry.get("type_name") == full:
-            return str(entry["hash_string"])
-    raise SchemaError(f"no type hash for {full}")
+    """RIHS01 hash of ``pkg/msg/Type``."""
+    full = _full(type_name)
+    if full not in _store().fielddefs:
+        raise SchemaError(f"{full}: not a ROS 2 Jazzy message type known to rosbags")
+    return str(_store().hash_rihs01(full))

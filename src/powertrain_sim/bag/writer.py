@@ -25,13 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from .errors import BagError
 from .mcapfile import McapFile
 from .metadata import RELIABLE, Qos, TopicInfo, bag_info_dict, dump_info, qos_yaml, write_metadata_yaml
 from .schemas import schema_text, type_hash
 
-
-class BagError(Exception):
-    """A bag that cannot be created, read or repaired; the message says why."""
+__all__ = ["BagError", "BagWriter", "Topic", "WriteBatch"]  # BagError: the old import path
 
 
 @dataclass(frozen=True)
