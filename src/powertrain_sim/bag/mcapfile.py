@@ -59,7 +59,6 @@ class McapFile:
         self._start = self._end = None
         self._chunk_count = 0
         self._pending: list[tuple[np.ndarray, bytes]] = []  # (headers, records) per batch
-        self._offset = 0
         self._write_raw(MAGIC)
         self._write_record(Header(profile, library))
 
@@ -111,30 +110,34 @@ class McapFile:
                 (hb[i * size:(i + 1) * size], d) for i, d in enumerate(data)))))
 
     def flush_chunk(self) -> None:
-        """Close the open chunk: write it and its message indexes, hand it to the OS."""
+        """Close the open chunk: write it and its message indexes, hand it to the OS.
+
+        Built first, written with one ``write`` call, then booked (pending cleared, chunk
+        index, counts, times): an exception between the write and the booking (a
+        KeyboardInterrupt where no ``interrupt`` handler is installed) leaves a chunk that
+        the summary does not list, a valid file; never offsets that point elsewhere.
+        """
         if not self._pending:
             return
         # as bytes: concatenating a thousand structured arrays costs ~10 ms in dtype promotion
         head = np.concatenate([h.view(np.uint8) for h, _ in self._pending]).view(_MESSAGE)
         body = b"".join(b for _, b in self._pending)
-        self._pending = []
         offsets = np.concatenate([[0], np.cumsum(head["len"] + 9)[:-1]]).astype(np.uint64)
         t0, t1 = int(head["log"].min()), int(head["log"].max())
-        self._start = t0 if self._start is None else min(self._start, t0)
-        self._end = t1 if self._end is None else max(self._end, t1)
         packed = body
         if self._compression == "zstd":
             import zstandard
 
             packed = zstandard.ZstdCompressor().compress(body)
-        chunk = Chunk(compression=self._compression, data=packed, message_start_time=t0,
-                      message_end_time=t1, uncompressed_crc=zlib.crc32(body),
-                      uncompressed_size=len(body))
+        b = RecordBuilder()
+        Chunk(compression=self._compression, data=packed, message_start_time=t0,
+              message_end_time=t1, uncompressed_crc=zlib.crc32(body),
+              uncompressed_size=len(body)).write(b)
+        chunk_record = b.end()
         chunk_start = self._offset
-        self._write_record(chunk)
-        chunk_length = self._offset - chunk_start
-        index_start = self._offset
+        index_start = chunk_start + len(chunk_record)
         index_offsets: dict[int, int] = {}
+        counts: dict[int, int] = {}
         pieces = []
         for cid in np.unique(head["ch"]).tolist():
             sel = head["ch"] == cid
@@ -143,13 +146,19 @@ class McapFile:
             payload = struct.pack("<HI", cid, entries.nbytes) + entries.tobytes()
             index_offsets[cid] = index_start + sum(len(p) for p in pieces)
             pieces.append(struct.pack("<BQ", Opcode.MESSAGE_INDEX, len(payload)) + payload)
-            self._counts[cid] += entries.size
-        self._write_raw(b"".join(pieces))
+            counts[cid] = entries.size
+        indexes = b"".join(pieces)
+        self._write_raw(chunk_record + indexes)
+        self._pending = []
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_start,
-            chunk_length=chunk_length, message_index_offsets=index_offsets,
-            message_index_length=self._offset - index_start, compression=self._compression,
+            chunk_length=len(chunk_record), message_index_offsets=index_offsets,
+            message_index_length=len(indexes), compression=self._compression,
             compressed_size=len(packed), uncompressed_size=len(body)))
+        for cid, n in counts.items():
+            self._counts[cid] += n
+        self._start = t0 if self._start is None else min(self._start, t0)
+        self._end = t1 if self._end is None else max(self._end, t1)
         self._chunk_count += 1
         self._fh.flush()
 
@@ -196,6 +205,10 @@ class McapFile:
         record.write(b)  # type: ignore[attr-defined]
         self._write_raw(b.end())
 
+    @property
+    def _offset(self) -> int:
+        # the file's own position, not a counter beside it: nothing can leave the two apart
+        return self._fh.tell()
+
     def _write_raw(self, data: bytes) -> None:
         self._fh.write(data)
-        self._offset += len(data)

@@ -2,7 +2,8 @@
 (Humble to Jazzy), through ``rosbags``; a bare ``.mcap`` file through ``mcap``.
 
 Every failure (not a bag, corrupt or truncated file, missing topic, wrong type, empty
-topic) raises ``BagError`` with one line that says what and where.
+topic) raises ``BagError`` with one line that says what and where; an MCAP without its
+footer (a killed recorder's) raises ``UnfinalisedBagError``, which names ``bag recover``.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import yaml
 
 from .cdr import decode_joint_velocity
-from .errors import BagError
+from .errors import BagError, UnfinalisedBagError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64 = "std_msgs/msg/Float64"
@@ -50,6 +51,7 @@ def open_bag(path: str | Path) -> Iterator[Any]:
         raise BagError(f"{path}: no such bag")
     if not path.is_dir() or not (path / "metadata.yaml").is_file():
         raise BagError(f"{path}: not a rosbag2 bag (a directory with metadata.yaml)")
+    check_finalised(path)
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
@@ -59,6 +61,27 @@ def open_bag(path: str | Path) -> Iterator[Any]:
         yield reader
     finally:
         reader.close()
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def check_finalised(path: Path) -> None:
+    """Raise ``UnfinalisedBagError`` if an MCAP file of the bag lacks its footer (the file
+    does not end in the MCAP magic), as a killed recorder leaves it: the MCAP libraries
+    would only say "File end magic is invalid"."""
+    for mcap in sorted(path.glob("*.mcap")):
+        try:
+            with mcap.open("rb") as fh:
+                size = fh.seek(0, 2)
+                fh.seek(max(0, size - len(MCAP_MAGIC)))
+                tail = fh.read()
+                fh.seek(0)
+                head = fh.read(len(MCAP_MAGIC))
+        except OSError as exc:
+            raise BagError(f"{path}: cannot read {mcap.name} ({exc.strerror})") from None
+        if head == MCAP_MAGIC and (size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC):
+            raise UnfinalisedBagError(path, mcap)
 
 
 def _why(exc: BaseException) -> str:

@@ -90,6 +90,9 @@ class BagWriter:
         self._chunk_wall = self._meta_wall = clock()
         self._closed = False
         self._guard(self._write_rosbag2_record)
+        # header, schemas, channels on disk now: a recorder killed before its first chunk
+        # leaves a bag that ``recover`` turns into a valid, empty one
+        self._guard(self._fh.flush)
         self._guard(self._write_metadata)
 
     # --- writing ------------------------------------------------------------------------
