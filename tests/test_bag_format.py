@@ -24,12 +24,62 @@ JS = "sensor_msgs/msg/JointState"
 
 def test_schema_text_has_each_dependency_once() -> None:
     text = schema_text(JS)
-    assert text.startswith("# This is a message that holds data")  # the .msg text itself
+    assert text.startswith("std_msgs/Header header\n")  # rosbags' normalised definition
     assert text.count("MSG: std_msgs/Header\n") == 1
     assert text.count("MSG: builtin_interfaces/Time\n") == 1
     assert ("\n" + "=" * 80 + "\nMSG: std_msgs/Header\n") in text
     assert "MSG:" not in schema_text("std_msgs/msg/Float64")
     assert type_hash(JS).startswith("RIHS01_") and len(type_hash(JS)) == 71
+
+
+def _installed(pkg: str, name: str, suffix: str) -> Path:
+    import sys
+
+    for prefix in [*os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep), sys.prefix]:
+        path = Path(prefix) / "share" / pkg / "msg" / f"{name}{suffix}"
+        if prefix and path.is_file():
+            return path
+    pytest.skip(f"{pkg}/msg/{name}{suffix} not installed")
+
+
+def _normalised(text: str, pkg: str) -> list[str]:
+    """A .msg text as rosbags writes it: no comments or blank lines, one space between
+    words, message types with their package."""
+    import re
+
+    primitives = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+                  "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+    out = []
+    for line in text.splitlines():
+        words = line.split("#", 1)[0].split()
+        if not words:
+            continue
+        base = re.sub(r"(\[.*\]|<=\d+)$", "", words[0])
+        if base not in primitives and "/" not in base and "=" not in line:
+            words[0] = f"{pkg}/{words[0]}"
+        out.append(" ".join(words))
+    return out
+
+
+@pytest.mark.parametrize("msgtype", [JS, "std_msgs/msg/Float64",
+                                     "diagnostic_msgs/msg/DiagnosticStatus",
+                                     "rosgraph_msgs/msg/Clock"])
+def test_rosbags_definitions_match_the_installed_messages(msgtype: str) -> None:
+    """rosbags' generate_msgdef and hash_rihs01 (what the writer uses) against the files
+    the ROS message packages install: the same hash, the same definition once comments
+    and layout are normalised (rosbags drops them), section by section."""
+    import json
+
+    pkg, _, name = msgtype.split("/")
+    installed = json.loads(_installed(pkg, name, ".json").read_text())
+    want = next(e["hash_string"] for e in installed["type_hashes"] if e["type_name"] == msgtype)
+    assert type_hash(msgtype) == want
+    sections = schema_text(msgtype).split("\n" + "=" * 80 + "\n")
+    assert _normalised(_installed(pkg, name, ".msg").read_text(), pkg) == sections[0].splitlines()
+    for section in sections[1:]:
+        head, _, body = section.partition("\n")
+        dep_pkg, dep = head.removeprefix("MSG: ").split("/")
+        assert _normalised(_installed(dep_pkg, dep, ".msg").read_text(), dep_pkg) == body.splitlines()
 
 
 def test_cdr_matches_rclpy() -> None:

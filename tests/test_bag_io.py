@@ -252,7 +252,7 @@ def test_sigkill_then_recover(tmp_path: Path) -> None:
     src = read_flywheel(bag, "/m")
     assert src.t.size == rep.messages
     np.testing.assert_allclose(src.omega0, src.t)  # content intact, in order
-    assert (bag / "killed_0.mcap.truncated").exists()
+    assert (bag / "killed_0.mcap.orig").exists() and (bag / "metadata.yaml.orig").exists()
     proc = cli("bag", "info", str(bag))
     assert proc.returncode == 0 and f"Messages:          {rep.messages}" in proc.stdout
 
