@@ -35,12 +35,28 @@ __all__ = ["BagError", "BagWriter", "Topic", "WriteBatch"]  # BagError: the old 
 
 @dataclass(frozen=True)
 class Topic:
+    """A topic of the bag: its name, message type (``pkg/msg/Type``) and offered QoS."""
+
     name: str
     type: str  # pkg/msg/Type
     qos: Qos = RELIABLE
 
 
 class BagWriter:
+    """A rosbag2 bag (MCAP storage, metadata v9) written message by message or in blocks.
+
+    ``BagWriter(path, topics)`` creates ``path/`` (never over an existing one) with
+    ``path_0.mcap`` and ``metadata.yaml``; ``write``/``write_many`` add messages of the
+    declared topics; ``close`` (or leaving a ``with`` block, also on an exception)
+    finalises both. Write errors set ``error`` once and count what is lost in ``dropped``
+    instead of raising. Exceptions: an exception between two writes is harmless, call
+    ``close`` in a ``finally`` (``estimate`` does) and the bag is complete up to the last
+    write; one inside a write (a KeyboardInterrupt where ``interrupt`` is not installed)
+    can at worst leave the last chunk out of the summary, never a wrong offset (see
+    ``McapFile.flush_chunk``). With ``interrupt`` installed, signals only set a flag, so
+    nothing arrives inside a write at all.
+    """
+
     def __init__(
         self,
         path: str | Path,
@@ -97,6 +113,8 @@ class BagWriter:
 
     # --- writing ------------------------------------------------------------------------
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
+        """One message (log and publish time in ns since the epoch); ~15 us a call, so a
+        caller with many messages uses ``write_many`` or ``WriteBatch``."""
         self.write_many([topic], np.array([log_time_ns]), [data],
                         None if publish_time_ns is None else np.array([publish_time_ns]))
 
@@ -234,6 +252,7 @@ class WriteBatch:
             self.flush()
 
     def flush(self) -> None:
+        """Hand the gathered messages to the writer (before closing it, or at a boundary)."""
         if self._data:
             topics, log_ns, data = self._topics, self._log_ns, self._data
             self._topics, self._log_ns, self._data = [], [], []
