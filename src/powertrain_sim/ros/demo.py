@@ -19,6 +19,7 @@ from std_msgs.msg import Float64
 from .. import interrupt
 from ..bag import bag_summary
 from ..paper import TABLE2
+from ..resources import bundled_bag
 from . import runtime
 from .node import EVENTS_QOS
 
@@ -73,7 +74,7 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
 
     The recording is read only after the node has exited 0 and said where it closed it; a
     node that fails ends the demo with its log and exit status (``DemoError``)."""
-    bag = Path(bag) if bag is not None else Path(__file__).resolve().parents[3] / "bags" / "startup_demo"
+    bag = Path(bag) if bag is not None else bundled_bag("startup_demo")
     n_in = bag_summary(bag)["messages"]
     out_dir.mkdir(parents=True, exist_ok=True)
     runtime.init()
