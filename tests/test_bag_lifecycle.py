@@ -25,8 +25,8 @@ from powertrain_sim.bag import (
     recover,
 )
 from powertrain_sim.bag.cdr import JointStateLayout, encode_float64
-from powertrain_sim.bag.driveline import has_driveline
 from powertrain_sim.bag.mcapfile import McapFile
+from powertrain_sim.outputs import has_driveline
 
 JS = "sensor_msgs/msg/JointState"
 T0 = 1_767_225_600_000_000_000
