@@ -21,7 +21,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/powertrain-sim bench --json
+	$(BIN)/powertrain-sim bench stepper --json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,14 +1,20 @@
-"""The physics core imports and runs with rclpy unavailable."""
+"""The physics core imports and runs with rclpy unavailable; only ros/ and bench/node.py
+import rclpy."""
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
+from pathlib import Path
+
+import powertrain_sim
 
 CODE = """
 import sys
 sys.modules['rclpy'] = None  # any 'import rclpy' now raises ImportError
 import powertrain_sim, powertrain_sim.estimator, powertrain_sim.cli, powertrain_sim.bench
+import powertrain_sim.bench.stepper, powertrain_sim.bench.estimate, powertrain_sim.bench.analyze
 from powertrain_sim.params import load_params
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.signals import startup_trace
@@ -20,6 +26,22 @@ assert e.window_metrics().n == tr.t.size
 assert not any(m.startswith(('rclpy', 'rosidl', 'rosbag')) for m in sys.modules if sys.modules[m])
 print('ok')
 """
+
+
+def _imports_rclpy(path: Path) -> bool:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+    names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and not n.level]
+    return any(m.split(".")[0] == "rclpy" for m in names)
+
+
+def test_only_ros_and_the_node_bench_import_rclpy() -> None:
+    pkg = Path(powertrain_sim.__file__).parent
+    importers = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if _imports_rclpy(p)}
+    assert importers, "the scan finds nothing: it is broken"
+    # cli/ros.py: replay's rclpy.init/shutdown, inside the command (to move into ros/replay.py)
+    assert {p for p in importers if not p.startswith("ros/")} <= {"bench/node.py", "cli/ros.py"}
+    assert "bench/node.py" in importers
 
 
 def test_core_without_rclpy() -> None:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -17,3 +20,34 @@ def atomic_write_text(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def remove_path(path: Path) -> None:
+    """Remove a file, link or directory tree; nothing if it is not there."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink(missing_ok=True)
+
+
+@contextmanager
+def replacing(path: Path) -> Iterator[None]:
+    """Let the body write ``path`` anew in place of what is there.
+
+    The old file or folder is moved aside (same folder, so a rename) and removed only once
+    the body succeeds; if it fails or is interrupted, the partial new output is removed and
+    the old one put back: a failed run never costs the user the previous output.
+    """
+    if not os.path.lexists(path):
+        yield
+        return
+    aside = path.with_name(f".{path.name}.replaced-{os.getpid()}")
+    remove_path(aside)  # left by an earlier run of this pid (a recycled id)
+    os.rename(path, aside)
+    try:
+        yield
+    except BaseException:
+        remove_path(path)
+        os.rename(aside, path)
+        raise
+    remove_path(aside)

@@ -27,14 +27,15 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from .direct import DirectSubscription
-from .node import LATENCY_WINDOW
+from ..ros.direct import DirectSubscription
+from ..ros.node import LATENCY_WINDOW
 
 #: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
 #: the node keeps up instead of working through a growing queue (which costs no drops at
 #: first, thanks to the input queue of 1000).
 REAL_TIME_P99_MS = 20.0
 NO_RECORDING = "''"  # record_dir:='' (an empty string parameter)
+DURATION_S = 4.0  # seconds of each rate's stream
 
 
 def _cpu_s(pid: int) -> float:
@@ -144,7 +145,7 @@ def spin_for(node: Any, seconds: float) -> None:
 
 
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
-                   seconds: float = 4.0, batch_period_s: float = 0.0, record: bool = False,
+                   seconds: float = DURATION_S, batch_period_s: float = 0.0, record: bool = False,
                    baseline: bool = False) -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
     the same way right after: served as the node serves its input (the floor that rclpy and

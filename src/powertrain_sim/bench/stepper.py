@@ -7,20 +7,21 @@ the loosest rtol that still meets the same bar, so both sides deliver the same a
 
 from __future__ import annotations
 
-import platform
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from .integrate import Stepper, reference_solution
-from .paper import STARTUP_WINDOW
-from .params import DrivelineParams
-from .signals import TransientMetrics, startup_trace, transient_metrics
+from ..integrate import Stepper, reference_solution
+from ..paper import STARTUP_WINDOW
+from ..params import DrivelineParams
+from ..signals import TransientMetrics, startup_trace, transient_metrics
+from . import machine
 
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 TIGHT_RTOL = 1e-10
+DURATION_S = 30.0
 
 
 def accuracy_errors(m: TransientMetrics, ref: TransientMetrics) -> dict[str, float]:
@@ -45,56 +46,7 @@ def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
     return best, out
 
 
-def run_estimate_bench(params: DrivelineParams, duration_s: float = 60.0) -> dict[str, Any]:
-    """Bag in, bag out on a synthetic ``duration_s`` 1 kHz start-up bag, in a temporary folder:
-    reading, estimation, serialisation and writing, wall-clock."""
-    import tempfile
-    from pathlib import Path
-
-    from .offline import estimate_bag, synth_bag
-
-    with tempfile.TemporaryDirectory(prefix="ptsim-bench-") as tmp:
-        bag = Path(tmp) / "in"
-        synth_bag(startup_trace(duration_s=duration_s), bag)
-        Stepper(params, average=True).step(np.arange(3) * 1e-3, np.ones(3))  # load the kernel
-        res = estimate_bag(bag, Path(tmp) / "out", params)
-        size = sum(f.stat().st_size for f in (Path(tmp) / "out").iterdir())
-    s = res.summary
-    return {"estimate_real_time_factor": s["real_time_factor"], "estimate_wall_s": s["wall_s"],
-            "input_duration_s": s["duration_s"], "messages_written": s["messages_written"],
-            "output_bag_bytes": size,
-            "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}"}
-
-
-def run_analyze_bench(params: DrivelineParams, duration_s: float = 60.0) -> dict[str, Any]:
-    """``analyze`` (reading, analysis, figures, report) on the bag ``estimate`` writes for a
-    synthetic ``duration_s`` 1 kHz start-up, both made first, outside the timing; wall-clock,
-    with the default window (the detected start-up) and with the whole recording."""
-    import tempfile
-    from pathlib import Path
-
-    from .offline import estimate_bag, synth_bag
-    from .report.analyze import analyze
-    from .report.write import write_analysis
-
-    out: dict[str, Any] = {}
-    with tempfile.TemporaryDirectory(prefix="ptsim-bench-") as tmp:
-        bag, est = Path(tmp) / "in", Path(tmp) / "est"
-        synth_bag(startup_trace(duration_s=duration_s), bag)
-        estimate_bag(bag, est, params)
-        for key, window in (("analyze", None), ("analyze_whole", (0.0, duration_s))):
-            t0 = time.perf_counter()
-            a = analyze(est, params, window=window)
-            t1 = time.perf_counter()
-            write_analysis(a, Path(tmp) / key)
-            t2 = time.perf_counter()
-            out |= {f"{key}_wall_s": t2 - t0, f"{key}_numbers_s": t1 - t0,
-                    f"{key}_figures_s": t2 - t1, f"{key}_window_s": list(a.window)}
-    return {**out, "input_duration_s": duration_s, "frames": int(a.frames.shape[0]),
-            "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}"}
-
-
-def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 5) -> dict[str, Any]:
+def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: int = 5) -> dict[str, Any]:
     """Measure everything in one process; returns the JSON-ready figures.
 
     Timings are the best of several runs (the least disturbed by other load on the
@@ -133,5 +85,5 @@ def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 5
         "scipy_errors": scipy_err,
         "stepper_wall_s": t_step,
         "input": f"synthetic start-up, {duration_s:g} s at 1 kHz (RTF); 0-1.5 s (speed-up)",
-        "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}",
+        "machine": machine(),
     }

@@ -1,0 +1,196 @@
+"""analyze, sweep, compare, identify: recordings and parameter studies of the vehicle."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..fsutil import replacing
+from ..params import DEFAULT_CONFIG, FIELDS, UNITS, ParamError, load_params
+from . import _study
+from ._common import (
+    UsageError,
+    claim_output,
+    config_arg,
+    emit,
+    end_progress,
+    finite,
+    given,
+    input_args,
+    integer,
+    json_arg,
+    out_arg,
+    param_default,
+    positive,
+    positive_int,
+    progress,
+    trace_window,
+    window_pair,
+)
+
+#: The command's own choices (the library takes any factors): Fig. 6's range, 11 cases.
+SWEEP_FACTORS = (0.0, 2.0)
+SWEEP_STEPS = 11
+
+
+def cmd_analyze(args: argparse.Namespace) -> None:
+    from ..report.analyze import analyze
+    from ..report.write import write_analysis
+    from ..signals.spectra import StftSettings
+
+    claim_output(args.out, args.force, folder=True, inputs=(args.bag,))
+    stft = StftSettings(**given(args, window_s="stft_window", overlap="stft_overlap",
+                                zero_pad="stft_zero_pad"))  # its ValueError names the setting
+    window = window_pair(args.window) if args.window else None
+    try:
+        a = analyze(args.bag, load_params(args.config), window, stft)
+    except ValueError as exc:  # an empty or too short window
+        if window is None or isinstance(exc, ParamError):
+            raise
+        raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
+    with replacing(args.out):
+        files = write_analysis(a, args.out)
+    out = {**a.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        emit(out)
+        return
+    m = out["metrics"]
+    print(f"{args.bag}: window {a.window[0]:.3f}-{a.window[1]:.3f} s ({a.window_source})"
+          + (", run through the model first" if a.estimated else ""))
+    for k in ("theta01_dot_max_rpm", "theta01_dot_min_rpm", "theta01_dot_pp_rpm", "t_max_s",
+              "rattle_23_pct", "rattle_34_pct", "loss_fraction_23", "loss_fraction_34"):
+        print(f"  {k:22s} {m[k]:.6g}")
+    print(f"  {'stage_transitions':22s} {out['stage_transitions']['total']}")
+    print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
+
+
+def cmd_sweep(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from ..report.write import write_sweep
+
+    if args.param not in FIELDS:
+        raise UsageError(f"--param: unknown parameter '{args.param}'")
+    if args.steps < 2:
+        raise UsageError(f"--steps {args.steps}: need at least 2")
+    claim_output(args.out, args.force, folder=True)
+    params = load_params(args.config)
+    trace, window = trace_window(args)
+    factors = [float(f) for f in np.linspace(args.factor[0], args.factor[1], args.steps)]
+    bar = progress(args)
+    try:  # every case's set is validated before any runs
+        res = _study.sweep(params, args.param, factors, trace, window, model=args.model,
+                           progress=bar)
+    except ParamError as exc:
+        raise UsageError(f"--factor {args.factor[0]:g} {args.factor[1]:g}: {exc}") from None
+    end_progress(bar)
+    with replacing(args.out):
+        files = write_sweep(res, args.out)
+    out = {**res.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        emit(out)
+        return
+    print(f"{'factor':>8s} {'pp (rpm)':>10s} {'rattle_23 (%)':>14s} {'rattle_34 (%)':>14s}")
+    for c in out["cases"]:
+        print(f"{c['factor']:8.3f} {c['theta01_dot_pp_rpm']:10.1f} {c['rattle_23_pct']:14.2f} "
+              f"{c['rattle_34_pct']:14.2f}")
+    print(f"correlation(pp, rattle_23) = {out['correlation_pp_rattle_23']}")
+    print(f"written: {args.out / 'report.html'}, sweep.png, sweep.json")
+
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    from ..report.write import write_compare
+
+    claim_output(args.out, args.force, folder=True)
+    params = load_params(args.config)
+    trace, window = trace_window(args)
+    bar = progress(args)
+    res = _study.compare(params, trace, window, progress=bar)
+    end_progress(bar)
+    with replacing(args.out):
+        files = write_compare(res, params, trace, args.out)
+    out = {**res.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        emit(out)
+        return
+    print(f"{'quantity':22s} {'4dof':>10s} {'2dof':>10s} {'2dof-4dof':>10s}")
+    for k, d in out["difference_2dof_minus_4dof"].items():
+        print(f"{k:22s} {out['4dof'][k]:10.4g} {out['2dof'][k]:10.4g} {d:10.4g}")
+    print(f"dtheta01: correlation {out['dtheta01_correlation']:.3f}, "
+          f"RMS difference {out['dtheta01_rms_difference_rpm']:.1f} rpm")
+    print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
+
+
+def cmd_identify(args: argparse.Namespace) -> None:
+    if args.out is not None:
+        claim_output(args.out, args.force, folder=False, inputs=(args.config, args.targets))
+    base = load_params(args.config)
+    targets = _study.load_targets(args.targets)
+    if args.free:
+        bad = [k for k in args.free if k not in FIELDS]
+        if bad:
+            raise UsageError(f"--free: unknown parameter '{bad[0]}'")
+        targets = targets.with_free(tuple(args.free))
+    result = _study.identify(base, targets, **given(args, starts="starts", seed="seed"))
+    if args.out is not None:
+        _study.write_identified(args.config, result, args.out)  # atomic: a rename
+    if args.json:
+        emit({**result.to_json(), "written": str(args.out) if args.out else None})
+        return
+    print(f"max frequency error {result.max_frequency_error * 100:.3f} %, "
+          f"max eigenvector magnitude error {result.max_shape_error:.3f}")
+    for k in result.free:
+        print(f"  {k:8s} {getattr(result.params, k):<12.6g} {UNITS[k]}")
+    if args.out is not None:
+        print(f"written: {args.out}")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("analyze", help="plots, spectrograms, order tracks, metrics and an HTML "
+                       "report of a bag")
+    p.add_argument("bag", type=Path, help="a driveline recording, or a bare flywheel bag")
+    out_arg(p, "folder for the report and figures")
+    p.add_argument("--window", nargs=2, type=finite, metavar=("T0", "T1"),
+                   help="analysis window in s (default: the detected start-up, else all)")
+    config_arg(p)
+    stft = ("signals.spectra", "StftSettings")
+    p.add_argument("--stft-window", type=positive, default=param_default(*stft, "window_s"),
+                   help="STFT window (s, default %(default)s)")
+    p.add_argument("--stft-overlap", type=finite, default=param_default(*stft, "overlap"),
+                   help="STFT overlap, fraction of the window in [0, 1) (default %(default)s)")
+    p.add_argument("--stft-zero-pad", type=integer, default=param_default(*stft, "zero_pad"),
+                   help="FFT length as a multiple of the window (default %(default)s)")
+    json_arg(p)
+    p.set_defaults(func=cmd_analyze)
+
+    for name, func, text in (("sweep", cmd_sweep, "metrics against a factor on one parameter "
+                              "(Fig. 6), cases in parallel"),
+                             ("compare", cmd_compare, "4DOF against the reduced 2DOF model on "
+                              "one input (Fig. 7)")):
+        p = sub.add_parser(name, help=text)
+        config_arg(p)
+        if name == "sweep":
+            p.add_argument("--param", required=True, help="parameter name, e.g. K_I")
+            p.add_argument("--factor", nargs=2, type=finite, default=SWEEP_FACTORS,
+                           metavar=("F0", "F1"), help="factor range on the base value")
+            p.add_argument("--steps", type=integer, default=SWEEP_STEPS, help="number of cases")
+            p.add_argument("--model", choices=("4dof", "2dof"), default="4dof")
+        input_args(p)
+        out_arg(p, "folder for the figures and tables")
+        json_arg(p)
+        p.set_defaults(func=func)
+
+    p = sub.add_parser("identify", help="fit parameters to measured natural frequencies")
+    config_arg(p)
+    p.add_argument("--targets", type=Path, default=DEFAULT_CONFIG.parent / "table1_targets.yaml",
+                   help="modal targets YAML (default: config/table1_targets.yaml, Table 1)")
+    p.add_argument("--free", nargs="+", metavar="NAME",
+                   help="parameters to fit (default: the targets file's list)")
+    p.add_argument("--starts", type=positive_int,
+                   default=_study.default("identify", "starts"), help="optimiser starts "
+                   "(default %(default)s)")
+    p.add_argument("--seed", type=integer, default=_study.default("identify", "seed"),
+                   help="of the random starts (default %(default)s)")
+    out_arg(p, "write the identified parameter YAML here", required=False)
+    json_arg(p)
+    p.set_defaults(func=cmd_identify)

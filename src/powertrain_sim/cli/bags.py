@@ -1,0 +1,133 @@
+"""synth, estimate, bag info, bag recover: bags in and out."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+from pathlib import Path
+
+from ..fsutil import replacing
+from ..params import load_params
+from ._common import (
+    UsageError,
+    claim_output,
+    config_arg,
+    emit,
+    end_progress,
+    given,
+    json_arg,
+    out_arg,
+    param_default,
+    positive,
+    progress,
+)
+
+
+def cmd_synth(args: argparse.Namespace) -> None:
+    from ..offline import synth_bag
+    from ..signals import shutdown_trace, startup_trace
+
+    claim_output(args.out, args.force, folder=True)
+    make = startup_trace if args.kind == "startup" else shutdown_trace
+    trace = make(**given(args, rate_hz="rate_hz", duration_s="duration"))
+    with replacing(args.out):
+        n = synth_bag(trace, args.out)
+    print(f"{args.out}: {n} messages on /flywheel/joint_states")
+
+
+def cmd_estimate(args: argparse.Namespace) -> None:
+    from ..offline import estimate_bag
+
+    claim_output(args.out, args.force, folder=True, inputs=(args.bag,))
+    params = load_params(args.config)
+    bar = progress(args)
+    with replacing(args.out):  # a run that fails keeps the bag it would have replaced
+        res = estimate_bag(args.bag, args.out, params, input_topic=args.input_topic,
+                           **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
+                           average=args.output_filter == "mean", compression=args.compression,
+                           progress=bar)
+        end_progress(bar)
+        s = res.summary
+        if args.json:
+            emit({**s, "error": res.error})
+        else:
+            print(f"{s['output_bag']}: {s['messages_written']} messages, {s['duration_s']:.3f} s "
+                  f"of input in {s['wall_s']:.2f} s ({s['real_time_factor']:.0f}x real time)")
+            print(f"input: {s['input_counts']}")
+            for k, v in s["metrics"].items():
+                print(f"  {k:22s} {v:.6g}")
+        if res.error:
+            raise UsageError(res.error)
+
+
+def cmd_bag_info(args: argparse.Namespace) -> None:
+    from ..bag import bag_summary
+
+    info = bag_summary(args.bag)
+    if args.json:
+        emit(info)
+        return
+    start, end = info["start_ns"], info["end_ns"]
+    print(f"Files:             {', '.join(info['files'])}")
+    print(f"Bag size:          {info['bag_size_bytes'] / 2**20:.1f} MiB")
+    print(f"Storage id:        {info['storage_id']}")
+    print(f"ROS Distro:        {info['ros_distro']}")
+    print(f"Duration:          {info['duration_s']:.9f}s")
+    print(f"Start:             {_stamp(start)} ({start / 1e9:.9f})")
+    print(f"End:               {_stamp(end)} ({end / 1e9:.9f})")
+    print(f"Messages:          {info['messages']}")
+    for i, t in enumerate(info["topics"]):
+        head = "Topic information: " if i == 0 else " " * 19
+        print(f"{head}Topic: {t['topic']} | Type: {t['type']} | Count: {t['count']} | "
+              f"Serialization Format: {t['serialization_format']}")
+
+
+def _stamp(ns: int) -> str:
+    when = dt.datetime.fromtimestamp(ns // 1_000_000_000, tz=dt.UTC)
+    return f"{when:%b %e %Y %H:%M:%S}.{ns % 1_000_000_000:09d}"
+
+
+def cmd_bag_recover(args: argparse.Namespace) -> None:
+    from ..bag import recover
+
+    rep = recover(args.bag)
+    state = "was complete; rewritten" if rep.complete else "recovered from a truncated file"
+    print(f"{rep.bag}: {state}, {rep.messages} messages")
+    for topic, n in sorted(rep.topics.items()):
+        print(f"  {topic}: {n}")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("synth", help="write a synthetic flywheel bag (as a vehicle publishes it)")
+    p.add_argument("kind", choices=("startup", "shutdown"))
+    out_arg(p, "bag directory to create")
+    p.add_argument("--rate-hz", type=positive,
+                   default=param_default("signals.inputs", "startup_trace", "rate_hz"),
+                   help="sample rate (Hz, default %(default)s)")
+    p.add_argument("--duration", type=positive, help="seconds (default: the trace's own)")
+    p.set_defaults(func=cmd_synth)
+
+    bag = sub.add_parser("bag", help="inspect or repair rosbag2 bags")
+    bsub = bag.add_subparsers(dest="bag_command", required=True, metavar="BAGCOMMAND")
+    p = bsub.add_parser("info", help="like ros2 bag info")
+    p.add_argument("bag", type=Path)
+    json_arg(p)
+    p.set_defaults(func=cmd_bag_info)
+    p = bsub.add_parser("recover", help="rebuild summary, indexes and metadata.yaml")
+    p.add_argument("bag", type=Path)
+    p.set_defaults(func=cmd_bag_recover)
+
+    p = sub.add_parser("estimate", help="bag in, bag out: run the estimator over a recording")
+    p.add_argument("bag", type=Path)
+    out_arg(p, "output bag directory")
+    config_arg(p)
+    p.add_argument("--input-topic", help="flywheel topic (default: /flywheel/joint_states)")
+    p.add_argument("--joint", default=param_default("offline", "estimate_bag", "joint"),
+                   help="joint name in the JointState input (default %(default)s)")
+    p.add_argument("--output-rate-hz", type=positive,
+                   help="output rate, a whole multiple of the input rate (default: input rate)")
+    p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
+                   help="mean: average over the substeps of each output interval (anti-alias)")
+    p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    json_arg(p)
+    p.set_defaults(func=cmd_estimate)

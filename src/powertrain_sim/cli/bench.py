@@ -1,0 +1,86 @@
+"""bench SUBCOMMAND: one per module of ``powertrain_sim.bench``.
+
+A new benchmark is a module there with a ``run_*`` function returning a dict and a
+``DURATION_S`` default, and one ``Benchmark`` line in ``BENCHMARKS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..params import load_params
+from ._common import LibDefault, config_arg, emit, given, json_arg, lib, non_negative, positive, table
+
+
+def _no_options(p: argparse.ArgumentParser) -> None:
+    pass
+
+
+def _node_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--batch-period", type=non_negative, default=0.0,
+                   help="the node's batch_period_s (s, default %(default)s)")
+    p.add_argument("--record", action="store_true",
+                   help="the node records (to a temporary folder), as by default")
+    p.add_argument("--baseline", action="store_true",
+                   help="then measure a bare rclpy relay the same way, on the node's input "
+                        "path (the floor) and on rclpy's executor")
+
+
+def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {"batch_period_s": args.batch_period, "record": args.record, "baseline": args.baseline}
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    name: str
+    help: str
+    function: str  # powertrain_sim.bench.<name>.<function>(params?, <duration>=..., **extra)
+    width: int = 26  # of the key column in the text output
+    vehicle: bool = True  # takes the parameter set of --config as its first argument
+    duration: str = "duration_s"  # the function's keyword for --duration
+    duration_help: str = "simulated seconds"
+    options: Callable[[argparse.ArgumentParser], None] = _no_options
+    extra: Callable[[argparse.Namespace], dict[str, Any]] = lambda _args: {}
+
+
+BENCHMARKS = (
+    Benchmark("stepper", "real-time factor and speed-up over solve_ivp at equal accuracy",
+              "run_bench"),
+    Benchmark("estimate", "bag in, bag out on a synthetic 1 kHz bag (reading, stepping, "
+              "writing)", "run_estimate_bench"),
+    Benchmark("node", "the live node over DDS: latency p50/p99, rate without drops, CPU",
+              "run_node_bench", width=34, vehicle=False, duration="seconds",
+              duration_help="seconds of the stream at each rate",
+              options=_node_options, extra=_node_kwargs),
+    Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
+              "run_analyze_bench"),
+)
+
+
+def cmd_bench(args: argparse.Namespace) -> None:
+    b: Benchmark = args.benchmark
+    run = lib(f"bench.{b.name}", b.function)  # bench.node imports rclpy: only when it runs
+    first = (load_params(args.config),) if b.vehicle else ()
+    result = run(*first, **given(args, **{b.duration: "duration"}), **b.extra(args))
+    if args.json:
+        emit(result)
+    else:
+        table(result, b.width)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze")
+    bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
+    for b in BENCHMARKS:
+        p = bsub.add_parser(b.name, help=b.help)
+        if b.vehicle:
+            config_arg(p)
+        p.add_argument("--duration", type=positive,
+                       default=LibDefault(lambda b=b: lib(f"bench.{b.name}", "DURATION_S")),
+                       help=f"{b.duration_help} (default %(default)s)")
+        b.options(p)
+        json_arg(p)
+        p.set_defaults(func=cmd_bench, benchmark=b)

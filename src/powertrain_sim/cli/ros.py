@@ -1,0 +1,77 @@
+"""node, replay, demo: the ROS 2 side (rclpy is imported by these commands only)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..params import DEFAULT_CONFIG
+from ._common import given, non_negative, param_default, positive
+
+ROOT = DEFAULT_CONFIG.parents[1]  # the checkout (bags/ beside config/)
+
+
+def cmd_replay(args: argparse.Namespace) -> None:
+    import rclpy
+
+    from ..ros.replay import ReplayOptions, parse_remap, replay
+
+    opts = ReplayOptions(clock=args.clock, loop=args.loop, topics=tuple(args.topics or ()),
+                         remap=parse_remap(args.remap or ()),
+                         **given(args, rate="rate", start_offset_s="start_offset",
+                                 wait_for_subscribers_s="wait_for_subscribers"))
+    rclpy.init(args=args.ros_args)
+    node = rclpy.create_node("powertrain_replay")
+    try:
+        n = replay(node, args.bag, opts)
+        print(f"{args.bag}: {n} messages published")
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def cmd_node(args: argparse.Namespace) -> None:
+    from ..ros.node import main as node_main
+
+    code = node_main(["powertrain-sim", *args.ros_args])
+    if code:
+        raise SystemExit(code)
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    from ..ros.demo import run_demo
+
+    run_demo(out_dir=args.out, bag=args.bag, **given(args, rate="rate"))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
+                       add_help=False)
+    p.set_defaults(func=cmd_node)
+
+    p = sub.add_parser("replay", help="publish a bag with its recorded timing, like ros2 bag play")
+    p.add_argument("bag", type=Path)
+    replay = ("ros.replay", "ReplayOptions")
+    p.add_argument("--rate", type=positive, default=param_default(*replay, "rate"),
+                   help="playback speed factor (default %(default)s)")
+    p.add_argument("--clock", action="store_true", help="publish /clock with the bag time")
+    p.add_argument("--loop", action="store_true")
+    p.add_argument("--start-offset", type=non_negative,
+                   default=param_default(*replay, "start_offset_s"),
+                   help="skip the first S seconds (default %(default)s)")
+    p.add_argument("--topics", nargs="+", help="only these topics")
+    p.add_argument("--remap", nargs="+", metavar="OLD:=NEW", help="publish OLD as NEW")
+    p.add_argument("--wait-for-subscribers", type=non_negative,
+                   default=param_default(*replay, "wait_for_subscribers_s"),
+                   help="wait up to S seconds for every topic to have a subscriber "
+                        "(default %(default)s)")
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("demo", help="the main job: node + replay of bags/startup_demo over DDS")
+    p.add_argument("--bag", type=Path, default=ROOT / "bags" / "startup_demo")
+    p.add_argument("--out", type=Path, default=ROOT / "bags" / "recordings",
+                   help="a new folder driveline_<time> is made in it")
+    p.add_argument("--rate", type=positive, default=param_default("ros.demo", "run_demo", "rate"),
+                   help="replay speed factor (default %(default)s)")
+    p.set_defaults(func=cmd_demo)
