@@ -66,11 +66,11 @@ def test_bad_arguments_one_line(args: tuple[str, ...]) -> None:
 
 
 def test_bench_prints_its_figures() -> None:
-    out = json.loads(run("bench", "--duration", "2", "--json").stdout)
+    out = json.loads(run("bench", "stepper", "--duration", "2", "--json").stdout)
     assert out["real_time_factor"] > 0 and out["speedup_vs_scipy"] > 0
     assert out["stepper_meets_bar"] is True
 
 
 def test_bench_estimate_prints_its_figures() -> None:
-    out = json.loads(run("bench", "--estimate", "--duration", "3", "--json").stdout)
+    out = json.loads(run("bench", "estimate", "--duration", "3", "--json").stdout)
     assert out["estimate_real_time_factor"] > 0 and out["messages_written"] == 7 * 3001

@@ -64,6 +64,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # `powertrain-sim ... | head`: the reader has all it wanted
         _silence_stdout()
         return EXIT_BROKEN_PIPE
+    except MemoryError as exc:  # a rate, duration or range asking for more samples than fit
+        print(f"{PROG}: error: out of memory ({exc or 'no details'}): ask for fewer samples",
+              file=sys.stderr)
+        return 2
     except (ParamError, UsageError, ValueError, OSError, BagError) as exc:
         if isinstance(exc, OSError) and exc.errno == errno.EPIPE:
             _silence_stdout()

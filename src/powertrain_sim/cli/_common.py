@@ -121,6 +121,7 @@ positive = _checked(number, lambda v: v > 0 and v != float("inf"), "> 0 and fini
 non_negative = _checked(number, lambda v: 0 <= v < float("inf"), ">= 0 and finite")
 finite = _checked(number, lambda v: abs(v) < float("inf"), "finite")
 positive_int = _checked(integer, lambda v: v > 0, ">= 1")
+non_negative_int = _checked(integer, lambda v: v >= 0, ">= 0")
 
 
 def window_pair(w: Sequence[float], flag: str = "--window") -> tuple[float, float]:

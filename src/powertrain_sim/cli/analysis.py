@@ -19,6 +19,7 @@ from ._common import (
     input_args,
     integer,
     json_arg,
+    non_negative_int,
     out_arg,
     param_default,
     positive,
@@ -189,7 +190,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--starts", type=positive_int,
                    default=_study.default("identify", "starts"), help="optimiser starts "
                    "(default %(default)s)")
-    p.add_argument("--seed", type=integer, default=_study.default("identify", "seed"),
+    p.add_argument("--seed", type=non_negative_int, default=_study.default("identify", "seed"),
                    help="of the random starts (default %(default)s)")
     out_arg(p, "write the identified parameter YAML here", required=False)
     json_arg(p)

@@ -59,8 +59,9 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     wall = time.perf_counter() - t0
     try:
         metrics = transient_metrics(block.frames, params.b, window)
-    except ValueError as exc:
-        raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
+    except ValueError as exc:  # an empty window, or an input whose time runs backwards
+        source = "--window" if args.window else "the metrics window (from --input)"
+        raise UsageError(f"{source} {window[0]:g} {window[1]:g}: {exc}") from None
     out = {**metrics.to_json(), "wall_s": wall, "model": args.model, "input": trace.name,
            "window_s": list(window), "input_counts": est.counts.as_dict()}
     if args.json:

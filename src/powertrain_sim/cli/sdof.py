@@ -141,9 +141,6 @@ def cmd_hbm(args: argparse.Namespace) -> None:
         omegas = [args.omega]
     else:
         lo, hi = resolve(args.omega_range)
-        if not lo < hi:
-            raise UsageError(f"--omega-range {lo:g} {hi:g}: A must be below B "
-                             "(--direction down reads the branch downwards)")
         if args.steps is not None and args.steps < 2:
             raise UsageError(f"--steps {args.steps}: must be >= 2")
         omegas = np.linspace(lo, hi, args.steps or HBM_STEPS)
@@ -151,7 +148,7 @@ def cmd_hbm(args: argparse.Namespace) -> None:
     if n_max is None and args.case is not None:
         n_max = _study.case(args.case)[0].n_max
     eps = given(args, eps_theta="eps", eps_dtheta="eps")
-    options = _study.HbmOptions(**({"n_max": n_max} if n_max else {}), **eps,
+    options = _study.HbmOptions(**({} if n_max is None else {"n_max": n_max}), **eps,
                                 **given(args, n_points="points"))  # its ValueError names it
     # each (parameters, direction) once: the sweep rate alpha plays no part in the balance
     runs = dict.fromkeys((p, "up" if a > 0 else "down") for p, a in _sdof_runs(args, False))
