@@ -74,3 +74,96 @@ def test_bench_prints_its_figures() -> None:
 def test_bench_estimate_prints_its_figures() -> None:
     out = json.loads(run("bench", "estimate", "--duration", "3", "--json").stdout)
     assert out["estimate_real_time_factor"] > 0 and out["messages_written"] == 7 * 3001
+
+
+def test_bench_analyze_prints_its_figures() -> None:
+    out = json.loads(run("bench", "analyze", "--duration", "2", "--json").stdout)
+    assert out["analyze_wall_s"] > 0 and out["input_duration_s"] == 2.0
+    assert out["analyze_whole_window_s"] == [0.0, 2.0]
+
+
+def in_process(argv: list[str]) -> int:
+    """cli.main, with pytest's signal handlers given back (main installs the interrupt flag)."""
+    import signal
+
+    from powertrain_sim import cli, interrupt
+
+    saved = {s: signal.getsignal(s) for s in interrupt.SIGNALS}
+    try:
+        return cli.main(argv)
+    finally:
+        interrupt.reset()
+        for s, h in saved.items():
+            signal.signal(s, h)
+
+
+def help_of(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
+    from powertrain_sim.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([*argv, "--help"])
+    return " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("name", ["stepper", "estimate", "analyze"])
+def test_bench_subcommand_calls_its_module(name: str, monkeypatch: pytest.MonkeyPatch,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """An omitted --duration is not passed (the function's own default applies), and --help
+    shows that default, the module's DURATION_S."""
+    import importlib
+
+    from powertrain_sim.cli.bench import BENCHMARKS
+    from powertrain_sim.params import DrivelineParams
+
+    mod = importlib.import_module(f"powertrain_sim.bench.{name}")
+    (b,) = [b for b in BENCHMARKS if b.name == name]
+    calls: list[tuple] = []
+    monkeypatch.setattr(mod, b.function, lambda *a, **k: calls.append((a, k)) or {"figure": 1.5})
+    assert f"(default {mod.DURATION_S:g})" in help_of(capsys, "bench", name)
+    assert in_process(["bench", name, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"figure": 1.5}
+    assert in_process(["bench", name, "--duration", "7"]) == 0
+    assert capsys.readouterr().out.split() == ["figure", "1.5"]
+    assert [k for _, k in calls] == [{}, {"duration_s": 7.0}]
+    assert all(isinstance(a[0], DrivelineParams) for a, _ in calls)
+
+
+def test_bench_node_options(monkeypatch: pytest.MonkeyPatch,
+                            capsys: pytest.CaptureFixture[str]) -> None:
+    from powertrain_sim.cli import bench
+
+    got: list[tuple] = []
+
+    def lib(module: str, name: str) -> object:  # instead of importing bench.node (rclpy)
+        assert (module, name) == ("bench.node", "run_node_bench")
+        return lambda *a, **k: got.append((a, k)) or {"latency_p99_ms_at_1kHz": 1.0}
+
+    monkeypatch.setattr(bench, "lib", lib)
+    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2"]
+    assert in_process(argv) == 0
+    assert got == [((), {"seconds": 2.0, "batch_period_s": 0.01, "record": True,
+                         "baseline": False})]
+    assert capsys.readouterr().out.split() == ["latency_p99_ms_at_1kHz", "1.0"]
+
+
+def test_help_shows_the_library_defaults(capsys: pytest.CaptureFixture[str]) -> None:
+    from powertrain_sim.models.sdof import SdofParams
+    from powertrain_sim.signals.spectra import StftSettings
+    from powertrain_sim.study.hbm import HbmOptions
+
+    sdof = help_of(capsys, "sdof")
+    assert f"damping ratio >= 0 (sdof: < 1) (default {SdofParams(eta=1).zeta:g})" in sdof
+    assert f"(N, default {HbmOptions().n_points})" in help_of(capsys, "hbm")
+    assert f"STFT window (s, default {StftSettings().window_s:g})" in help_of(capsys, "analyze")
+
+
+def test_entry_points() -> None:
+    """``python -m powertrain_sim`` and the console script's target, cli:main."""
+    import tomllib
+
+    from powertrain_sim import cli
+
+    scripts = tomllib.loads((Path(cli.__file__).parents[3] / "pyproject.toml").read_text())
+    assert scripts["project"]["scripts"]["powertrain-sim"] == "powertrain_sim.cli:main"
+    proc = run("--version")
+    assert proc.returncode == 0 and proc.stdout.startswith("powertrain-sim ")
