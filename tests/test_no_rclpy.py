@@ -23,6 +23,9 @@ tr = startup_trace(duration_s=0.2)
 e = Estimator(load_params())
 e.push(tr.t, tr.omega0)
 assert e.window_metrics().n == tr.t.size
+import powertrain_sim.bench.stepper as stepper
+stepper.run_bench = lambda params, **kw: {"stubbed": 1}  # the CLI path of bench stepper only
+assert powertrain_sim.cli.main(["bench", "stepper", "--json"]) == 0
 assert not any(m.startswith(('rclpy', 'rosidl', 'rosbag')) for m in sys.modules if sys.modules[m])
 print('ok')
 """
@@ -47,4 +50,4 @@ def test_only_ros_and_the_node_bench_import_rclpy() -> None:
 def test_core_without_rclpy() -> None:
     proc = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "ok"
+    assert proc.stdout.strip().endswith("ok")

@@ -80,6 +80,11 @@ def param_default(module: str, obj: str, param: str) -> LibDefault:
     return LibDefault(lambda: default_of(lib(module, obj), param))
 
 
+def is_given(value: Any) -> bool:
+    """The user gave the option (it is neither None nor a ``LibDefault``)."""
+    return value is not None and not isinstance(value, LibDefault)
+
+
 def resolve(value: Any) -> Any:
     return value.value if isinstance(value, LibDefault) else value
 
@@ -87,8 +92,7 @@ def resolve(value: Any) -> Any:
 def given(args: argparse.Namespace, **names: str) -> dict[str, Any]:
     """``{keyword: args.<option>}`` for the options the user gave (``keyword=option``):
     those left at a ``LibDefault`` or None are left to the library's defaults."""
-    return {kw: getattr(args, opt) for kw, opt in names.items()
-            if not isinstance(getattr(args, opt), LibDefault | None)}
+    return {kw: getattr(args, opt) for kw, opt in names.items() if is_given(getattr(args, opt))}
 
 
 # --- argument types -------------------------------------------------------------------------

@@ -124,7 +124,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
 
 def cmd_identify(args: argparse.Namespace) -> None:
     if args.out is not None:
-        claim_output(args.out, args.force, folder=False, inputs=(args.config, args.targets))
+        # --out may be --config itself: it is read before the new file replaces it (a rename)
+        claim_output(args.out, args.force, folder=False)
     base = load_params(args.config)
     targets = _study.load_targets(args.targets)
     if args.free:

@@ -20,6 +20,7 @@ from ._common import (
     finite,
     given,
     integer,
+    is_given,
     json_arg,
     out_arg,
     param_default,
@@ -40,23 +41,19 @@ def _flag(dest: str) -> str:
     return f"--{dest.replace('_', '-')}"
 
 
-def _given(value: Any) -> bool:
-    return value is not None and not isinstance(value, LibDefault)
-
-
 def _sdof_runs(args: argparse.Namespace, formulas: bool) -> list[tuple[Any, float]]:
     """(SdofParams, signed alpha) of every run the flags ask for; ``formulas``: the run's
     Eqs. (46)-(48) are computed too, which hold for an underdamped model only."""
     from ..models.sdof import SdofParams
 
-    flags = [_flag(k) for k in _SDOF_FLAGS if _given(getattr(args, k))]
+    flags = [_flag(k) for k in _SDOF_FLAGS if is_given(getattr(args, k))]
     if args.case is not None:
         if flags:  # argparse's groups exclude pairs, not one option against a set
             raise UsageError(f"--case {args.case} takes Table 3's values; drop {flags[0]}")
         return [(c.params, c.alpha) for c in _study.case(args.case, args.direction)]
-    if formulas and _given(args.zeta) and not args.zeta < 1:
-        raise UsageError(f"--zeta {args.zeta:g}: must be < 1 (Eqs. 47-48 and the sweep are for "
-                         "an underdamped clutch)")
+    if formulas and is_given(args.zeta) and not args.zeta < 1:
+        raise UsageError(f"--zeta {args.zeta:g}: must be < 1 (Eqs. 47-48, printed beside the "
+                         "sweep, hold for an underdamped clutch only)")
     try:
         p = SdofParams(**{"eta": ETA, **given(args, **{f: k for k, f in _SDOF_FIELDS.items()})})
     except ValueError as exc:  # it names the field: name the flag beside it
@@ -70,7 +67,7 @@ def _sdof_runs(args: argparse.Namespace, formulas: bool) -> list[tuple[Any, floa
 def cmd_sdof(args: argparse.Namespace) -> None:
     if args.from_config is not None:
         return _sdof_bridge(args)
-    if args.order is not None or args.rpm_per_s is not None or _given(args.ripple_rpm):
+    if args.order is not None or args.rpm_per_s is not None or is_given(args.ripple_rpm):
         raise UsageError("--order, --rpm-per-s and --ripple-rpm need --from-config")
     runs = _sdof_runs(args, formulas=True)
     if args.plot is not None:
@@ -97,7 +94,7 @@ def cmd_sdof(args: argparse.Namespace) -> None:
 
 def _sdof_bridge(args: argparse.Namespace) -> None:
     extra = (*_SDOF_FLAGS, "direction", "omega_start", "omega_end", "plot")
-    if any(_given(getattr(args, k)) for k in extra):
+    if any(is_given(getattr(args, k)) for k in extra):
         raise UsageError("--from-config maps the vehicle and its ramp to the SDOF: drop "
                          "the SDOF parameters, --direction, --omega-start/end and --plot")
     if args.rpm_per_s is None:
@@ -144,7 +141,7 @@ def cmd_hbm(args: argparse.Namespace) -> None:
         if args.steps is not None and args.steps < 2:
             raise UsageError(f"--steps {args.steps}: must be >= 2")
         omegas = np.linspace(lo, hi, args.steps or HBM_STEPS)
-    n_max = args.n_max if _given(args.n_max) else None
+    n_max = args.n_max if is_given(args.n_max) else None
     if n_max is None and args.case is not None:
         n_max = _study.case(args.case)[0].n_max
     eps = given(args, eps_theta="eps", eps_dtheta="eps")
@@ -167,8 +164,8 @@ def cmd_hbm(args: argparse.Namespace) -> None:
 
 
 def _hbm_fig12(args: argparse.Namespace) -> None:
-    if args.case is not None or args.omega is not None or _given(args.omega_range) or any(
-            _given(getattr(args, k)) for k in _SDOF_FLAGS):
+    if args.case is not None or args.omega is not None or is_given(args.omega_range) or any(
+            is_given(getattr(args, k)) for k in _SDOF_FLAGS):
         raise UsageError("--fig12 runs Cases 6-9 as Table 3 has them: drop the other options")
     claim_output(args.fig12, args.force, folder=True, flag="--fig12")
     runs = _study.compare_cases(progress=sys.stderr.isatty() and not args.json)
