@@ -80,6 +80,12 @@ def param_default(module: str, obj: str, param: str) -> LibDefault:
     return LibDefault(lambda: default_of(lib(module, obj), param))
 
 
+def show_default(action: argparse.Action, value: LibDefault) -> None:
+    """For an option whose default is None (the library then picks one): ``%(library)s`` in
+    its help shows ``value`` (argparse expands any attribute of the action there)."""
+    action.library = value  # type: ignore[attr-defined]
+
+
 def is_given(value: Any) -> bool:
     """The user gave the option (it is neither None nor a ``LibDefault``)."""
     return value is not None and not isinstance(value, LibDefault)

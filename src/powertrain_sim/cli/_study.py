@@ -27,7 +27,7 @@ WHERE: dict[str, str] = {
 def __getattr__(name: str) -> Any:
     if name not in WHERE:
         raise AttributeError(f"no study function {name!r} in cli._study.WHERE")
-    return getattr(importlib.import_module(f"...study.{WHERE[name]}", __name__), name)
+    return getattr(importlib.import_module(f"..study.{WHERE[name]}", __package__), name)
 
 
 def default(name: str, param: str | None = None) -> LibDefault:

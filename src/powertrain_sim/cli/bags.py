@@ -9,6 +9,7 @@ from pathlib import Path
 from ..fsutil import replacing
 from ..params import load_params
 from ._common import (
+    LibDefault,
     UsageError,
     claim_output,
     config_arg,
@@ -16,10 +17,12 @@ from ._common import (
     end_progress,
     given,
     json_arg,
+    lib,
     out_arg,
     param_default,
     positive,
     progress,
+    show_default,
 )
 
 
@@ -121,7 +124,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", type=Path)
     out_arg(p, "output bag directory")
     config_arg(p)
-    p.add_argument("--input-topic", help="flywheel topic (default: /flywheel/joint_states)")
+    show_default(p.add_argument("--input-topic", help="flywheel topic (default %(library)s)"),
+                 LibDefault(lambda: lib("offline", "INPUT_TOPIC")))
     p.add_argument("--joint", default=param_default("offline", "estimate_bag", "joint"),
                    help="joint name in the JointState input (default %(default)s)")
     p.add_argument("--output-rate-hz", type=positive,

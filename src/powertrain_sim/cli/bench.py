@@ -12,7 +12,18 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..params import load_params
-from ._common import LibDefault, config_arg, emit, given, json_arg, lib, non_negative, positive, table
+from ._common import (
+    LibDefault,
+    config_arg,
+    default_of,
+    emit,
+    given,
+    json_arg,
+    lib,
+    non_negative,
+    positive,
+    table,
+)
 
 
 def _no_options(p: argparse.ArgumentParser) -> None:
@@ -20,7 +31,9 @@ def _no_options(p: argparse.ArgumentParser) -> None:
 
 
 def _node_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--batch-period", type=non_negative, default=0.0,
+    p.add_argument("--batch-period", type=non_negative,
+                   default=LibDefault(lambda: default_of(lib("bench.node", "run_node_bench"),
+                                                         "batch_period_s")),
                    help="the node's batch_period_s (s, default %(default)s)")
     p.add_argument("--record", action="store_true",
                    help="the node records (to a temporary folder), as by default")
@@ -30,7 +43,8 @@ def _node_options(p: argparse.ArgumentParser) -> None:
 
 
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    return {"batch_period_s": args.batch_period, "record": args.record, "baseline": args.baseline}
+    return {**given(args, batch_period_s="batch_period"), "record": args.record,
+            "baseline": args.baseline}
 
 
 @dataclass(frozen=True)

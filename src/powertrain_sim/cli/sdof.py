@@ -27,6 +27,7 @@ from ._common import (
     positive,
     progress,
     resolve,
+    show_default,
 )
 
 # option (argparse dest) -> SdofParams field
@@ -204,8 +205,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="|sweep rate| (default %(default)s)")
     p.add_argument("--direction", choices=("up", "down", "both"),
                    help="run-up, run-down or both (default: up; with --case the paper's)")
-    p.add_argument("--omega-start", type=positive, help="default 0.25 up, 1.8 down")
-    p.add_argument("--omega-end", type=positive, help="default 1.8 up, 0.25 down")
+    ends = LibDefault(lambda: (_study.OMEGA_LOW, _study.OMEGA_HIGH))
+    show_default(p.add_argument("--omega-start", type=positive,
+                                help="default %(library)s: up from the first, down from the "
+                                     "second"), ends)
+    show_default(p.add_argument("--omega-end", type=positive,
+                                help="default %(library)s: up to the second, down to the "
+                                     "first"), ends)
     out_arg(p, "write spectrogram and envelope PNGs into DIR", required=False, flag="--plot",
             metavar="DIR")
     source.add_argument("--from-config", type=Path, metavar="YAML",
@@ -225,6 +231,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("hbm", help="harmonic balance of the SDOF clutch model (Eqs. 24-45)")
+    ends = LibDefault(lambda: (_study.OMEGA_LOW, _study.OMEGA_HIGH))
     _sdof_param_args(p, p, "Table 3 case (6-9: the paper's HBM cases)")
     hbm = ("HbmOptions",)
     p.add_argument("--n-max", type=integer, default=_study.default(*hbm, "n_max"),
@@ -237,7 +244,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--omega", type=positive, help="one frequency (from the settled response)")
     g.add_argument("--omega-range", type=positive, nargs=2, metavar=("A", "B"),
-                   default=LibDefault(lambda: (_study.OMEGA_LOW, _study.OMEGA_HIGH)),
+                   default=ends,
                    help="continuation over A..B (default %(default)s)")
     p.add_argument("--steps", type=integer,
                    help=f"frequencies printed over the range (default {HBM_STEPS})")
