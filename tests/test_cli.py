@@ -158,7 +158,7 @@ def test_help_shows_the_library_defaults(capsys: pytest.CaptureFixture[str]) -> 
 
 
 def test_entry_points() -> None:
-    """``python -m powertrain_sim`` and the console script's target, cli:main."""
+    """``python -m powertrain_sim`` (and ``.cli``) and the console script's target, cli:main."""
     import tomllib
 
     from powertrain_sim import cli
@@ -166,4 +166,7 @@ def test_entry_points() -> None:
     scripts = tomllib.loads((Path(cli.__file__).parents[3] / "pyproject.toml").read_text())
     assert scripts["project"]["scripts"]["powertrain-sim"] == "powertrain_sim.cli:main"
     proc = run("--version")
+    assert proc.returncode == 0 and proc.stdout.startswith("powertrain-sim ")
+    proc = subprocess.run([sys.executable, "-m", "powertrain_sim.cli", "--version"],
+                          capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.startswith("powertrain-sim ")
