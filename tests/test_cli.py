@@ -147,10 +147,9 @@ def test_bench_node_options(monkeypatch: pytest.MonkeyPatch,
 
 
 def test_help_shows_the_library_defaults(capsys: pytest.CaptureFixture[str]) -> None:
-    from powertrain_sim.study.hbm import HbmOptions
-
     from powertrain_sim.models.sdof import SdofParams
     from powertrain_sim.signals.spectra import StftSettings
+    from powertrain_sim.study.sdof.hbm import HbmOptions
 
     sdof = help_of(capsys, "sdof")
     assert f"damping ratio >= 0 (sdof: < 1) (default {SdofParams(eta=1).zeta:g})" in sdof

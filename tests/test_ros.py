@@ -466,7 +466,8 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     (summary and footer: readable without recovery), holding every sample it took."""
     rec = tmp_path / "rec"
     pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
-    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}")
+    # reliable input: every sample published before the signal reaches the node
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable")
     early = dds.wait_for_line(node, "ready", 90)
     signalled = False
     try:
@@ -492,7 +493,7 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     if moment == "before_first":
         assert info["messages"] == 0
     else:
-        assert n_in >= 150 if moment == "mid_stream" else n_in >= 390  # best effort: few lost
+        assert n_in >= 200 if moment == "mid_stream" else n_in == 400
         assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped
 
 

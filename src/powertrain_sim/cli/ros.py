@@ -42,7 +42,7 @@ def cmd_demo(args: argparse.Namespace) -> None:
     from ..ros.demo import DemoError, run_demo
 
     try:
-        run_demo(out_dir=args.out, bag=args.bag or bundled_bag("startup_demo"), **given(args, rate="rate"))
+        run_demo(out_dir=args.out, bag=args.bag, **given(args, rate="rate"))
     except DemoError as exc:
         print(f"{PROG}: error: demo: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
@@ -73,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("demo", help="the main job: node + replay of bags/startup_demo over DDS")
-    p.add_argument("--bag", type=Path, default=None,
+    p.add_argument("--bag", type=Path, default=bundled_bag("startup_demo"),
                    help="the bag to replay (default: the bundled start-up bag)")
     p.add_argument("--out", type=Path, default=Path("bags/recordings"),
                    help="a new folder driveline_<time> is made in it (default %(default)s, "

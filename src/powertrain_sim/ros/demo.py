@@ -23,7 +23,8 @@ from ..resources import bundled_bag
 from . import runtime
 from .node import EVENTS_QOS
 
-#: how long the node gets to finalise its recording after SIGINT (s)
+#: how long the node gets to come up, and to finalise its recording after SIGINT (s)
+START_TIMEOUT_S = 180.0
 STOP_TIMEOUT_S = 60.0
 _CLOSED = re.compile(r"recording closed: (.+)$")
 
@@ -90,12 +91,15 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
     node = _Proc("node", "--ros-args", "-p", f"record_dir:={out_dir}", "-p", "use_sim_time:=true")
     replay: _Proc | None = None
     try:
-        # match our subscriptions to the node before replaying, or the first outputs are missed
-        end = time.monotonic() + 30.0
+        # match our subscriptions to the node before replaying, or the first outputs are
+        # missed; a first run on a fresh machine compiles the kernels first (~10 s, longer
+        # on a loaded one)
+        end = time.monotonic() + START_TIMEOUT_S
         while (any(s.get_publisher_count() == 0 for s in subs) and node.popen.poll() is None
                and time.monotonic() < end and not interrupt.requested()):
             _spin(listener, 0.05)
-        if node.popen.poll() is None and not interrupt.requested():
+        matched = all(s.get_publisher_count() for s in subs)
+        if node.popen.poll() is None and not interrupt.requested() and matched:
             print(f"node driveline_estimator started (pid {node.popen.pid}); replaying {bag} at {rate:g}x")
             replay = _Proc("replay", str(bag), "--rate", str(rate), "--clock",
                            "--wait-for-subscribers", "30")
@@ -122,6 +126,8 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
         listener.destroy_node()
         runtime.shutdown()
     closed = [m.group(1).strip() for line in node.lines if (m := _CLOSED.search(line))]
+    if replay is None and not interrupt.requested() and status == 0:
+        raise DemoError(f"the node did not come up within {START_TIMEOUT_S:g} s; its log:\n{node.log}")
     if status != 0 or not closed:
         detail = f"exit status {status}" + ("" if closed else ", no 'recording closed' line")
         raise DemoError(f"the node failed ({detail}); its log:\n{node.log}\n"
