@@ -170,3 +170,14 @@ def test_entry_points() -> None:
     proc = subprocess.run([sys.executable, "-m", "powertrain_sim.cli", "--version"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.startswith("powertrain-sim ")
+
+
+def test_node_help_lists_its_parameters(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("rclpy")
+    from powertrain_sim.cli import main
+    from powertrain_sim.ros.parameters import SPECS
+
+    assert main(["node", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: powertrain-sim node")
+    assert all(f"  {name}" in out for name in SPECS)

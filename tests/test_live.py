@@ -86,3 +86,27 @@ def test_session_holds_input_until_the_clock_and_keeps_stamps(params, tmp_path) 
     counts = {t["topic"]: t["count"] for t in info["topics"]}
     assert counts["/flywheel/joint_states"] == 8 and counts["/driveline/clutch"] == 7
     assert info["custom_data"]["powertrain_sim.test"] == "yes"
+
+
+def test_session_recovers_when_the_clock_jumps_back(params) -> None:
+    """Float64 input is stamped on arrival: a /clock that jumps back (a replay started
+    again) makes a stream behind the last stamp; after three samples it is the timeline,
+    logged once, and every later sample is stepped."""
+    from powertrain_sim.bag.cdr import encode_float64
+    from powertrain_sim.live import InputSpec, LiveSession
+
+    now = [0]
+    logged: list[str] = []
+    s = LiveSession(Monitor(params), InputSpec(float64=True), lambda: now[0], FakeClock(),
+                    lambda text, _err: logged.append(text))
+    out: list = []
+    raws = encode_float64(np.full(400, 80.0))
+    base = 1_767_225_600 * 10**9
+    for i in range(400):
+        now[0] = base + (i if i < 200 else i - 200) * 1_000_000  # back to the start at 200
+        s.receive(raws[i])
+        s.drain(out.append)
+    c = s.estimator.counts
+    assert (c.time_resets, c.backwards, c.accepted) == (1, 0, 400)
+    assert sum(m.stamps_ns.size for m in out) == 400
+    assert sum("jumped back" in t for t in logged) == 1

@@ -167,7 +167,12 @@ class LiveSession:
     def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[StartupEvent]:
         if ns.size == 0:
             return []
+        counts = self.monitor.estimator.counts
+        jumps = counts.time_resets
         block, events = self.monitor.push_ns(ns, w)
+        if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
+            self._log(f"input time jumped back: the model was re-initialised "
+                      f"({counts.time_resets} time resets so far)", False)
         if block.frames.shape[0]:
             msgs = encode_block(block, self.monitor.estimator.params)
             publish(msgs)
