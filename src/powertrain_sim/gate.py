@@ -63,9 +63,11 @@ class InputCounts:
 
     @property
     def rejected(self) -> int:
+        """Samples that never reached the model."""
         return self.nonfinite + self.negative + self.absurd + self.backwards + self.repeated + self.future
 
     def as_dict(self) -> dict[str, int]:
+        """Every count by name, with ``rejected``."""
         return {**asdict(self), "rejected": self.rejected}
 
 

@@ -82,6 +82,7 @@ class OutputMessages:
     rows: dict[str, np.ndarray]
 
     def messages(self, topic: str) -> list[bytes]:
+        """The CDR payloads of ``topic``, one bytes object per frame."""
         return [row.tobytes() for row in self.rows[topic]]
 
 
@@ -164,6 +165,7 @@ class DrivelineRecording:
 
     @property
     def input_counts(self) -> dict[str, int] | None:
+        """The input counts the recorder stored, if the bag says."""
         text = self.custom_data.get("powertrain_sim.input_counts")
         return json.loads(text) if text else None
 

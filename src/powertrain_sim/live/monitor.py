@@ -40,6 +40,8 @@ class Thresholds:
 
 @dataclass(frozen=True)
 class Status:
+    """A diagnostic_msgs level (OK, WARN, ERROR, STALE), its message and key values."""
+
     level: int
     message: str
     values: dict[str, str] = field(default_factory=dict)
@@ -98,9 +100,11 @@ class Monitor:
 
     @property
     def input_rate_hz(self) -> float:
+        """Samples pushed within the last second (a block counts each)."""
         return float(self._recent)  # samples pushed within the last second (a block counts each)
 
     def status(self) -> Status:
+        """The level, message and values /diagnostics reports now."""
         th, c = self.thresholds, self.estimator.counts
         v = self.last_values
         pp_rpm = v["theta01_dot_pp"] / RPM

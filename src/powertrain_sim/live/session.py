@@ -52,6 +52,7 @@ class InputSpec:
 
     @property
     def msgtype(self) -> str:
+        """The ROS type name of the input."""
         return FLOAT64 if self.float64 else JOINT_STATE
 
 
@@ -93,6 +94,7 @@ class LiveSession:
 
     @property
     def estimator(self) -> Any:
+        """The estimator behind the monitor."""
         return self.monitor.estimator
 
     # --- input ------------------------------------------------------------------------------
@@ -188,6 +190,7 @@ class LiveSession:
 
     # --- counting and reporting -------------------------------------------------------------
     def count(self, reason: str, n: int) -> None:
+        """Count ``n`` skipped input messages for ``reason`` (and log it, throttled)."""
         if n <= 0:
             return
         self.skipped[reason] += n
@@ -247,6 +250,7 @@ class LiveSession:
 
     @property
     def input_counts(self) -> dict[str, int]:
+        """The estimator gate's counts and the session's skips, by name."""
         return {**self.monitor.estimator.counts.as_dict(), **self.skipped}
 
 

@@ -68,6 +68,7 @@ class SdofParams:
 
     @property
     def theta_m(self) -> float:
+        """The mean angle the SDOF oscillates about: the I/II stage boundary (1 in units of phi)."""
         return 1.0
 
     def vector(self) -> np.ndarray:

@@ -26,6 +26,7 @@ class StartupEvent:
     metrics: TransientMetrics
 
     def to_json(self) -> dict[str, float | int]:
+        """The event as a flat mapping of named quantities (SI, rpm where the name says so)."""
         return {"t_start_s": self.t_start, "t_end_s": self.t_end, **self.metrics.to_json()}
 
 
@@ -44,9 +45,11 @@ class StartupDetector:
 
     @property
     def active(self) -> bool:
+        """Whether a start-up window is open now."""
         return self._start is not None
 
     def update(self, frames: np.ndarray) -> list[StartupEvent]:
+        """Look at the next frames; the start-up events whose window closed in them."""
         done: list[StartupEvent] = []
         i = 0
         n = frames.shape[0]

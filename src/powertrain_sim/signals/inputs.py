@@ -51,6 +51,7 @@ class FlywheelTrace:
 
     @property
     def rate_hz(self) -> float:
+        """The mean sample rate (Hz)."""
         return float((self.t.size - 1) / (self.t[-1] - self.t[0]))
 
 

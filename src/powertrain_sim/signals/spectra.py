@@ -62,6 +62,7 @@ class Spectrogram:
 
     @property
     def resolution_hz(self) -> float:
+        """The frequency resolution of one bin (Hz)."""
         return self.fs / self.nperseg
 
     def db(self, ref: float = 1.0) -> np.ndarray:
@@ -69,6 +70,7 @@ class Spectrogram:
         return 20.0 * np.log10(np.maximum(self.amplitude / ref, 1e-12))
 
     def describe(self) -> dict[str, float | int | str]:
+        """The settings and resolution as a short text for plots and reports."""
         return {"window": "hann", "window_s": self.nperseg / self.fs, "nperseg": self.nperseg,
                 "hop": self.hop, "overlap": 1.0 - self.hop / self.nperseg, "nfft": self.nfft,
                 "resolution_hz": self.resolution_hz, "bin_hz": self.fs / self.nfft}
