@@ -94,7 +94,9 @@ def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
     for rate, batch in ((1.0, "0.0"), (3.0, "0.01")):
         bag, events, log = run_node_with_replay(tmp_path, ros, rate, "-p", f"batch_period_s:={batch}")
         got = mcap_data(bag)
-        assert set(got) == set(want), log
+        # the node also records what it says besides the outputs
+        assert set(got) == {*want, "/diagnostics", "/driveline/events"}, log
+        assert len(got["/driveline/events"]) == 1 and got["/diagnostics"]
         for topic in want:
             assert got[topic] == want[topic], (rate, topic, len(got[topic]), len(want[topic]), log[-3000:])
         assert len(events) == 1

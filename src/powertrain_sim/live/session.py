@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Topic, WriteBatch
+from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Qos, Topic, WriteBatch
 from ..bag.cdr import decode_joint_velocity
 from ..outputs import FLOAT64, JOINT_STATE, OUTPUT_TOPICS, OutputMessages, encode_block
 from ..signals.events import StartupEvent
@@ -39,6 +39,13 @@ SKIPS = ("wrong_joint", "empty_velocity", "undecodable", "wrong_type", "lost_in_
 
 Publish = Callable[[OutputMessages], None]
 Log = Callable[[str, bool], None]  # (text, is_error)
+#: a tap sees every message the session records or hands out: (resolved topic, type, stamp
+#: ns, CDR bytes); e.g. a live viewer's server. Called on the input path: it must not block
+Tap = Callable[[str, str, int, bytes], None]
+DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+EVENTS = ("driveline/events", "diagnostic_msgs/msg/DiagnosticStatus")
+#: the events' QoS, as the node offers it: reliable, latched (transient local, last 10)
+EVENTS_QOS = Qos(durability="transient_local", depth=10)
 
 
 @dataclass(frozen=True)
@@ -65,6 +72,7 @@ class RecordingSpec:
     best_effort: bool
     output_topics: dict[str, str]  # relative output topic -> resolved name
     custom_data: dict[str, str]
+    events_topic: str = "/driveline/events"  # resolved
 
 
 class LiveSession:
@@ -89,6 +97,8 @@ class LiveSession:
         self.record: WriteBatch | None = None
         self._names: dict[str, str] = {}
         self._input_name = ""
+        self._other: dict[str, str] = {}  # emitted topic (relative) -> resolved name
+        self.taps: list[Tap] = []
         if recording is not None:
             self._open(recording)
 
@@ -124,6 +134,9 @@ class LiveSession:
         self.pending, self.pending_ns = [], []
         if self.record is not None:
             self.record.add([self._input_name] * len(raws), arrivals, raws)
+        for tap in self.taps:
+            for t_ns, raw in zip(arrivals.tolist(), raws, strict=True):
+                tap(self._input_name, self.spec.msgtype, t_ns, raw)
         ns, w = self._decode(raws, arrivals)
         if not step:
             if w.size:
@@ -186,7 +199,23 @@ class LiveSession:
                 names = [n for _, n in self._names.items() for _ in range(m)]
                 self.record.add(names, np.tile(msgs.stamps_ns, len(self._names)),
                                 [d for topic in self._names for d in msgs.messages(topic)])
+            if self.taps:
+                stamps = msgs.stamps_ns.tolist()
+                for topic, typ in OUTPUT_TOPICS:
+                    for t_ns, data in zip(stamps, msgs.messages(topic), strict=True):
+                        for tap in self.taps:
+                            tap(self._names.get(topic, "/" + topic), typ, t_ns, data)
         return events
+
+    def emit(self, topic: str, stamp_ns: int, data: bytes) -> None:
+        """A message the node published besides the outputs (``DIAGNOSTICS``, ``EVENTS``):
+        recorded, and shown to the taps."""
+        name = self._other.get(topic, topic)
+        if self.record is not None and topic in self._other:
+            self.record.add([name], np.array([stamp_ns], dtype=np.int64), [data])
+        typ = dict((DIAGNOSTICS, EVENTS))[topic]
+        for tap in self.taps:
+            tap(name, typ, stamp_ns, data)
 
     # --- counting and reporting -------------------------------------------------------------
     def count(self, reason: str, n: int) -> None:
@@ -229,6 +258,10 @@ class LiveSession:
                         SENSOR_DATA if rec.best_effort else RELIABLE)]
         topics += [Topic(rec.output_topics[n], t) for n, t in OUTPUT_TOPICS]
         self._names = {n: rec.output_topics[n] for n, _ in OUTPUT_TOPICS}
+        # everything the node says is recorded: a recording opened in Foxglove shows the
+        # Diagnostics panel and the events too
+        self._other = {DIAGNOSTICS[0]: DIAGNOSTICS[0], EVENTS[0]: rec.events_topic}
+        topics += [Topic(DIAGNOSTICS[0], DIAGNOSTICS[1]), Topic(rec.events_topic, EVENTS[1], EVENTS_QOS)]
         self.writer = BagWriter(path, topics, custom_data=rec.custom_data,
                                 chunk_period_s=LIVE_CHUNK_S)
         # a writer call costs the same for one sample as for many: gathered, ~70 per call

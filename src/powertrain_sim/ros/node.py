@@ -23,12 +23,14 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ..bag.cdr import decode_joint_velocity
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
+from ..live.session import DIAGNOSTICS, EVENTS
 from ..offline import provenance
 from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
@@ -173,6 +175,7 @@ class DrivelineEstimator(Node):
                                   message="start-up event", hardware_id="driveline")
             st.values = [KeyValue(key=k, value=f"{v:.6g}") for k, v in data.items()]
             self.event_pub.publish(st)
+            self.session.emit(EVENTS[0], self.get_clock().now().nanoseconds, serialize_message(st))
             self.get_logger().info("start-up event: " + ", ".join(f"{k}={v:.4g}" for k, v in data.items()))
 
     def _on_diagnostics(self) -> None:
@@ -182,8 +185,10 @@ class DrivelineEstimator(Node):
                               message=s.message, hardware_id="driveline")
         st.values = [KeyValue(key=k, value=v) for k, v in {**s.values, **self.session.report()}.items()]
         arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
+        now = self.get_clock().now()
+        arr.header.stamp = now.to_msg()
         self.diag_pub.publish(arr)
+        self.session.emit(DIAGNOSTICS[0], now.nanoseconds, serialize_message(arr))
         if s.level != STALE and s.level > 0:
             self.session.warn("status", s.message, every_s=10.0)
 
@@ -224,7 +229,7 @@ class DrivelineEstimator(Node):
         custom = provenance(self.params, {"node": self.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
         return RecordingSpec(Path(folder), self.resolve_topic_name(input_topic), best_effort, names,
-                             custom)
+                             custom, self.resolve_topic_name(EVENTS[0]))
 
     def close(self) -> None:
         """Step what is pending, then finalise the recording (input counts included)."""
