@@ -250,17 +250,22 @@ class LiveSession:
         return extra
 
     # --- recording --------------------------------------------------------------------------
+    def name_topics(self, input_topic: str, output_topics: dict[str, str], events_topic: str) -> None:
+        """The resolved names that the recording and the taps use (relative output topic ->
+        resolved name); a recording sets them too."""
+        self._input_name = input_topic
+        self._names = {n: output_topics[n] for n, _ in OUTPUT_TOPICS}
+        self._other = {DIAGNOSTICS[0]: DIAGNOSTICS[0], EVENTS[0]: events_topic}
+
     def _open(self, rec: RecordingSpec) -> None:
         stamp = dt.datetime.now(tz=dt.UTC).strftime("%Y%m%d_%H%M%S_%f")
         path = rec.folder / f"driveline_{stamp}"
-        self._input_name = rec.input_topic
+        # everything the node says is recorded: a recording opened in Foxglove shows the
+        # Diagnostics panel and the events too
+        self.name_topics(rec.input_topic, rec.output_topics, rec.events_topic)
         topics = [Topic(rec.input_topic, self.spec.msgtype,
                         SENSOR_DATA if rec.best_effort else RELIABLE)]
         topics += [Topic(rec.output_topics[n], t) for n, t in OUTPUT_TOPICS]
-        self._names = {n: rec.output_topics[n] for n, _ in OUTPUT_TOPICS}
-        # everything the node says is recorded: a recording opened in Foxglove shows the
-        # Diagnostics panel and the events too
-        self._other = {DIAGNOSTICS[0]: DIAGNOSTICS[0], EVENTS[0]: rec.events_topic}
         topics += [Topic(DIAGNOSTICS[0], DIAGNOSTICS[1]), Topic(rec.events_topic, EVENTS[1], EVENTS_QOS)]
         self.writer = BagWriter(path, topics, custom_data=rec.custom_data,
                                 chunk_period_s=LIVE_CHUNK_S)

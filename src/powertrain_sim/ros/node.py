@@ -30,6 +30,7 @@ from std_msgs.msg import Float64
 from ..bag.cdr import decode_joint_velocity
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
+from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.session import DIAGNOSTICS, EVENTS
 from ..offline import provenance
 from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
@@ -87,6 +88,8 @@ class DrivelineEstimator(Node):
                           event_window_s=g("event_window_s"))
         self.session = LiveSession(monitor, spec, lambda: self.get_clock().now().nanoseconds,
                                    time.monotonic, self._log, self._recording(input_topic, qos))
+        self.session.name_topics(self.resolve_topic_name(input_topic), self._output_names(),
+                                 self.resolve_topic_name(EVENTS[0]))
         self.sub = DirectSubscription(self, TYPES[spec.msgtype], input_topic,
                                       self._guarded(self._on_input), qos, event_callbacks=events)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
@@ -102,6 +105,7 @@ class DrivelineEstimator(Node):
             self.create_timer(self.batch_period, self._guarded(self._drain), clock=steady)
         if not self.input_driven:
             self.create_timer(self.period, self._guarded(self._on_tick), clock=steady)
+        self.foxglove = self._foxglove(spec.msgtype)  # last: nothing after it can fail
         # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
         # the middle of a stream
         self.get_logger().info(f"ready: {g('mode')}, input {self.sub.topic_name}, model {g('model')}")
@@ -183,7 +187,8 @@ class DrivelineEstimator(Node):
         s = self.session.monitor.status()
         st = DiagnosticStatus(level=bytes([s.level]), name=f"{self.get_name()}: estimator",
                               message=s.message, hardware_id="driveline")
-        st.values = [KeyValue(key=k, value=v) for k, v in {**s.values, **self.session.report()}.items()]
+        values = {**s.values, **self.session.report(), **(self.foxglove.report() if self.foxglove else {})}
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
         now = self.get_clock().now()
         arr.header.stamp = now.to_msg()
@@ -221,18 +226,39 @@ class DrivelineEstimator(Node):
                                               str(changes["flywheel_joint"]))
             return SetParametersResult(successful=True)
 
+    def _output_names(self) -> dict[str, str]:
+        return {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
+
+    def _foxglove(self, input_type: str) -> FoxgloveBridge | None:
+        """The Foxglove server on ``foxglove_port`` (0: none), fed by the session's tap."""
+        port = int(self._p("foxglove_port"))
+        if port == 0:
+            return None
+        outputs = [(self.resolve_topic_name(n), t) for n, t in OUTPUT_TOPICS]
+        topics = [(self.sub.topic_name, input_type), *outputs, DIAGNOSTICS,
+                  (self.resolve_topic_name(EVENTS[0]), EVENTS[1])]
+        bridge = FoxgloveBridge(FoxgloveSpec(port, str(self._p("foxglove_host")), self.get_name()), topics)
+        self.session.taps.append(bridge.tap)
+        self.get_logger().info(f"foxglove server on {bridge.url} (no authentication)")
+        return bridge
+
     def _recording(self, input_topic: str, qos: QoSProfile) -> RecordingSpec | None:
         folder = str(self._p("record_dir"))
         if not folder:
             return None
-        names = {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
+        names = self._output_names()
         custom = provenance(self.params, {"node": self.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
         return RecordingSpec(Path(folder), self.resolve_topic_name(input_topic), best_effort, names,
                              custom, self.resolve_topic_name(EVENTS[0]))
 
     def close(self) -> None:
-        """Step what is pending, then finalise the recording (input counts included)."""
+        """Stop the Foxglove server (its threads joined before anything is destroyed), step
+        what is pending, then finalise the recording (input counts included)."""
+        if self.foxglove is not None:
+            self.session.taps.remove(self.foxglove.tap)
+            self.foxglove.close()
+            self.foxglove = None
         closed = self.session.close(self._publish, provenance(
             self.params, {"input_counts": self.session.input_counts}))
         if closed is not None:

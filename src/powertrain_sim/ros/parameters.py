@@ -12,6 +12,7 @@ from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
+    IntegerRange,
     ParameterDescriptor,
     ParameterType,
 )
@@ -63,6 +64,11 @@ SPECS: dict[str, Spec] = {
     "diagnostics_period_s": Spec(1.0, "period of /diagnostics (s)", True, (0.05, 60.0)),
     "record_dir": Spec("bags/recordings", "record input and outputs to a new bag in this folder "
                        "(empty: no recording)", True),
+    "foxglove_port": Spec(0, "serve a Foxglove WebSocket (live view, no ROS on the viewer's side) "
+                          "on this TCP port; 0: off. The protocol has no authentication", True,
+                          (0, 65535)),
+    "foxglove_host": Spec("127.0.0.1", "address the Foxglove server binds to (0.0.0.0: every "
+                          "interface; prefer an SSH tunnel, see docs/node.md)", True),
 }
 
 THRESHOLDS = ("pp_warn_rpm", "pp_error_rpm", "rattle_warn_pct", "rattle_error_pct", "stale_after_s")
@@ -79,6 +85,11 @@ def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
         if spec.range:
             d.floating_point_range = [FloatingPointRange(from_value=spec.range[0],
                                                          to_value=spec.range[1], step=0.0)]
+    elif isinstance(spec.default, int):
+        d.type = ParameterType.PARAMETER_INTEGER
+        if spec.range:
+            d.integer_range = [IntegerRange(from_value=int(spec.range[0]),
+                                            to_value=int(spec.range[1]), step=1)]
     else:
         d.type = ParameterType.PARAMETER_STRING
     return d
@@ -107,7 +118,7 @@ def check(name: str, value: Any) -> str | None:
         return None
     kind = type(spec.default)
     if not isinstance(value, kind) or isinstance(value, bool):
-        want = "a number" if kind is float else "a string"
+        want = {float: "a number", int: "an integer"}.get(kind, "a string")
         return f"{name} must be {want}, got {value!r}"
     if spec.choices and value not in spec.choices:
         return f"{name} must be one of {spec.choices}, got {value!r}"

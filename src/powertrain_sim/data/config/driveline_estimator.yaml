@@ -46,3 +46,11 @@ driveline_estimator:
     diagnostics_period_s: 1.0
     # record input and outputs to a new bag in this folder (empty: no recording); read-only
     record_dir: "bags/recordings"
+    # serve a Foxglove WebSocket (live view, no ROS on the viewer's side) on this TCP port; 0: off. The protocol has no authentication [0, 65535]; read-only
+    foxglove_port: 0
+    # address the Foxglove server binds to (0.0.0.0: every interface; prefer an SSH tunnel, see docs/node.md); read-only
+    foxglove_host: "127.0.0.1"
+    # serve a Foxglove WebSocket (live view, no ROS on the viewer's side) on this TCP port; 0: off. The protocol has no authentication [0, 65535]; read-only
+    foxglove_port: 0
+    # address the Foxglove server binds to (0.0.0.0: every interface; prefer an SSH tunnel, see docs/node.md); read-only
+    foxglove_host: "127.0.0.1"
