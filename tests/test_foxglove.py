@@ -258,8 +258,7 @@ def _clutch_values(raws: list[bytes]) -> np.ndarray:
     for raw in raws:
         m = ts.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
         assert list(m.name) == ["clutch_damper"]
-        out.append([m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, *m.position, *m.velocity,
-                    *m.effort])
+        out.append([m.header.stamp.sec, m.header.stamp.nanosec, *m.position, *m.velocity, *m.effort])
     return np.array(out)
 
 
@@ -301,7 +300,8 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     np.testing.assert_array_equal(_clutch_values(live), _clutch_values(recorded))
     # log time is the output's stamp (the input's)
     stamps = [t for t, _ in c.received("/driveline/clutch")]
-    assert stamps == _clutch_values(recorded)[:, 0].astype(np.int64).tolist()
+    want = _clutch_values(recorded)
+    assert stamps == [int(sec) * 1_000_000_000 + int(ns) for sec, ns in want[:, :2]]
     diag = c.received("/diagnostics")
     assert diag and b"foxglove_dropped" in diag[-1][1]
 

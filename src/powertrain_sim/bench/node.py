@@ -114,6 +114,35 @@ except KeyboardInterrupt:
 """
 
 
+#: a Foxglove viewer (another process): subscribes to every channel the node serves and
+#: reads everything until SIGINT, then prints how many messages it got
+FOXGLOVE_CLIENT = """
+import json, signal, sys, time
+from websockets.sync.client import connect
+stop, n = [False], [0]
+signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
+for _ in range(600):
+    try:
+        ws = connect("ws://127.0.0.1:" + sys.argv[1], open_timeout=5,
+                     subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"])
+        break
+    except OSError:
+        time.sleep(0.1)
+with ws:
+    while not stop[0]:
+        try:
+            msg = ws.recv(timeout=0.2)
+        except TimeoutError:
+            continue
+        if isinstance(msg, bytes):
+            n[0] += 1
+        elif (doc := json.loads(msg))["op"] == "advertise":
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": c["id"], "channelId": c["id"]} for c in doc["channels"]]}))
+print(n[0], flush=True)
+"""
+
+
 def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
               pid: int) -> dict:
     n = int(rate * seconds)
@@ -147,24 +176,51 @@ def spin_for(node: Any, seconds: float) -> None:
 
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
                    seconds: float = DURATION_S, batch_period_s: float = 0.0, record: bool = False,
-                   baseline: bool = False) -> dict[str, Any]:
+                   baseline: bool = False, foxglove: bool = False) -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
     the same way right after: served as the node serves its input (the floor that rclpy and
-    this machine set), and dispatched by rclpy's executor (what that costs)."""
+    this machine set), and dispatched by rclpy's executor (what that costs). With
+    ``foxglove``, then the node again with its Foxglove server on and one client
+    (``FOXGLOVE_CLIENT``, another process) subscribed to everything."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    def node(tmp: str, *extra: str) -> list[str]:
+        return [sys.executable, "-m", "powertrain_sim", "node", "--ros-args",
+                "-p", f"record_dir:={tmp if record else NO_RECORDING}",
+                "-p", f"batch_period_s:={batch_period_s}", "-p", "diagnostics_period_s:=1.0", *extra]
+
     with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
-        result = _measure([sys.executable, "-m", "powertrain_sim", "node", "--ros-args",
-                           "-p", f"record_dir:={tmp if record else NO_RECORDING}",
-                           "-p", f"batch_period_s:={batch_period_s}",
-                           "-p", "diagnostics_period_s:=1.0"], rates, seconds)
+        result = _measure(node(tmp), rates, seconds)
     result.update(batch_period_s=batch_period_s, recording=record)
+    if foxglove:
+        port = _free_port()
+        client = subprocess.Popen([sys.executable, "-c", FOXGLOVE_CLIENT, str(port)],
+                                  stdout=subprocess.PIPE, text=True)
+        try:
+            with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
+                fox = _measure(node(tmp, "-p", f"foxglove_port:={port}"), rates, seconds)
+        finally:
+            client.send_signal(signal.SIGINT)
+            got = client.communicate(timeout=30)[0].strip()
+        fox["client_messages_received"] = int(got) if got.isdigit() else None
+        key = "stamp_to_publish_p99_ms_at_1kHz"
+        if fox[key] is not None and result[key] is not None:
+            fox["stamp_to_publish_p99_ms_at_1kHz_minus_without"] = fox[key] - result[key]
+        result["with_foxglove_client"] = fox
     if baseline:
         for key, how in (("relay_baseline", "direct"), ("relay_by_executor", "executor")):
             relay = _measure([sys.executable, "-c", RELAY, how, str(LATENCY_WINDOW)], (1000.0,),
                              seconds)
             result[key] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
     return result
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> dict[str, Any]:

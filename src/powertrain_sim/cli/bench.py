@@ -40,11 +40,14 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--baseline", action="store_true",
                    help="then measure a bare rclpy relay the same way, on the node's input "
                         "path (the floor) and on rclpy's executor")
+    p.add_argument("--foxglove", action="store_true",
+                   help="then measure the node again with its Foxglove server on "
+                        "(foxglove_port) and one client subscribed to everything")
 
 
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, batch_period_s="batch_period"), "record": args.record,
-            "baseline": args.baseline}
+            "baseline": args.baseline, "foxglove": args.foxglove}
 
 
 @dataclass(frozen=True)
