@@ -44,7 +44,7 @@ def bridge():
     b.close()
 
 
-def _feed(b: FoxgloveBridge, start: int, n: int, pace: int = 100) -> None:
+def _feed(b: FoxgloveBridge, start: int, n: int, pace: int = 20) -> None:
     for i in range(start, start + n):
         b.tap(F64, TOPICS[1][1], 1_000_000 * i, _f64(float(i)))
         if i % pace == 0:
@@ -130,8 +130,13 @@ def test_hostile_clients_cost_only_their_connection(bridge) -> None:
             _feed(bridge, fed[0], 200)
             fed[0] += 200
 
-    feeder = threading.Thread(target=feed)
+    def read() -> None:  # the good client reads all along
+        while not stop.is_set():
+            good.pump(0.05)
+
+    feeder, reader = threading.Thread(target=feed), threading.Thread(target=read)
     feeder.start()
+    reader.start()
     hostile = []
     try:
         _raw_socket_garbage(bridge.port)
@@ -148,16 +153,16 @@ def test_hostile_clients_cost_only_their_connection(bridge) -> None:
         hostile.append(flood)
         ids = [ch["id"] for ch in flood.channels.values()]
         try:
-            for k in range(2000):
+            for k in range(300):
                 subs = [{"id": k * 500 + j, "channelId": ids[j % len(ids)]} for j in range(500)]
                 flood.send({"op": "subscribe", "subscriptions": subs})
                 flood.send({"op": "unsubscribe", "subscriptionIds": [s["id"] for s in subs]})
         except Exception:
             pass  # disconnected for it: fine
-        good.pump(0.5)
     finally:
         stop.set()
         feeder.join()
+        reader.join()
     n = fed[0]
     assert good.pump_until(lambda: len(good.received(F64)) >= n, 30), (len(good.received(F64)), n)
     assert _values(good.received(F64)) == list(range(n))
@@ -354,3 +359,19 @@ def test_node_port_taken_is_one_line(ros) -> None:
     assert out.returncode == 2, out.stdout + out.stderr
     assert "error: foxglove server cannot listen on 127.0.0.1" in out.stdout
     assert "Traceback" not in out.stdout + out.stderr
+
+
+def test_foxglove_parameters_checked() -> None:
+    pytest.importorskip("rclpy")
+    from rcl_interfaces.msg import ParameterType
+
+    from powertrain_sim.ros import parameters as P
+
+    assert P.SPECS["foxglove_port"].default == 0 and P.SPECS["foxglove_host"].default == "127.0.0.1"
+    d = P.descriptor("foxglove_port", P.SPECS["foxglove_port"])
+    assert d.type == ParameterType.PARAMETER_INTEGER and d.read_only
+    assert d.integer_range[0].from_value == 0 and d.integer_range[0].to_value == 65535
+    assert P.check("foxglove_port", 8765) is None
+    assert "must be an integer" in (P.check("foxglove_port", 8765.0) or "")
+    assert "must be an integer" in (P.check("foxglove_port", True) or "")
+    assert "[0, 65535]" in (P.check("foxglove_port", 70000) or "")

@@ -118,6 +118,7 @@ except KeyboardInterrupt:
 #: reads everything until SIGINT, then prints how many messages it got
 FOXGLOVE_CLIENT = """
 import json, signal, sys, time
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 stop, n = [False], [0]
 signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
@@ -134,6 +135,8 @@ with ws:
             msg = ws.recv(timeout=0.2)
         except TimeoutError:
             continue
+        except ConnectionClosed:  # the node stopped first
+            break
         if isinstance(msg, bytes):
             n[0] += 1
         elif (doc := json.loads(msg))["op"] == "advertise":

@@ -29,6 +29,9 @@ QUEUE = 10_000
 CLIENT_BACKLOG = 2048
 #: the sender looks at the queue this often when it is empty: the viewer's added delay
 SEND_POLL_S = 0.005
+#: the sender releases the GIL after this many messages (~6 us each): a waiting input
+#: callback would otherwise wait for the whole batch, or for Python's 5 ms switch interval
+YIELD_EVERY = 8
 #: which channels have a subscriber is refreshed this often (a new subscriber's first
 #: messages wait at most this long)
 ACTIVE_POLL_S = 0.1
@@ -111,13 +114,15 @@ class FoxgloveBridge:
             if not self._queue:
                 self._stop.wait(SEND_POLL_S)
                 continue
-            for _ in range(len(self._queue)):
+            for i in range(len(self._queue)):
                 topic, stamp_ns, data = self._queue.popleft()
                 try:
                     self._channels[topic].log(data, log_time=stamp_ns)
                     self.sent += 1
                 except Exception:  # counted in report(): the stream goes on
                     self.errors += 1
+                if i % YIELD_EVERY == YIELD_EVERY - 1:
+                    time.sleep(0)  # hand the GIL to the input thread if it waits for it
 
     def report(self) -> dict[str, str]:
         """Its values for /diagnostics."""
