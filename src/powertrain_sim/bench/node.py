@@ -209,6 +209,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
         key = "stamp_to_publish_p99_ms_at_1kHz"
         if fox[key] is not None and result[key] is not None:
             fox["stamp_to_publish_p99_ms_at_1kHz_minus_without"] = fox[key] - result[key]
+        fox["tap_ns_per_message"] = _tap_cost_ns()
         result["with_foxglove_client"] = fox
     if baseline:
         for key, how in (("relay_baseline", "direct"), ("relay_by_executor", "executor")):
@@ -216,6 +217,30 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
                              seconds)
             result[key] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
     return result
+
+
+def _tap_cost_ns(n: int = 5000, repeats: int = 7) -> dict[str, float]:
+    """What the Foxglove tap costs the input path per message (best of ``repeats``), with
+    no subscriber to the topic and with one (the sender draining beside it)."""
+    from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
+
+    topic, data = "/driveline/clutch", bytes(48)
+    bridge = FoxgloveBridge(FoxgloveSpec(0), [(topic, "sensor_msgs/msg/JointState")])
+    out = {}
+    try:
+        for key, active in (("no_subscriber", frozenset()), ("subscribed", frozenset([topic]))):
+            best = float("inf")
+            for _ in range(repeats):
+                bridge._active = active  # as the sender sets it for a subscribed channel
+                t0 = time.perf_counter_ns()
+                for i in range(n):
+                    bridge.tap(topic, "", i, data)
+                best = min(best, (time.perf_counter_ns() - t0) / n)
+                time.sleep(0.1)  # drained
+            out[key] = best
+    finally:
+        bridge.close()
+    return out
 
 
 def _free_port() -> int:
@@ -253,11 +278,11 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
     probing.start()
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
-        end = time.monotonic() + 60
+        end = time.monotonic() + 120  # ~40 s on the 2-core VM when it is loaded
         while not accepted:
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() > end:
-                raise RuntimeError("the node did not come up within 60 s")
+                raise RuntimeError("the node did not come up within 120 s")
         _run_rate(node, 1000.0, 1.0, lat, accepted, proc.pid)  # warm-up, discarded
         results = []
         for rate in rates:
