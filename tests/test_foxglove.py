@@ -282,7 +282,7 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     try:
         c = fox.Client(port)
         assert "/driveline/clutch" in c.channels and "/driveline/events" in c.channels
-        c.subscribe("/driveline/clutch", "/diagnostics")
+        c.subscribe("/driveline/clutch", "/diagnostics", "/flywheel/joint_states", "/driveline/events")
         c.pump(0.5)  # the sender sees the subscription (ACTIVE_POLL_S)
         done = threading.Event()
         result: list = []
@@ -307,6 +307,11 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     stamps = [t for t, _ in c.received("/driveline/clutch")]
     want = _clutch_values(recorded)
     assert stamps == [int(sec) * 1_000_000_000 + int(ns) for sec, ns in want[:, :2]]
+    # the input as received and the start-up event, under the names the recording uses
+    data = mcap_data(next(rec.iterdir()))
+    assert [p for _, p in c.received("/flywheel/joint_states")] == data["/flywheel/joint_states"]
+    assert [p for _, p in c.received("/driveline/events")] == data["/driveline/events"]
+    assert len(data["/driveline/events"]) == 1
     diag = c.received("/diagnostics")
     assert diag and b"foxglove_dropped" in diag[-1][1]
 
