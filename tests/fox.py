@@ -10,6 +10,7 @@ import time
 from contextlib import ExitStack
 from typing import Any
 
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
 #: foxglove-sdk 0.30 answers only ``foxglove.sdk.v1`` (the same protocol as
@@ -80,7 +81,7 @@ class Client:
         while (left := end - time.monotonic()) > 0:
             try:
                 self._handle(self.ws.recv(timeout=left))
-            except TimeoutError:
+            except (TimeoutError, ConnectionClosed):
                 return
 
     def pump_until(self, cond: Any, timeout: float) -> bool:

@@ -112,7 +112,7 @@ def _raw_socket_garbage(port: int) -> None:
             s.recv(100)
 
 
-def test_hostile_clients_cost_only_their_connection(bridge) -> None:
+def test_hostile_clients_cost_only_their_connection(bridge, caplog) -> None:
     """Garbage (not HTTP, bad frames, bad JSON), a flood of subscribe requests and a client
     that subscribes to everything and never reads: a well-behaved client beside them gets
     every message, in order, and the bridge drops nothing."""
@@ -167,6 +167,7 @@ def test_hostile_clients_cost_only_their_connection(bridge) -> None:
     assert good.pump_until(lambda: len(good.received(F64)) >= n, 30), (len(good.received(F64)), n)
     assert _values(good.received(F64)) == list(range(n))
     assert bridge.dropped == 0 and bridge.errors == 0
+    assert not [r for r in caplog.records if r.name.startswith("foxglove")]  # no line per bad frame
     # and the server still takes new clients
     late = fox.Client(bridge.port)
     assert set(late.channels) == {t for t, _ in TOPICS}
@@ -187,8 +188,16 @@ def test_close_joins_the_sender_and_stops_the_server(bridge) -> None:
     port = bridge.port
     bridge.close()
     assert not bridge._thread.is_alive()
-    with pytest.raises(OSError):
-        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+
+    def refused() -> bool:  # the SDK closes its listener on its own threads, soon after stop()
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=2).close()
+        except OSError:
+            return True
+        time.sleep(0.1)
+        return False
+
+    assert any(refused() for _ in range(100))
     bridge.close = lambda: None  # the fixture's
 
 

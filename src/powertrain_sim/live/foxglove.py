@@ -13,6 +13,7 @@ No rclpy here: the node only wires it (``ros/node.py``).
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import deque
@@ -59,6 +60,10 @@ class FoxgloveBridge:
         except ImportError as exc:
             raise FoxgloveError("foxglove_port is set but foxglove-sdk is not installed "
                                 "(pip install 'powertrain_sim[foxglove]')") from exc
+        # The SDK logs every bad frame, through Python's logging (and the GIL): a client
+        # sending garbage would make the node print and hold the GIL once per frame. Its Rust
+        # log filter off (it logs nothing at CRITICAL); must precede the server's start.
+        foxglove.set_log_level(logging.CRITICAL)
         self.spec = spec
         self.dropped = 0  # messages dropped from the queue (the sender fell behind)
         self.errors = 0  # messages the SDK refused
