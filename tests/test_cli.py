@@ -139,10 +139,10 @@ def test_bench_node_options(monkeypatch: pytest.MonkeyPatch,
         return lambda *a, **k: got.append((a, k)) or {"latency_p99_ms_at_1kHz": 1.0}
 
     monkeypatch.setattr(bench, "lib", lib)
-    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2"]
+    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2", "--foxglove"]
     assert in_process(argv) == 0
     assert got == [((), {"seconds": 2.0, "batch_period_s": 0.01, "record": True,
-                         "baseline": False})]
+                         "baseline": False, "foxglove": True})]
     assert capsys.readouterr().out.split() == ["latency_p99_ms_at_1kHz", "1.0"]
 
 
