@@ -12,10 +12,11 @@ from typing import Any
 
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
+from websockets.typing import Subprotocol
 
 #: foxglove-sdk 0.30 answers only ``foxglove.sdk.v1`` (the same protocol as
 #: ``foxglove.websocket.v1`` under a new name); the app offers both
-SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+SUBPROTOCOLS = [Subprotocol("foxglove.sdk.v1"), Subprotocol("foxglove.websocket.v1")]
 
 
 def free_port() -> int:

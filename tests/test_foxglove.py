@@ -12,6 +12,7 @@ import struct
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -225,8 +226,11 @@ def test_layout_is_a_foxglove_layout_over_served_topics() -> None:
     scripts = {}  # a user script's output topic -> the fields it returns
     for node in doc["userNodes"].values():
         src = node["sourceCode"]
-        assert re.search(r"export const inputs = \[([^]]*)\]", src).group(1).strip('"') in served
-        out = re.search(r'export const output = "([^"]+)"', src).group(1)
+        inputs = re.search(r"export const inputs = \[([^]]*)\]", src)
+        output = re.search(r'export const output = "([^"]+)"', src)
+        assert inputs and output, src
+        assert inputs.group(1).strip('"') in served
+        out = output.group(1)
         scripts[out] = set(re.findall(r"(\w+): number", src))
     paths = [s["value"] for k, cfg in doc["configById"].items() if k.startswith("Plot!")
              for s in cfg["paths"]]
@@ -268,9 +272,9 @@ def _clutch_values(raws: list[bytes]) -> np.ndarray:
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_JAZZY)
-    out = []
+    out: list[list[float]] = []
     for raw in raws:
-        m = ts.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
+        m: Any = ts.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
         assert list(m.name) == ["clutch_damper"]
         out.append([m.header.stamp.sec, m.header.stamp.nanosec, *m.position, *m.velocity, *m.effort])
     return np.array(out)
@@ -295,8 +299,11 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
         c.pump(0.5)  # the sender sees the subscription (ACTIVE_POLL_S)
         done = threading.Event()
         result: list = []
-        replay = threading.Thread(target=lambda: (result.append(ros.run(
-            "replay", str(DEMO), "--rate", "2", "--wait-for-subscribers", "60")), done.set()))
+        def play() -> None:
+            result.append(ros.run("replay", str(DEMO), "--rate", "2", "--wait-for-subscribers", "60"))
+            done.set()
+
+        replay = threading.Thread(target=play)
         replay.start()
         c.pump_until(done.is_set, 120)
         replay.join()
