@@ -50,7 +50,3 @@ driveline_estimator:
     foxglove_port: 0
     # address the Foxglove server binds to (0.0.0.0: every interface; prefer an SSH tunnel, see docs/node.md); read-only
     foxglove_host: "127.0.0.1"
-    # serve a Foxglove WebSocket (live view, no ROS on the viewer's side) on this TCP port; 0: off. The protocol has no authentication [0, 65535]; read-only
-    foxglove_port: 0
-    # address the Foxglove server binds to (0.0.0.0: every interface; prefer an SSH tunnel, see docs/node.md); read-only
-    foxglove_host: "127.0.0.1"
