@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -20,15 +19,6 @@ from .conftest import ROOT
 
 DEMO = ROOT / "bags" / "startup_demo"
 
-
-@pytest.fixture(autouse=True)
-def _signals() -> Iterator[None]:
-    """main installs the interrupt flag: give pytest its handlers back afterwards."""
-    saved = {s: signal.getsignal(s) for s in interrupt.SIGNALS}
-    yield
-    interrupt.reset()
-    for s, h in saved.items():
-        signal.signal(s, h)
 
 
 def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:

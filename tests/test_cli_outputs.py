@@ -4,13 +4,12 @@ old output is replaced, and kept if the run fails."""
 from __future__ import annotations
 
 import json
-import signal
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
-from powertrain_sim import cli, interrupt
+from powertrain_sim import cli
 from powertrain_sim.cli import _study
 from powertrain_sim.fsutil import replacing
 
@@ -18,14 +17,6 @@ from .conftest import ROOT
 
 DEMO = ROOT / "bags" / "startup_demo"
 
-
-@pytest.fixture(autouse=True)
-def _signals() -> Iterator[None]:
-    saved = {s: signal.getsignal(s) for s in interrupt.SIGNALS}
-    yield
-    interrupt.reset()
-    for s, h in saved.items():
-        signal.signal(s, h)
 
 
 def _old_dir(path: Path) -> Path:
