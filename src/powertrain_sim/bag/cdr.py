@@ -68,7 +68,11 @@ class JointStateLayout:
             w.string(name)
         pos = w.doubles(len(names))
         vel = w.doubles(len(names))
-        eff = w.doubles(len(names)) if with_effort else (w.u32(0) or None)
+        eff: int | None = None
+        if with_effort:
+            eff = w.doubles(len(names))
+        else:
+            w.u32(0)  # an empty effort sequence
         return cls(ENCAPSULATION + bytes(w.buf), (pos + 4, vel + 4, eff + 4 if eff else None),
                    len(names))
 
@@ -211,10 +215,10 @@ def _layout_groups(raws: Sequence[bytes]) -> Iterator[tuple[_JsLayout, np.ndarra
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
     for length in np.unique(lengths):
         idx = np.flatnonzero(lengths == length)
-        lay = _parse_joint_state(raws[idx[0]])
+        lay = _parse_joint_state(raws[int(idx[0])])
         if lay is None:
             continue
-        buf = np.frombuffer(b"".join(raws[i] for i in idx), dtype=np.uint8).reshape(idx.size, length)
+        buf = np.frombuffer(b"".join(raws[i] for i in idx.tolist()), dtype=np.uint8).reshape(idx.size, length)
         static = np.ones(length, dtype=bool)
         for a, b in lay.variable:
             static[a:b] = False
@@ -233,8 +237,8 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     """
     n = len(raws)
     if n <= SMALL_BATCH:  # the live node's usual calls: plain Python beats numpy's overhead
-        t, w, status = zip(*(_velocity_of(raw, joint) for raw in raws), strict=True)
-        return np.array(t, dtype=np.int64), np.array(w), np.array(status, dtype=np.int8)
+        ts, ws, statuses = zip(*(_velocity_of(raw, joint) for raw in raws), strict=True)
+        return np.array(ts, dtype=np.int64), np.array(ws), np.array(statuses, dtype=np.int8)
     t, w = np.zeros(n, dtype=np.int64), np.full(n, np.nan)
     status = np.full(n, 3, dtype=np.int8)
     for lay, rows, sub in _layout_groups(raws):
@@ -313,4 +317,5 @@ def decode_joint_states(raws: Sequence[bytes], names: Sequence[str]) -> JointSta
             if count:
                 out[rows] = sub[:, off: off + 8 * n].copy().view("<f8")
         ok[rows] = True
-    return JointStateArrays(tuple(names), ns, *arrays, ok)
+    position, velocity, effort = arrays
+    return JointStateArrays(tuple(names), ns, position, velocity, effort, ok)
