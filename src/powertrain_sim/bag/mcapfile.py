@@ -30,6 +30,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     Metadata,
     MetadataIndex,
     Schema,
@@ -56,7 +57,8 @@ class McapFile:
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: dict[int, int] = defaultdict(int)
-        self._start = self._end = None
+        self._start: int | None = None  # log times of the first and last message written
+        self._end: int | None = None
         self._chunk_count = 0
         self._pending: list[tuple[np.ndarray, bytes]] = []  # (headers, records) per batch
         self._write_raw(MAGIC)
@@ -138,7 +140,7 @@ class McapFile:
         index_start = chunk_start + len(chunk_record)
         index_offsets: dict[int, int] = {}
         counts: dict[int, int] = {}
-        pieces = []
+        pieces: list[bytes] = []
         for cid in np.unique(head["ch"]).tolist():
             sel = head["ch"] == cid
             entries = np.zeros(int(sel.sum()), dtype=_INDEX_ENTRY)
@@ -169,7 +171,7 @@ class McapFile:
         summary_start = self._offset
         b = RecordBuilder()
         offsets = []
-        groups = [
+        groups: list[tuple[Opcode, Sequence[McapRecord]]] = [
             (Opcode.SCHEMA, list(self._schemas.values())),
             (Opcode.CHANNEL, list(self._channels.values())),
             (Opcode.STATISTICS, [Statistics(
@@ -200,9 +202,9 @@ class McapFile:
         self._fh.flush()
 
     # --- helpers --------------------------------------------------------------------------
-    def _write_record(self, record: object) -> None:
+    def _write_record(self, record: McapRecord) -> None:
         b = RecordBuilder()
-        record.write(b)  # type: ignore[attr-defined]
+        record.write(b)
         self._write_raw(b.end())
 
     @property
