@@ -192,14 +192,16 @@ def read_driveline(path: str | Path) -> DrivelineRecording:
                 raise BagError(f"{path}: no topic {name} (not a driveline recording)")
         raw = _raw(reader, path, [t for t in topics.values() if t is not None])
         for name, joints in JOINT_TOPICS.items():
-            msgs = raw[topics[name]][1]
+            topic = topics[name]
+            assert topic is not None  # a missing one raised above
+            msgs = raw[topic][1]
             js = decode_joint_states(msgs, joints)
-            for i in np.flatnonzero(~js.ok):  # another layout: the general decoder
-                _general(reader, path, topics[name], msgs[i], joints, js, i)
+            for i in np.flatnonzero(~js.ok).tolist():  # another layout: the general decoder
+                _general(reader, path, topic, msgs[i], joints, js, i)
             arrays[name] = (js.stamps_ns, js.position, js.velocity, js.effort)
         for name in METRIC_TOPICS:
-            if topics[name] is not None:
-                logs, msgs = raw[topics[name]]
+            if (topic := topics[name]) is not None:
+                logs, msgs = raw[topic]
                 ok = np.array([len(r) == 12 for r in msgs], dtype=bool)
                 values = np.frombuffer(b"".join(r[4:] for r, k in zip(msgs, ok, strict=True) if k),
                                        "<f8")

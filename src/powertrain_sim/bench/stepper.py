@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -66,8 +67,7 @@ def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: i
 
     scipy_time, scipy_rtol, scipy_err = np.nan, None, None
     for rtol in RTOLS:
-        t_ref, frames = _best_time(
-            lambda r=rtol: reference_solution(params, win.t, win.omega0, rtol=r), 3)
+        t_ref, frames = _best_time(partial(reference_solution, params, win.t, win.omega0, rtol=rtol), 3)
         err = accuracy_errors(transient_metrics(frames, params.b), ref)
         if meets_bar(err):
             scipy_time, scipy_rtol, scipy_err = t_ref, rtol, err

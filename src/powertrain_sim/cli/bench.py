@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from ..params import load_params
@@ -93,7 +94,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         if b.vehicle:
             config_arg(p)
         p.add_argument("--duration", type=positive,
-                       default=LibDefault(lambda b=b: lib(f"bench.{b.name}", "DURATION_S")),
+                       default=LibDefault(partial(lib, f"bench.{b.name}", "DURATION_S")),
                        help=f"{b.duration_help} (default %(default)s)")
         b.options(p)
         json_arg(p)

@@ -135,6 +135,7 @@ def cmd_hbm(args: argparse.Namespace) -> None:
         return _hbm_fig12(args)
     if args.steps is not None and args.omega is not None:
         raise UsageError("--steps goes with --omega-range A B, not with --omega")
+    omegas: list[float] | np.ndarray  # harmonic_balance takes either (np.asarray)
     if args.omega is not None:
         omegas = [args.omega]
     else:

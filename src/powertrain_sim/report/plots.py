@@ -6,7 +6,7 @@ Every function takes result records and returns PNG bytes; nothing here computes
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import matplotlib
 
@@ -70,7 +70,7 @@ def time_plots(frames: np.ndarray, p: DrivelineParams, window: tuple[float, floa
 
 
 def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
-                     natural_hz: dict[str, Sequence[float]], window: tuple[float, float],
+                     natural_hz: Mapping[str, Sequence[float]], window: tuple[float, float],
                      orders: Sequence[float] = (2.0, 4.0, 6.0)) -> bytes:
     """Figs. 3, 5, 7 style: STFT magnitude in dB; engine orders from the window-mean speed of
     each slice (``speed_rpm`` at ``spec.t``), natural frequencies as horizontal lines."""
@@ -90,10 +90,10 @@ def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
             ax.annotate(f"order {k:g}", (spec.t[last], f[last]), color="w", fontsize=9,
                         ha="right", va="bottom")
     for stage, style, x in zip(natural_hz, ("-", ":"), (0.01, 0.2), strict=False):
-        for f in natural_hz[stage]:
-            if f < spec.f[-1]:
-                ax.axhline(f, color="c", lw=1.0, ls=style, alpha=0.9)
-                ax.annotate(f"{f:.0f} Hz ({stage})", (x, f), xycoords=("axes fraction", "data"),
+        for fn in natural_hz[stage]:
+            if fn < spec.f[-1]:
+                ax.axhline(fn, color="c", lw=1.0, ls=style, alpha=0.9)
+                ax.annotate(f"{fn:.0f} Hz ({stage})", (x, fn), xycoords=("axes fraction", "data"),
                             color="c", fontsize=8, ha="left", va="bottom")
     ax.set_xlim(*window)
     ax.set_ylim(0, spec.f[-1])
@@ -106,7 +106,7 @@ def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
     return png(fig)
 
 
-def order_plot(tracks: Sequence[OrderTrack], natural_hz: dict[str, Sequence[float]]) -> bytes:
+def order_plot(tracks: Sequence[OrderTrack], natural_hz: Mapping[str, Sequence[float]]) -> bytes:
     """Order tracks of dtheta01 against engine speed; dotted: speeds where an order meets a
     clutch mode (rpm = 60 f / k)."""
     fig, ax = plt.subplots(figsize=SIZE, layout="constrained")

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.event_handler import EventHandler
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -79,7 +80,9 @@ class DirectSubscription:
     def spin(self) -> None:
         """Deliver messages until ``stop``, a SIGINT/SIGTERM (``interrupt``) or the context's
         shutdown."""
-        events = list(self.sub.event_handlers)
+        # rclpy 7 annotates Subscription.event_handlers as one EventHandler; it is the list
+        # that QoSSubscriptionEventHandlers.create_event_handlers returns
+        events = list(cast("list[EventHandler]", self.sub.event_handlers))
         ws = _rclpy.WaitSet(1, 1, 0, 0, 0, len(events), self._context.handle)
         handle = self.sub.handle
         timeout_ns = int(POLL_S * 1e9)

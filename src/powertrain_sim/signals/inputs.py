@@ -159,8 +159,9 @@ def ramp_trace(
     ramp_s = (rpm_end - rpm_start) / rpm_per_s
     t = _time(settle_s + ramp_s + hold_s, rate_hz)
     rpm = rpm_start + rpm_per_s * np.clip(t - settle_s, 0.0, ramp_s)
-    amps = {f"a{n}_rpm": (ripple_rpm if n == order else 0.0) for n in (2, 4, 6)}
-    return _with_pulsation(t, rpm * RPM, Pulsation(**amps, exponent=1.0), f"ramp_order{order}")
+    a2, a4, a6 = (ripple_rpm if n == order else 0.0 for n in (2, 4, 6))
+    pulsation = Pulsation(a2_rpm=a2, a4_rpm=a4, a6_rpm=a6, exponent=1.0)
+    return _with_pulsation(t, rpm * RPM, pulsation, f"ramp_order{order}")
 
 
 def load_trace(path: str | Path) -> FlywheelTrace:

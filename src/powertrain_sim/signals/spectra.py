@@ -15,6 +15,7 @@ are kept, so there is no edge smear from zero padding.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 from scipy.signal import ShortTimeFFT
@@ -46,6 +47,19 @@ class StftSettings:
         return nperseg, hop, nperseg * self.zero_pad
 
 
+class StftDescription(TypedDict):
+    """``Spectrogram.describe()``: the STFT's settings as the report's JSON lists them."""
+
+    window: str
+    window_s: float
+    nperseg: int
+    hop: int
+    overlap: float
+    nfft: int
+    resolution_hz: float
+    bin_hz: float
+
+
 @dataclass(frozen=True)
 class Spectrogram:
     """``amplitude[i, j]``: sinusoid amplitude at frequency f[i] (Hz) in the window centred at
@@ -68,7 +82,7 @@ class Spectrogram:
         """20 log10(amplitude / ref), floored at 1e-12 ref (no -inf)."""
         return 20.0 * np.log10(np.maximum(self.amplitude / ref, 1e-12))
 
-    def describe(self) -> dict[str, float | int | str]:
+    def describe(self) -> StftDescription:
         return {"window": "hann", "window_s": self.nperseg / self.fs, "nperseg": self.nperseg,
                 "hop": self.hop, "overlap": 1.0 - self.hop / self.nperseg, "nfft": self.nfft,
                 "resolution_hz": self.resolution_hz, "bin_hz": self.fs / self.nfft}

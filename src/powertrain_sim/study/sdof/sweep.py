@@ -84,7 +84,7 @@ def _integrate(x: np.ndarray, p: np.ndarray, psi0: float, omega0: float, alpha: 
     Returns the phase at the end of the segment.
     """
     args = (p, psi0, omega0, alpha)
-    y = (x[0], x[1])
+    y: tuple[float, ...] = (x[0], x[1])  # rk4.step returns a State
     for i in range(n_steps):
         y = rk4.step(_chirp_rhs, i * h, y, h, args)
         if (i + 1) % every == 0:

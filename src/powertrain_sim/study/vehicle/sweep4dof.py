@@ -117,6 +117,7 @@ def compare(params: DrivelineParams, trace: FlywheelTrace, window: tuple[float, 
     """Fig. 7's point: the reduced model keeps the clutch response of the full one."""
     (m4, f4), (m2, f2) = run_cases([(params, "4dof"), (params, "2dof")], trace, window,
                                    keep=True, progress=progress)
+    assert f4 is not None and f2 is not None  # keep=True: every case returns its frames
     if f4.shape != f2.shape or np.any(f4[:, F.T] != f2[:, F.T]):
         raise RuntimeError("the models' output instants differ")  # a model reset mid-run
     return CompareResult({"4dof": m4, "2dof": m2}, f4[:, F.T],
