@@ -25,4 +25,4 @@ bench: $(STAMP)
 	$(BIN)/powertrain-sim bench stepper --json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache
