@@ -23,8 +23,10 @@ from ..resources import bundled_bag
 from . import runtime
 from .node import EVENTS_QOS
 
-#: how long the node gets to come up, and to finalise its recording after SIGINT (s)
-START_TIMEOUT_S = 180.0
+#: how long the node gets to say it is ready, to be matched over DDS after that, and to
+#: finalise its recording after SIGINT (s)
+START_TIMEOUT_S = 900.0
+MATCH_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 60.0
 _CLOSED = re.compile(r"recording closed: (.+)$")
 
@@ -91,10 +93,20 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
     node = _Proc("node", "--ros-args", "-p", f"record_dir:={out_dir}", "-p", "use_sim_time:=true")
     replay: _Proc | None = None
     try:
-        # match our subscriptions to the node before replaying, or the first outputs are
-        # missed; a first run on a fresh machine compiles the kernels first (~10 s, longer
-        # on a loaded one)
+        # the node says when it is ready: a first run on a fresh machine compiles the
+        # kernels first (~10 s; minutes on a loaded machine), so wait for its word, not a
+        # timer, while it lives
+        told = False
         end = time.monotonic() + START_TIMEOUT_S
+        while (not any("ready:" in line for line in node.lines) and node.popen.poll() is None
+               and time.monotonic() < end and not interrupt.requested()):
+            _spin(listener, 0.05)
+            if not told and time.monotonic() > end - START_TIMEOUT_S + 5.0:
+                print("waiting for the node: compiling its kernels (the first run on a machine)",
+                      flush=True)
+                told = True
+        # then match our subscriptions to it before replaying, or the first outputs are missed
+        end = time.monotonic() + MATCH_TIMEOUT_S
         while (any(s.get_publisher_count() == 0 for s in subs) and node.popen.poll() is None
                and time.monotonic() < end and not interrupt.requested()):
             _spin(listener, 0.05)
@@ -127,7 +139,8 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
         runtime.shutdown()
     closed = [m.group(1).strip() for line in node.lines if (m := _CLOSED.search(line))]
     if replay is None and not interrupt.requested() and status == 0:
-        raise DemoError(f"the node did not come up within {START_TIMEOUT_S:g} s; its log:\n{node.log}")
+        raise DemoError(f"the node did not come up (ready and matched over DDS) in time; its "
+                        f"log:\n{node.log}")
     if status != 0 or not closed:
         detail = f"exit status {status}" + ("" if closed else ", no 'recording closed' line")
         raise DemoError(f"the node failed ({detail}); its log:\n{node.log}\n"
