@@ -73,11 +73,11 @@ class Dds:
         return {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id),
                 "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
-    def spawn(self, *args: str) -> subprocess.Popen:
-        """``python -m powertrain_sim ARGS`` on this domain, output captured."""
+    def spawn(self, *args: str, **env: str) -> subprocess.Popen:
+        """``python -m powertrain_sim ARGS`` on this domain (and ``env``), output captured."""
         return subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                env=self.env)
+                                env={**self.env, **env})
 
     def run(self, *args: str, timeout: float = 180) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "powertrain_sim", *args],

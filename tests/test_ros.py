@@ -461,20 +461,24 @@ def test_direct_subscription_takes_what_the_executor_leaves(ros) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize("moment", ["before_first", "mid_stream", "after_last"])
+@pytest.mark.parametrize("moment", ["compiling", "before_first", "mid_stream", "after_last"])
 def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: str) -> None:
-    """SIGINT or SIGTERM before the first sample, in the middle of a 1 kHz stream, or right
-    after its last sample: the node exits 0 with no native crash and its bag is finalised
-    (summary and footer: readable without recovery), holding every sample it took."""
+    """SIGINT or SIGTERM while the node compiles its kernels (an empty numba cache), before
+    the first sample, in the middle of a 1 kHz stream, or right after its last sample: the
+    node exits 0 with no native crash and its bag is finalised (summary and footer:
+    readable without recovery), holding every sample it took."""
     rec = tmp_path / "rec"
     pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
     # reliable input: every sample published before the signal reaches the node
-    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable")
-    early = dds.wait_for_line(node, "ready", 90)
+    cold = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if moment == "compiling" else {}
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     **cold)
+    early = dds.wait_for_line(node, "recording to" if moment == "compiling" else "ready", 90)
     signalled = False
     try:
-        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
-        if moment != "before_first":
+        if moment != "compiling":
+            assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        if moment in ("mid_stream", "after_last"):
             for i in range(400):
                 pub.publish(_js(50.0 + i * 1e-3, ["flywheel"], [80.0 + 10 * math.sin(i / 20)]))
                 if moment == "mid_stream" and i == 200:
@@ -492,8 +496,10 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     info = bag_summary(next(rec.iterdir()))  # finalised: opens without `bag recover`
     counts = {t["topic"]: t["count"] for t in info["topics"]}
     n_in = counts["/flywheel/joint_states"]
-    if moment == "before_first":
-        assert info["messages"] == 0
+    if moment == "compiling":
+        assert "ready" not in log and info["messages"] == 0  # stopped before it was up
+    elif moment == "before_first":
+        assert n_in == 0 and counts["/driveline/clutch"] == 0
     else:
         assert n_in >= 200 if moment == "mid_stream" else n_in == 400
         assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped

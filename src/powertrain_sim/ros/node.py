@@ -27,6 +27,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from .. import interrupt
 from ..bag.cdr import decode_joint_velocity
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
@@ -56,7 +57,6 @@ class DrivelineEstimator(Node):
         g = self._p
         self.params = load_params(_resolve(str(g("config"))))
         average = g("output_filter") == "mean"
-        compile_kernels(self.params, str(g("model")), average)
         # The input is served on the main thread (``direct``), timers, services and QoS
         # events by rclpy's executor on another: every callback holds this lock.
         self._lock = threading.RLock()
@@ -87,6 +87,8 @@ class DrivelineEstimator(Node):
                           event_window_s=g("event_window_s"))
         self.session = LiveSession(monitor, spec, lambda: self.get_clock().now().nanoseconds,
                                    time.monotonic, self._log, self._recording(input_topic, qos))
+        if self.session.writer is not None:
+            self.get_logger().info(f"recording to {self.session.writer.dir}")
         self.sub = DirectSubscription(self, TYPES[spec.msgtype], input_topic,
                                       self._guarded(self._on_input), qos, event_callbacks=events)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
@@ -102,9 +104,18 @@ class DrivelineEstimator(Node):
             self.create_timer(self.batch_period, self._guarded(self._drain), clock=steady)
         if not self.input_driven:
             self.create_timer(self.period, self._guarded(self._on_tick), clock=steady)
+
+    def warm_up(self) -> bool:
+        """Compile (or load) the kernels before the first sample, then say ``ready``; False
+        if a signal came first (a cold compile can take long on a loaded machine)."""
+        g = self._p
+        if not compile_kernels(self.params, str(g("model")), g("output_filter") == "mean",
+                               stop=interrupt.requested):
+            return False
         # rclpy's first log call costs tens of ms (then ~1.4 ms each): pay it here, not in
         # the middle of a stream
         self.get_logger().info(f"ready: {g('mode')}, input {self.sub.topic_name}, model {g('model')}")
+        return True
 
     def _declare_parameters(self) -> None:
         self.add_pre_set_parameters_callback(P.coerce_all)  # integers for doubles, at any time
@@ -249,14 +260,21 @@ def _resolve(path: str) -> Path:
     return bundled if bundled.exists() else p  # else the loader's error names the path given
 
 
-def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
+def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True,
+                    stop: Callable[[], bool] = lambda: False) -> bool:
     """Compile (or load from the cache) every kernel of the stream before the first sample
-    arrives, for the array layouts the stream uses: a block, then a single sample."""
+    arrives, for the array layouts the stream uses: a block, then a single sample; between
+    kernels ``stop`` may end it early (returns False)."""
     monitor = Monitor(params, model=model, average=average)
     for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0])):
+        if stop():
+            return False
         block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
+        if stop():
+            return False
         msgs = encode_block(block, params)
         decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
+    return True
 
 
 def main(args: list[str] | None = None) -> int:
@@ -272,9 +290,10 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = DrivelineEstimator()
-        gc.collect()
-        gc.freeze()  # start-up objects out of the collector's way: fewer long pauses later
-        spin_beside(node, node.sub)
+        if node.warm_up():  # else a signal came during start-up: straight to close
+            gc.collect()
+            gc.freeze()  # start-up objects out of the collector's way: fewer long pauses later
+            spin_beside(node, node.sub)
     except ValueError as exc:
         print(f"{NAME}: error: {exc}")
         return 2
