@@ -48,6 +48,9 @@ H_II_d: 8.0         # [E]  N m, hysteresis, drive main stage
 T_D1: 0.1           # [E]  N m, on the output gear
 T_D2: 0.8           # [E]  N m, on the countershaft
 T_D3: 0.5           # [E]  N m, on the input shaft
-# Smoothing of the discontinuous laws only (piecewise-linear laws stay exact)
-eps_theta01: 1.0e-3   # rad, preload step and hysteresis stage switch (0.06 deg)
-eps_dtheta01: 0.05    # rad/s, dry-friction sign (0.5 rpm)
+# Gear mesh damping: "always" (the paper's Eqs. 3-5, also across the open backlash) or
+# "contact" (only while a flank is in contact, as Modelica's ElastoBacklash); docs/model.md
+mesh_damping: always
+# No smoothing: the damper stages, preload, stick-slip friction and backlash are integrated
+# exactly, with event-located switching (docs/model.md). The former keys eps_theta01 and
+# eps_dtheta01 are deprecated (they still load, with a warning).

@@ -24,7 +24,7 @@ from itertools import pairwise
 import numpy as np
 
 from .integrate import DEFAULT_H_MAX, Divergence, Stepper
-from .integrate.stepper import as_samples
+from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.inputs import RPM
@@ -68,9 +68,10 @@ class InputCounts:
 class Block:
     """Output of one ``push``: frames and the running metrics after each frame.
 
-    ``frames`` are instantaneous states at the output instants (the metrics use them);
-    ``published`` are the frames to publish: with ``average`` the mean over the substeps
-    since the previous output instant (anti-aliased), else the instantaneous ones.
+    ``frames`` are instantaneous states at the output instants; ``published`` are the
+    frames to publish: with ``average`` the mean over the substeps since the previous
+    output instant (anti-aliased), else the instantaneous ones; ``sub`` the metric record
+    of each row, taken at every integrator substep (the metrics use these).
     """
 
     frames: np.ndarray
@@ -79,6 +80,7 @@ class Block:
     rattle_23: np.ndarray
     rattle_34: np.ndarray
     resets: list[Divergence] = field(default_factory=list)
+    sub: np.ndarray | None = None
 
 
 class Estimator:
@@ -104,6 +106,7 @@ class Estimator:
         ts, ws = as_samples(t, omega0)
         pieces: list[np.ndarray] = []
         means: list[np.ndarray] = []
+        subs: list[np.ndarray] = []
         resets: list[Divergence] = []
         for seg_t, seg_w in self._segments(ts, ws):
             if self.stepper.started and seg_t[0] - self.stepper.t > self.gate.max_gap:
@@ -111,17 +114,20 @@ class Estimator:
                 self.stepper.reset(seg_t[0], seg_w[0])
                 pieces.append(self.stepper.frame_now())
                 means.append(pieces[-1])
+                subs.append(frame_record(pieces[-1], self.params.b))
                 seg_t, seg_w = seg_t[1:], seg_w[1:]
             result = self.stepper.step(seg_t, seg_w)
             pieces.append(result.frames)
             means.append(result.frames if result.mean is None else result.mean)
+            subs.append(result.sub)
             resets += result.resets
         self.counts.resets += len(resets)
         frames = F.joined(pieces)
         published = F.joined(means) if means else frames
-        run = self.metrics.update(frames)
+        sub = joined_records(subs)
+        run = self.metrics.update(frames, sub)
         return Block(frames, published, run["theta01_dot_pp"], run["rattle_23"],
-                     run["rattle_34"], resets)
+                     run["rattle_34"], resets, sub)
 
     def _segments(self, ts: np.ndarray, ws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Accepted samples, split before each gap; rejects counted."""

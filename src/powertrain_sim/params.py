@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
@@ -19,6 +20,15 @@ import yaml
 
 POSITIVE = "> 0"
 NON_NEGATIVE = ">= 0"
+CHOICE = "one of"
+MESH_DAMPING: tuple[str, ...] = ("always", "contact")
+#: Keys that still load, with a deprecation line, but no longer change the 4DOF/2DOF models.
+DEPRECATED: dict[str, str] = {
+    k: "the 4DOF and 2DOF models are integrated exactly (event-located stage, backlash and "
+       "stick-slip switching, docs/model.md), without smoothing; this key now only sets the "
+       "SDOF bridge's smoothing and can be removed"
+    for k in ("eps_theta01", "eps_dtheta01")
+}
 
 
 def _p(unit: str, doc: str, rule: str = POSITIVE, default: float | None = None) -> Any:
@@ -66,16 +76,28 @@ class DrivelineParams:
     T_D1: float = _p("N m", "drag torque on the output gear I4", NON_NEGATIVE)
     T_D2: float = _p("N m", "drag torque on the countershaft I3", NON_NEGATIVE)
     T_D3: float = _p("N m", "drag torque on the input shaft I2", NON_NEGATIVE)
+    mesh_damping: str = field(default="always", metadata={
+        "unit": "", "rule": CHOICE, "choices": MESH_DAMPING,
+        "doc": "where the mesh viscous damping acts: always (the paper's Eqs. 3-5, also "
+               "across the open backlash) or contact (only on a flank, as Modelica's "
+               "ElastoBacklash)"})
     eps_theta01: float = _p(
-        "rad", "smoothing scale of the preload and hysteresis stage steps", NON_NEGATIVE, 1e-3
+        "rad", "deprecated: the 4DOF/2DOF models are exact; smoothing scale of the preload "
+        "step for the SDOF bridge only (study/bridge.py)", NON_NEGATIVE, 1e-3
     )
     eps_dtheta01: float = _p(
-        "rad/s", "smoothing scale of the dry-friction sign", NON_NEGATIVE, 0.05
+        "rad/s", "deprecated: the 4DOF/2DOF models are exact; smoothing scale of the "
+        "friction sign for the SDOF bridge only (study/bridge.py)", NON_NEGATIVE, 0.05
     )
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.metadata["rule"] == CHOICE:
+                if value not in f.metadata["choices"]:
+                    choices = " | ".join(f.metadata["choices"])
+                    raise ParamError(f"key '{f.name}': must be {choices}, got {value!r}")
+                continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ParamError(f"key '{f.name}': expected a number, got {value!r}")
             if not math.isfinite(value):
@@ -93,9 +115,9 @@ class DrivelineParams:
 
     def as_array(self) -> np.ndarray:
         """Packed for the compiled kernels, in the order of ``FIELDS``."""
-        return np.array([getattr(self, n) for n in FIELDS], dtype=np.float64)
+        return np.array([_numeric(self, n) for n in FIELDS], dtype=np.float64)
 
-    def replace(self, **changes: float) -> DrivelineParams:
+    def replace(self, **changes: float | str) -> DrivelineParams:
         """A validated copy with some values changed."""
         unknown = set(changes) - set(FIELDS)
         if unknown:
@@ -124,7 +146,17 @@ class DrivelineParams:
         return self.T_D3 + self.T_D2 * self.ratio_head + self.T_D1 * self.ratio_out
 
 
+def _numeric(p: DrivelineParams, name: str) -> float:
+    """A field as the compiled kernels see it: a choice as its index in the choices."""
+    value = getattr(p, name)
+    if isinstance(value, str):
+        return float(_CHOICES[name].index(value))
+    return value
+
+
 FIELDS: tuple[str, ...] = tuple(f.name for f in fields(DrivelineParams))
+_CHOICES: dict[str, tuple[str, ...]] = {
+    f.name: f.metadata["choices"] for f in fields(DrivelineParams) if "choices" in f.metadata}
 REQUIRED: tuple[str, ...] = tuple(f.name for f in fields(DrivelineParams) if f.default is MISSING)
 UNITS: dict[str, str] = {f.name: f.metadata["unit"] for f in fields(DrivelineParams)}
 DOCS: dict[str, str] = {f.name: f.metadata["doc"] for f in fields(DrivelineParams)}
@@ -179,7 +211,12 @@ def load_params(path: str | Path | None = None) -> DrivelineParams:
         data = yaml_load(text)
     except yaml.YAMLError as exc:
         raise ParamError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
-    return params_from_mapping(data, str(path))
+    params = params_from_mapping(data, str(path))
+    if isinstance(data, Mapping):
+        for key in DEPRECATED.keys() & data.keys():
+            warnings.warn(f"{path}: key '{key}' is deprecated: {DEPRECATED[key]}",
+                          FutureWarning, stacklevel=2)
+    return params
 
 
 #: Index of each parameter in ``DrivelineParams.as_array()`` (for the compiled kernels).

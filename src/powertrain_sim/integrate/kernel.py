@@ -1,10 +1,24 @@
-"""The compiled fixed-step integrator: classical RK4 with a first-order-hold input.
+"""The compiled real-time integrator: RK4 with event-located mode switching.
 
-Between two input samples (t_a, w_a) and (t_b, w_b) the flywheel speed is linear in time,
-which is also what the reference integrator sees. The interval is cut into n equal
-substeps, n the smallest multiple of ``n_out`` with (t_b - t_a)/n <= h_max, so every
-interval ends exactly on its sample time and yields ``n_out`` evenly spaced frames.
-The flywheel angle is integrated by the trapezoidal rule, exact for a linear speed.
+Between two input samples (t_a, w_a) and (t_b, w_b) the flywheel speed is linear in time
+(first-order hold; its slope a0 is the flywheel acceleration), which is also what the
+reference integrator sees. The interval is cut into n equal substeps, n the smallest
+multiple of ``n_out`` with (t_b - t_a)/n <= h_max, so every interval ends exactly on its
+sample time and yields ``n_out`` evenly spaced frames. The flywheel angle is integrated by
+the trapezoidal rule, exact for a linear speed.
+
+Nonsmooth laws without smoothing (docs/model.md): each model's right-hand side is smooth
+within a discrete ``mode`` (damper region, stick/slip, mesh contact states). A substep
+is taken by classical RK4 in the current mode; if a switching function of the model is
+negative at its end, the crossing time is found on the cubic Hermite interpolant of that
+function (values and rates at both ends; the earliest of those that fired), the step is
+redone up to the crossing, the mode changes there and the rest of the substep follows in
+the new mode. At most ``max_events`` switches per substep are located (the bound that
+keeps the cost per sample bounded, see ``Stepper``); beyond it the substep completes in the
+mode it is in, and the count of such substeps is returned.
+
+Metrics at the integrator's resolution: every substep end adds to a record per output
+row (``models.frame.SUB_COLUMNS``), so that the metrics do not depend on the output rate.
 """
 
 from __future__ import annotations
@@ -16,45 +30,106 @@ from numba import njit
 
 from ..models import fourdof, twodof
 from ..models import frame as F
+from ..models.records import record_add as _record
+from ..models.records import record_clear as _reset_record
 
 #: Model codes of the kernel. ``advance`` dispatches on them to a copy of the loop compiled
 #: for each model's functions; numba caches that on disk, where functions passed in from
 #: Python would be compiled again in every process.
 MODEL_CODES: dict[str, int] = {"4dof": 0, "2dof": 1}
+NSWITCH = fourdof.NSWITCH
+_B = fourdof._B
 
 
 @njit(cache=True, error_model="numpy")
-def advance(model, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):
-    """Advance state ``x`` (in place) through samples ``ts, ws``; fill ``out`` with frames.
-
-    ``model`` is a code of ``MODEL_CODES``. See ``_advance`` for the result.
-    """
+def advance(model, x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
+            out, mean, sub, counts):
+    """Advance state ``x`` and ``mode`` (in place) through samples ``ts, ws``; fill ``out``
+    with frames and ``sub`` with the metric records. See ``_advance``."""
     if model == 0:
-        return _advance(fourdof.rhs, fourdof.write_frame,
-                        x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean)
-    return _advance(twodof.rhs, twodof.write_frame,
-                    x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean)
+        return _advance(fourdof.rhs, fourdof.write_frame, fourdof.switching,
+                        fourdof.switching_rates, fourdof.transition,
+                        x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
+                        out, mean, sub, counts)
+    return _advance(twodof.rhs, twodof.write_frame, twodof.switching,
+                    twodof.switching_rates, twodof.transition,
+                    x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
+                    out, mean, sub, counts)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rk4(rhs, x, w0, a0, h, mode, p, k1, k2, k3, k4, xt, xn):
+    """One classical RK4 step of size h from x (kept) into xn; k1 = rhs(x)."""
+    nx = x.shape[0]
+    wm = w0 + 0.5 * a0 * h
+    rhs(x, w0, a0, mode, p, k1)
+    for j in range(nx):
+        xt[j] = x[j] + 0.5 * h * k1[j]
+    rhs(xt, wm, a0, mode, p, k2)
+    for j in range(nx):
+        xt[j] = x[j] + 0.5 * h * k2[j]
+    rhs(xt, wm, a0, mode, p, k3)
+    for j in range(nx):
+        xt[j] = x[j] + h * k3[j]
+    rhs(xt, w0 + a0 * h, a0, mode, p, k4)
+    for j in range(nx):
+        xn[j] = x[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hermite(s, g0, g1, m0, m1):
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * g0 + (s3 - 2.0 * s2 + s) * m0
+            + (-2.0 * s3 + 3.0 * s2) * g1 + (s3 - s2) * m1)
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, out, mean):
-    """RK4 through samples ``ts, ws`` with the model functions ``rhs`` and ``write_frame``.
+def crossing(g0: float, g1: float, m0: float, m1: float) -> float:
+    """Fraction s in [0, 1] of a step at which a switching function, >= 0 at the start
+    (value g0, rate m0 per step) and < 0 at the end (g1, m1), goes negative: bisection of
+    its cubic Hermite interpolant, returned on the negative side (so the event state has
+    crossed). g0 < 0 (a jump at a sample time, e.g. of the flywheel acceleration): 0."""
+    if g0 < 0.0:
+        return 0.0
+    lo, hi = 0.0, 1.0
+    for _ in range(48):
+        mid = 0.5 * (lo + hi)
+        if _hermite(mid, g0, g1, m0, m1) >= 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(rhs, write_frame, switching, switching_rates, transition,
+             x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
+             out, mean, sub, counts):
+    """Event-located RK4 through samples ``ts, ws`` with one model's functions.
 
     ``out`` receives the instantaneous frame at each output instant. ``mean``, if it has
     as many rows as ``out`` (else it is ignored), receives the average of the frames at
     every substep end since the previous output instant: a boxcar low-pass at the substep
     rate before the decimation to the output rate, so that published signals do not alias.
-    Columns t, theta0 and omega0 of ``mean`` stay instantaneous.
+    Columns t, theta0 and omega0 of ``mean`` stay instantaneous. ``sub`` (rows of ``out``,
+    ``F.NSUB`` columns) receives the metric record of each output interval. ``counts``
+    gets += [events located, substeps that reached ``max_events``].
 
     Returns (k_bad, theta0): k_bad = -1 when every sample went through, else the index of
     the first sample after which the state was non-finite or out of ``limits``; frames
     from that sample on are not written and ``x`` is left as it was found there.
     """
     nx = x.shape[0]
-    k1, k2, k3, k4, xt = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
+    k1, k2, k3, k4 = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
+    xt, xn, dxn = np.empty(nx), np.empty(nx), np.empty(nx)
+    g0, g1 = np.empty(NSWITCH), np.empty(NSWITCH)
+    gd0, gd1 = np.empty(NSWITCH), np.empty(NSWITCH)
     averaging = mean.shape[0] == out.shape[0]
     tmp = np.zeros(out.shape[1])
     acc = np.zeros(out.shape[1])
+    rec = np.empty(F.NSUB)
+    b = p[_B]
     row = 0
     for k in range(ts.shape[0]):
         dt = ts[k] - t_a
@@ -62,32 +137,65 @@ def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_
         n = n_per * n_out
         h = dt / n
         slope = (ws[k] - w_a) / dt
+        _reset_record(rec)
         for i in range(n):
+            tau, tau_end = i * h, (i + 1) * h
+            w_end = w_a + slope * tau_end
+            located = 0
+            while True:
+                hh = tau_end - tau
+                w_start = w_a + slope * tau
+                _rk4(rhs, x, w_start, slope, hh, mode, p, k1, k2, k3, k4, xt, xn)
+                fired = False
+                if located < max_events:
+                    switching(xn, w_end, slope, mode, p, g1)
+                    for j in range(NSWITCH):
+                        if g1[j] < 0.0:
+                            fired = True
+                elif located == max_events:
+                    counts[1] += 1
+                    located += 1
+                if not fired:
+                    break
+                switching(x, w_start, slope, mode, p, g0)
+                switching_rates(x, k1, slope, mode, p, gd0)
+                rhs(xn, w_end, slope, mode, p, dxn)
+                switching_rates(xn, dxn, slope, mode, p, gd1)
+                s_best, j_best = 2.0, 0
+                for j in range(NSWITCH):
+                    if g1[j] < 0.0:
+                        s = crossing(g0[j], g1[j], gd0[j] * hh, gd1[j] * hh)
+                        if s < s_best:
+                            s_best, j_best = s, j
+                if s_best > 0.0:
+                    _rk4(rhs, x, w_start, slope, s_best * hh, mode, p, k1, k2, k3, k4, xt, xn)
+                    for j in range(nx):
+                        x[j] = xn[j]
+                    tau = tau + s_best * hh
+                    if tau > tau_end:
+                        tau = tau_end
+                transition(x, w_a + slope * tau, slope, mode, p, j_best)
+                located += 1
+                counts[0] += 1
+            for j in range(nx):
+                x[j] = xn[j]
             w0 = w_a + slope * (i * h)
-            wm = w0 + 0.5 * slope * h
-            w1 = w0 + slope * h
-            rhs(x, w0, p, k1)
-            for j in range(nx):
-                xt[j] = x[j] + 0.5 * h * k1[j]
-            rhs(xt, wm, p, k2)
-            for j in range(nx):
-                xt[j] = x[j] + 0.5 * h * k2[j]
-            rhs(xt, wm, p, k3)
-            for j in range(nx):
-                xt[j] = x[j] + h * k3[j]
-            rhs(xt, w1, p, k4)
-            for j in range(nx):
-                x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-            theta0 += 0.5 * (w0 + w1) * h
+            theta0 += 0.5 * (w0 + w_end) * h
+            t_end = ts[k] if i == n - 1 else t_a + (i + 1) * h
+            write_frame(x, w_end, slope, mode, p, tmp)
+            _record(rec, t_end, w_end - tmp[F.OMEGA1], tmp[F.DELTA23], tmp[F.DELTA34], b)
             if averaging:
-                write_frame(x, w1, p, tmp)
                 for c in range(F.THETA01, tmp.shape[0]):
                     acc[c] += tmp[c]
             if (i + 1) % n_per == 0:
-                out[row, F.T] = t_a + (i + 1) * h
+                out[row, F.T] = t_end
                 out[row, F.THETA0] = theta0
-                out[row, F.OMEGA0] = w1
-                write_frame(x, w1, p, out[row])
+                out[row, F.OMEGA0] = w_end
+                for c in range(F.THETA01, tmp.shape[0]):
+                    out[row, c] = tmp[c]
+                for c in range(F.NSUB):
+                    sub[row, c] = rec[c]
+                _reset_record(rec)
                 if averaging:
                     for c in range(F.THETA01, tmp.shape[0]):
                         mean[row, c] = acc[c] / n_per
@@ -98,9 +206,6 @@ def _advance(rhs, write_frame, x, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_
         for j in range(nx):
             if not (abs(x[j]) <= limits[j]):  # also catches NaN
                 return k, theta0
-        out[row - 1, F.T] = ts[k]  # exact stamp, free of rounding in (i + 1) h
-        if averaging:
-            mean[row - 1, F.T] = ts[k]
         t_a = ts[k]
         w_a = ws[k]
     return -1, theta0

@@ -2,9 +2,17 @@
 
 Feed it timestamped flywheel speeds, one at a time (live) or in blocks (batch): the result
 is the same to the last bit, because a block is only a loop over single samples in the
-compiled kernel. A diverged state (non-finite or beyond physical bounds) is detected after
-each sample, reported, and the model is reset to equilibrium at the current input speed;
-frames of the diverged sample are never returned.
+compiled kernel, and the state carried between calls is fixed-size (the 8 (or 2) state
+values, the 4 mode integers of the nonsmooth elements, the last flywheel acceleration). A
+diverged state (non-finite or beyond physical bounds) is detected after each sample,
+reported, and the model is reset to equilibrium at the current input speed; frames of the
+diverged sample are never returned.
+
+Cost per input sample is bounded: n substeps (n = ceil(dt / h_max), 25 at 1 kHz) of one
+RK4 step each, plus, per located mode switch, a re-step to the crossing and one more
+right-hand side; at most ``max_events`` switches per substep, so at worst
+n (1 + 2 max_events) RK4 steps and n max_events extra right-hand sides (docs/performance.md
+gives the measured times).
 """
 
 from __future__ import annotations
@@ -16,9 +24,11 @@ import numpy as np
 from ..models import frame as F
 from ..models import get_model
 from ..params import DrivelineParams
+from ..models.records import frame_records
 from .kernel import MODEL_CODES, advance
 
-DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (see README)
+DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (docs/performance.md)
+DEFAULT_MAX_EVENTS = 4  # mode switches located per substep at most (bounds the cost)
 
 
 def as_samples(t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -35,6 +45,19 @@ def _float_array(v: np.ndarray | float) -> np.ndarray:
     return np.atleast_1d(np.asarray(v, dtype=np.float64))
 
 
+def frame_record(frames: np.ndarray, b: float) -> np.ndarray:
+    """Metric records of frames taken one per substep end (``models.records``)."""
+    sub = np.empty((frames.shape[0], F.NSUB))
+    frame_records(np.ascontiguousarray(frames), float(b), sub)
+    return sub
+
+
+def joined_records(parts: list[np.ndarray]) -> np.ndarray:
+    if len(parts) == 1:
+        return parts[0]
+    return np.concatenate(parts) if parts else np.empty((0, F.NSUB))
+
+
 @dataclass(frozen=True)
 class Divergence:
     """A reset of the model: at sample time ``t`` (s) the state left its bounds."""
@@ -48,20 +71,24 @@ class StepResult:
     """Frames (rows per ``models.frame.COLUMNS``) and any resets during one call.
 
     ``frames`` are instantaneous; ``mean`` (with ``average=True``) holds the same rows
-    averaged over the substeps since the previous output instant (anti-aliased).
+    averaged over the substeps since the previous output instant (anti-aliased); ``sub``
+    the metric record of each row's output interval, taken at every substep end.
     """
 
     frames: np.ndarray
     resets: list[Divergence] = field(default_factory=list)
     mean: np.ndarray | None = None
+    sub: np.ndarray | None = None  # metric records per frame row (models.frame.SUB_COLUMNS)
 
 
 class Stepper:
-    """Fixed-substep integration of the 4DOF (or 2DOF) model driven by flywheel speed.
+    """Fixed-substep, event-located integration of the 4DOF (or 2DOF) model driven by
+    flywheel speed.
 
     ``h_max`` is the largest internal substep (s), lowered to the model's stability bound
     (``stable_step``) where that is smaller; ``n_out`` frames are produced per input
-    interval (1: one per sample, at its stamp).
+    interval (1: one per sample, at its stamp); ``max_events`` bounds the mode switches
+    located per substep (``events_located`` and ``events_saturated`` count them).
     """
 
     def __init__(
@@ -71,6 +98,7 @@ class Stepper:
         h_max: float = DEFAULT_H_MAX,
         n_out: int = 1,
         average: bool = False,
+        max_events: int = DEFAULT_MAX_EVENTS,
     ) -> None:
         if not h_max > 0:
             raise ValueError(f"h_max must be > 0 s, got {h_max!r}")
@@ -84,7 +112,13 @@ class Stepper:
         self.h_max = min(float(h_max), self._model.stable_step(params))
         self.n_out = int(n_out)
         self.average = bool(average)
+        if int(max_events) != max_events or max_events < 1:
+            raise ValueError(f"max_events must be a whole number >= 1, got {max_events!r}")
+        self.max_events = int(max_events)
         self.x = np.zeros(self._model.NSTATE)
+        self.mode = np.zeros(self._model.NMODE, dtype=np.int64)
+        self.a0 = 0.0  # flywheel acceleration of the last interval (rad/s^2)
+        self._counts = np.zeros(2, dtype=np.int64)
         self.t: float | None = None  # time of the last sample taken (s)
         self.omega0 = 0.0
         self.theta0 = 0.0
@@ -94,11 +128,28 @@ class Stepper:
     def started(self) -> bool:
         return self.t is not None
 
+    @property
+    def events_located(self) -> int:
+        """Mode switches located so far (stage, stick-slip, backlash)."""
+        return int(self._counts[0])
+
+    @property
+    def events_saturated(self) -> int:
+        """Substeps that reached ``max_events`` and were completed without locating more."""
+        return int(self._counts[1])
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Put the model into state x (at the last sample time); its mode follows from x."""
+        self.x = np.array(x, dtype=np.float64)
+        self.mode = self._model.mode_of(self.x, self.omega0, self.a0, self._p)
+
     def reset(self, t: float, omega0: float, theta0: float | None = None) -> None:
         """Restart at time t (s) in drag equilibrium at flywheel speed omega0 (rad/s)."""
         self.x = self._model.equilibrium(self.params, float(omega0))
         self.t = float(t)
         self.omega0 = float(omega0)
+        self.a0 = 0.0
+        self.mode = self._model.mode_of(self.x, self.omega0, 0.0, self._p)
         if theta0 is not None:
             self.theta0 = float(theta0)
 
@@ -110,26 +161,34 @@ class Stepper:
         ts, ws = as_samples(t, omega0)
         chunks: list[np.ndarray] = []
         means: list[np.ndarray] = []
+        subs: list[np.ndarray] = []
         resets: list[Divergence] = []
         if ts.size and self.t is None:
             self.reset(ts[0], ws[0])
             chunks.append(self.frame_now())
             means.append(chunks[-1])
+            subs.append(frame_record(chunks[-1], self.params.b))
             ts, ws = ts[1:], ws[1:]
         while ts.size:
             if ts[0] <= self.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
                 raise ValueError("sample stamps must increase strictly")
             out = np.empty((ts.size * self.n_out, F.NCOL))
             mean = np.empty((out.shape[0] if self.average else 0, F.NCOL))
+            sub = np.empty((out.shape[0], F.NSUB))
             k_bad, theta0 = advance(
-                MODEL_CODES[self.model_name], self.x, self._p, self._limits,
-                self.t, self.omega0, self.theta0, ts, ws, self.h_max, self.n_out, out, mean,
+                MODEL_CODES[self.model_name], self.x, self.mode, self._p, self._limits,
+                self.t, self.omega0, self.theta0, ts, ws, self.h_max, self.n_out,
+                self.max_events, out, mean, sub, self._counts,
             )
             done = ts.size if k_bad < 0 else k_bad
             chunks.append(out[: done * self.n_out])
             means.append(mean[: done * self.n_out])
+            subs.append(sub[: done * self.n_out])
             self.theta0 = theta0
             if k_bad < 0:
+                t_prev = self.t if ts.size == 1 else float(ts[-2])
+                w_prev = self.omega0 if ts.size == 1 else float(ws[-2])
+                self.a0 = (float(ws[-1]) - w_prev) / (float(ts[-1]) - t_prev)
                 self.t, self.omega0 = float(ts[-1]), float(ws[-1])
                 break
             resets.append(Divergence(float(ts[k_bad]), self._describe(self.x)))
@@ -137,13 +196,13 @@ class Stepper:
             self.reset(ts[k_bad], ws[k_bad])
             ts, ws = ts[k_bad + 1:], ws[k_bad + 1:]
         mean_frames = F.joined(means) if self.average else None
-        return StepResult(F.joined(chunks), resets, mean_frames)
+        return StepResult(F.joined(chunks), resets, mean_frames, joined_records(subs))
 
     def frame_now(self) -> np.ndarray:
         """The frame (1 row) of the current state at the last sample time."""
         row = np.zeros((1, F.NCOL))
         row[0, F.T], row[0, F.THETA0], row[0, F.OMEGA0] = self.t, self.theta0, self.omega0
-        self._model.write_frame(self.x, self.omega0, self._p, row[0])
+        self._model.write_frame(self.x, self.omega0, self.a0, self.mode, self._p, row[0])
         return row
 
     def _describe(self, x: np.ndarray) -> str:

@@ -33,3 +33,16 @@ def joined(parts: list[np.ndarray]) -> np.ndarray:
     if len(parts) == 1:
         return parts[0]
     return np.concatenate(parts) if parts else np.empty((0, NCOL))
+
+
+#: Metric record of one output interval, accumulated at every integrator substep end in
+#: (previous output instant, this one] (signals/metrics.py, docs/model.md): the count of
+#: substep ends, the largest and smallest dtheta01 (rad/s) with their times (s, first
+#: occurrence), the sums of squared departures from nominal contact of the pairs 2-3 and
+#: 3-4 (m^2) and the counts of substep ends off the nominal flank.
+SUB_COLUMNS: tuple[str, ...] = (
+    "n", "w_max", "t_w_max", "w_min", "t_w_min", "sq23", "sq34", "loss23", "loss34",
+)
+NSUB = len(SUB_COLUMNS)
+(SUB_N, SUB_MAX, SUB_TMAX, SUB_MIN, SUB_TMIN, SUB_SQ23, SUB_SQ34, SUB_LOSS23,
+ SUB_LOSS34) = range(NSUB)

@@ -15,9 +15,17 @@
 - t_max: stamp of the largest |dtheta01| in the window (the paper's "instant of maximum
   amplification").
 
+Samples are the integrator's substep ends, not the output instants (docs/model.md): the
+kernel adds every substep end to a record per output row (``models.records``,
+``models.frame.SUB_COLUMNS``), so the metrics do not depend on the output rate. A frame
+row's record covers (previous output instant, its instant]; a window [t0, t1] takes the
+rows stamped within it. Without records (a recording, a reference) each frame counts as
+one sample, which gives the kernel's values exactly for instantaneous frames at the
+substep rate.
+
 ``transient_metrics`` computes them in one pass of numpy over a window; ``RunningMetrics``
-accumulates the same sums sample by sample (in compiled code, so that its values do not
-depend on how the samples were split into blocks). On the same samples both agree: max,
+accumulates the same sums row by row (in compiled code, so that its values do not
+depend on how the samples were split into blocks). On the same records both agree: max,
 min and t_max exactly, the rattle sums to rounding (~1e-15 relative).
 """
 
@@ -28,8 +36,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from ..elements.backlash import contact_loss, departure
 from ..models import frame as F
+from ..models.records import frame_records
 from .inputs import RPM
 
 
@@ -65,19 +73,11 @@ class TransientMetrics:
         return asdict(self)
 
 
-def _window(frames: np.ndarray, window: tuple[float, float] | None) -> np.ndarray:
-    if window is None:
-        return frames
-    t = frames[:, F.T]
-    return frames[(t >= window[0]) & (t <= window[1])]
-
-
-def _departures(frames: np.ndarray, b: float) -> np.ndarray:
-    """(n, 2) departures from nominal contact of the pairs 2-3 and 3-4 (m)."""
-    return np.column_stack([
-        contact_loss(np.ascontiguousarray(frames[:, F.DELTA23]), +1.0, b),
-        contact_loss(np.ascontiguousarray(frames[:, F.DELTA34]), -1.0, b),
-    ])
+def records_of(frames: np.ndarray, b: float) -> np.ndarray:
+    """Metric records of frames taken one sample each (for recordings and references)."""
+    sub = np.empty((frames.shape[0], F.NSUB))
+    frame_records(np.ascontiguousarray(frames), float(b), sub)
+    return sub
 
 
 def _rattle(sum_sq: np.ndarray, n: np.ndarray | int, b: float) -> np.ndarray:
@@ -88,43 +88,63 @@ def _rattle(sum_sq: np.ndarray, n: np.ndarray | int, b: float) -> np.ndarray:
 
 
 def transient_metrics(
-    frames: np.ndarray, b: float, window: tuple[float, float] | None = None
+    frames: np.ndarray, b: float, window: tuple[float, float] | None = None,
+    sub: np.ndarray | None = None,
 ) -> TransientMetrics:
-    """Batch metrics of frame rows within ``window`` (s, inclusive); b is the backlash (m)."""
-    fr = _window(frames, window)
-    if fr.shape[0] == 0:
+    """Batch metrics of frame rows within ``window`` (s, inclusive); b is the backlash (m).
+
+    ``sub``: the rows' metric records (``StepResult.sub``, ``Block.sub``); without them
+    each frame is one sample.
+    """
+    if sub is None:
+        sub = records_of(frames, b)
+    if window is not None:
+        t = frames[:, F.T]
+        keep = (t >= window[0]) & (t <= window[1])
+        frames, sub = frames[keep], sub[keep]
+    if frames.shape[0] == 0:
         raise ValueError("no samples in the metrics window")
-    w = fr[:, F.OMEGA0] - fr[:, F.OMEGA1]
-    dev = _departures(fr, b)
-    rattle = _rattle(np.sum(dev**2, axis=0), fr.shape[0], b)
-    loss = np.count_nonzero(dev, axis=0) / fr.shape[0]
+    n = float(np.sum(sub[:, F.SUB_N]))
+    i_max = int(np.argmax(sub[:, F.SUB_MAX]))  # first occurrence, as the streaming update
+    i_min = int(np.argmin(sub[:, F.SUB_MIN]))
+    w_max, w_min = float(sub[i_max, F.SUB_MAX]), float(sub[i_min, F.SUB_MIN])
+    t_max = _t_abs_max(w_max, float(sub[i_max, F.SUB_TMAX]), w_min, float(sub[i_min, F.SUB_TMIN]))
+    sq = np.sum(sub[:, [F.SUB_SQ23, F.SUB_SQ34]], axis=0)
+    rattle = _rattle(sq, n, b)
+    loss = np.sum(sub[:, [F.SUB_LOSS23, F.SUB_LOSS34]], axis=0) / n
     return TransientMetrics(
-        float(w.max()), float(w.min()), float(w.max() - w.min()),
-        float(fr[np.argmax(np.abs(w)), F.T]),
-        float(rattle[0]), float(rattle[1]), float(loss[0]), float(loss[1]), int(fr.shape[0]),
+        w_max, w_min, w_max - w_min, t_max,
+        float(rattle[0]), float(rattle[1]), float(loss[0]), float(loss[1]), int(n),
     )
 
 
-@njit(cache=True, error_model="numpy")
-def _accumulate(frames: np.ndarray, b: float, state: np.ndarray, out: np.ndarray) -> None:
-    """Sequential update, so that any split of the samples into blocks gives the same bits.
+@njit(cache=True, inline="always", error_model="numpy")
+def _t_abs_max(w_max: float, t_w_max: float, w_min: float, t_w_min: float) -> float:
+    """Time of the largest |dtheta01| from the extremes (a tie: the earlier)."""
+    if w_max > -w_min:
+        return t_w_max
+    if -w_min > w_max:
+        return t_w_min
+    return min(t_w_max, t_w_min)
 
-    state = [max, min, sum_sq23, sum_sq34, n, n_loss23, n_loss34, |w|max, t_max];
-    out rows = running [max - min, rattle_23, rattle_34] after each frame.
+
+@njit(cache=True, error_model="numpy")
+def _accumulate(sub: np.ndarray, b: float, state: np.ndarray, out: np.ndarray) -> None:
+    """Sequential update, so that any split of the rows into blocks gives the same bits.
+
+    state = [max, min, sum_sq23, sum_sq34, n, n_loss23, n_loss34, t_w_max, t_w_min];
+    out rows = running [max - min, rattle_23, rattle_34] after each row.
     """
-    for i in range(frames.shape[0]):
-        w = frames[i, F.OMEGA0] - frames[i, F.OMEGA1]
-        d23 = departure(frames[i, F.DELTA23], 1.0, b)
-        d34 = departure(frames[i, F.DELTA34], -1.0, b)
-        state[0] = max(state[0], w)
-        state[1] = min(state[1], w)
-        state[2] += d23 * d23
-        state[3] += d34 * d34
-        state[4] += 1.0
-        state[5] += d23 != 0.0
-        state[6] += d34 != 0.0
-        if abs(w) > state[7]:
-            state[7], state[8] = abs(w), frames[i, F.T]
+    for i in range(sub.shape[0]):
+        if sub[i, F.SUB_MAX] > state[0]:
+            state[0], state[7] = sub[i, F.SUB_MAX], sub[i, F.SUB_TMAX]
+        if sub[i, F.SUB_MIN] < state[1]:
+            state[1], state[8] = sub[i, F.SUB_MIN], sub[i, F.SUB_TMIN]
+        state[2] += sub[i, F.SUB_SQ23]
+        state[3] += sub[i, F.SUB_SQ34]
+        state[4] += sub[i, F.SUB_N]
+        state[5] += sub[i, F.SUB_LOSS23]
+        state[6] += sub[i, F.SUB_LOSS34]
         out[i, 0] = state[0] - state[1]
         if b > 0.0:
             out[i, 1] = np.sqrt(state[2] / state[4]) / b * 100.0  # Eq. (8)
@@ -141,16 +161,19 @@ class RunningMetrics:
         self.reset()
 
     def reset(self) -> None:
-        self._state = np.array([-np.inf, np.inf, 0.0, 0.0, 0.0, 0.0, 0.0, -np.inf, np.nan])
+        self._state = np.array([-np.inf, np.inf, 0.0, 0.0, 0.0, 0.0, 0.0, np.nan, np.nan])
 
     @property
     def n(self) -> int:
         return int(self._state[4])
 
-    def update(self, frames: np.ndarray) -> dict[str, np.ndarray]:
-        """Take frame rows; return the running values after each row (for publishing)."""
-        run = np.empty((frames.shape[0], 3))
-        _accumulate(frames, self.b, self._state, run)
+    def update(self, frames: np.ndarray, sub: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Take frame rows (and their metric records, else each frame is one sample);
+        return the running values after each row (for publishing)."""
+        if sub is None:
+            sub = records_of(frames, self.b)
+        run = np.empty((sub.shape[0], 3))
+        _accumulate(np.ascontiguousarray(sub), self.b, self._state, run)
         return {"theta01_dot_pp": run[:, 0], "rattle_23": run[:, 1], "rattle_34": run[:, 2]}
 
     def value(self) -> TransientMetrics:
@@ -158,7 +181,8 @@ class RunningMetrics:
         if self.n == 0:
             raise ValueError("no samples in the metrics window")
         rattle = _rattle(s[2:4], self.n, self.b)
+        t_max = _t_abs_max(float(s[0]), float(s[7]), float(s[1]), float(s[8]))
         return TransientMetrics(
-            float(s[0]), float(s[1]), float(s[0] - s[1]), float(s[8]),
+            float(s[0]), float(s[1]), float(s[0] - s[1]), t_max,
             float(rattle[0]), float(rattle[1]), float(s[5] / s[4]), float(s[6] / s[4]), self.n,
         )
