@@ -165,25 +165,27 @@ def switching_rates(x: np.ndarray, dx: np.ndarray, a0: float, mode: np.ndarray,
 @njit(cache=True, error_model="numpy")
 def transition(x: np.ndarray, omega0: float, a0: float, mode: np.ndarray, p: np.ndarray,
                j: int) -> None:
-    """Change ``mode`` for the switching function j that reached zero (x at the event)."""
-    if j == 0:
-        mode[STAGE] -= 1
-    elif j == 1:
-        mode[STAGE] += 1
-    elif j == 2 or j == 3:
+    """Change ``mode`` for the switching function j that reached zero (x at the event).
+
+    The state is put exactly onto the boundary it crossed (a change below the event
+    location's error), so that the new mode's switching functions start at >= 0.
+    """
+    if j <= 1:
+        lo, hi = stage_bounds(mode[STAGE], p[_PIC], p[_PID], p[_PIIC], p[_PIID])
+        x[0] = lo if j == 0 else hi
+        mode[STAGE] += -1 if j == 0 else 1
+    elif j <= 3:
         if mode[SLIP] != 0:  # dtheta01 reached 0: stick, or slide on either way
             x[4] = omega0
             mode[SLIP] = slip_after(hold_torque(x, a0, mode, p), height(mode[STAGE], p))
         else:  # the holding torque left +-H/2: slide the way it pushes
             mode[SLIP] = 1 if j == 2 else -1
-    elif j == 4:
-        mode[MESH23] -= 1
-    elif j == 5:
-        mode[MESH23] += 1
-    elif j == 6:
-        mode[MESH34] -= 1
     else:
-        mode[MESH34] += 1
+        i = 2 if j <= 5 else 3  # state index of delta23, delta34
+        m = MESH23 if j <= 5 else MESH34
+        lo, hi = contact_bounds(mode[m], p[_B])
+        x[i] = lo if j % 2 == 0 else hi
+        mode[m] += -1 if j % 2 == 0 else 1
 
 
 @njit(cache=True, error_model="numpy")

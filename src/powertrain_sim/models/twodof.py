@@ -103,11 +103,11 @@ def switching_rates(x: np.ndarray, dx: np.ndarray, a0: float, mode: np.ndarray,
 @njit(cache=True, error_model="numpy")
 def transition(x: np.ndarray, omega0: float, a0: float, mode: np.ndarray, p: np.ndarray,
                j: int) -> None:
-    """Change ``mode`` for the switching function j that reached zero."""
-    if j == 0:
-        mode[STAGE] -= 1
-    elif j == 1:
-        mode[STAGE] += 1
+    """Change ``mode`` for the switching function j that reached zero (as fourdof's)."""
+    if j <= 1:
+        lo, hi = stage_bounds(mode[STAGE], p[_PIC], p[_PID], p[_PIIC], p[_PIID])
+        x[0] = lo if j == 0 else hi
+        mode[STAGE] += -1 if j == 0 else 1
     elif mode[SLIP] != 0:
         x[1] = omega0
         mode[SLIP] = slip_after(hold_torque(x, a0, mode, p), height(mode[STAGE], p))
