@@ -42,19 +42,19 @@ _B = fourdof._B
 
 
 @njit(cache=True, error_model="numpy")
-def advance(model, x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
-            out, mean, sub, counts):
+def advance(model, method, x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out,
+            max_events, out, mean, sub, counts, cache):
     """Advance state ``x`` and ``mode`` (in place) through samples ``ts, ws``; fill ``out``
     with frames and ``sub`` with the metric records. See ``_advance``."""
     if model == 0:
         return _advance(fourdof.rhs, fourdof.write_frame, fourdof.switching,
-                        fourdof.switching_rates, fourdof.transition,
+                        fourdof.switching_rates, fourdof.transition, method,
                         x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
-                        out, mean, sub, counts)
+                        out, mean, sub, counts, cache)
     return _advance(twodof.rhs, twodof.write_frame, twodof.switching,
-                    twodof.switching_rates, twodof.transition,
+                    twodof.switching_rates, twodof.transition, method,
                     x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
-                    out, mean, sub, counts)
+                    out, mean, sub, counts, cache)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -74,6 +74,110 @@ def _rk4(rhs, x, w0, a0, h, mode, p, k1, k2, k3, k4, xt, xn):
     rhs(xt, w0 + a0 * h, a0, mode, p, k4)
     for j in range(nx):
         xn[j] = x[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+
+#: Integration methods of the kernel.
+METHOD_CODES: dict[str, int] = {"exp": 0, "rk4": 1}
+NMODES = 5 * 3 * 3 * 3  # damper region x friction x mesh 2-3 x mesh 3-4
+TAYLOR_TERMS = 30  # of exp(M h) with |lambda| h <= 2 (h is capped so): error < 2^30/30! ~ 4e-24
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def mode_index(mode) -> int:
+    """Index of a mode in the per-mode caches."""
+    return (((mode[0] + 2) * 3 + mode[1] + 1) * 3 + mode[2] + 1) * 3 + mode[3] + 1
+
+
+@njit(cache=True, error_model="numpy")
+def _build_matrix(rhs, mode, p, nx, m):
+    """Within a mode the model is affine in (x, omega0, a0): dz/dt = M z for the augmented
+    z = [x, omega0, a0, 1] (omega0' = a0, a0' = 0). M's columns come from the model's own
+    rhs at unit vectors (exact: rhs is affine within a mode), so no equation is copied."""
+    nz = nx + 3
+    xa, c0, d = np.zeros(nx), np.empty(nx), np.empty(nx)
+    rhs(xa, 0.0, 0.0, mode, p, c0)
+    for i in range(nz):
+        for j in range(nz):
+            m[i, j] = 0.0
+    for j in range(nx):
+        xa[j] = 1.0
+        rhs(xa, 0.0, 0.0, mode, p, d)
+        xa[j] = 0.0
+        for i in range(nx):
+            m[i, j] = d[i] - c0[i]
+    rhs(xa, 1.0, 0.0, mode, p, d)
+    for i in range(nx):
+        m[i, nx] = d[i] - c0[i]
+    rhs(xa, 0.0, 1.0, mode, p, d)
+    for i in range(nx):
+        m[i, nx + 1] = d[i] - c0[i]
+        m[i, nx + 2] = c0[i]
+    m[nx, nx + 1] = 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def _expm(m, h, e):
+    """e = exp(M h) by its Taylor series (|lambda| h <= 2 by the step cap; no squaring)."""
+    nz = m.shape[0]
+    term = np.eye(nz)
+    nxt = np.empty((nz, nz))
+    for i in range(nz):
+        for j in range(nz):
+            e[i, j] = term[i, j]
+    for k in range(1, TAYLOR_TERMS + 1):
+        f = h / k
+        for i in range(nz):
+            for j in range(nz):
+                acc = 0.0
+                for q in range(nz):
+                    acc += term[i, q] * m[q, j]
+                nxt[i, j] = acc * f
+        for i in range(nz):
+            for j in range(nz):
+                term[i, j] = nxt[i, j]
+                e[i, j] += nxt[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _flow(m, z, tau, out, term, nxt):
+    """out = exp(M tau) z by the Taylor series on the vector (partial steps at events),
+    summed until a term no longer changes any component (at most TAYLOR_TERMS)."""
+    nz = z.shape[0]
+    for i in range(nz):
+        term[i] = z[i]
+        out[i] = z[i]
+    for k in range(1, TAYLOR_TERMS + 1):
+        f = tau / k
+        small = True
+        for i in range(nz):
+            a = 0.0
+            for q in range(nz):
+                a += m[i, q] * term[q]
+            nxt[i] = a * f
+        for i in range(nz):
+            term[i] = nxt[i]
+            before = out[i]
+            out[i] += nxt[i]
+            if out[i] != before:
+                small = False
+        if small:
+            break
+
+
+@njit(cache=True, error_model="numpy")
+def _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached):
+    """(M, exp(M h)) of the mode, built on first use and kept; the exponential is redone
+    when h differs by more than ``tol`` (s: the rounding of the stamps) from the kept one's."""
+    idx = mode_index(mode)
+    if valid[idx] == 0:
+        _build_matrix(rhs, mode, p, nx, cache_m[idx])
+        valid[idx] = 1
+    if valid[idx] == 1 or abs(h_cached[idx] - h) > tol:
+        _expm(cache_m[idx], h, cache_e[idx])
+        valid[idx] = 2
+        h_cached[idx] = h
+    return cache_m[idx], cache_e[idx]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -103,10 +207,17 @@ def crossing(g0: float, g1: float, m0: float, m1: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(rhs, write_frame, switching, switching_rates, transition,
+def _advance(rhs, write_frame, switching, switching_rates, transition, method,
              x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
-             out, mean, sub, counts):
-    """Event-located RK4 through samples ``ts, ws`` with one model's functions.
+             out, mean, sub, counts, cache):
+    """Event-located integration through samples ``ts, ws`` with one model's functions.
+
+    ``method`` 0 ("exp"): within a mode the model is linear with an input linear in time,
+    so a substep is the exact flow z1 = exp(M h) z0 of the augmented state (one
+    matrix-vector product with the mode's cached exponential); partial steps at events use
+    the Taylor series of the flow on the vector, and the crossing time found on the cubic
+    Hermite interpolant is refined by one Newton step on the exact flow. ``method`` 1
+    ("rk4"): classical RK4 in the mode, crossing on the Hermite interpolant.
 
     ``out`` receives the instantaneous frame at each output instant. ``mean``, if it has
     as many rows as ``out`` (else it is ignored), receives the average of the frames at
@@ -114,15 +225,19 @@ def _advance(rhs, write_frame, switching, switching_rates, transition,
     rate before the decimation to the output rate, so that published signals do not alias.
     Columns t, theta0 and omega0 of ``mean`` stay instantaneous. ``sub`` (rows of ``out``,
     ``F.NSUB`` columns) receives the metric record of each output interval. ``counts``
-    gets += [events located, substeps that reached ``max_events``].
+    gets += [events located, substeps that reached ``max_events``]. ``cache``: the per-mode
+    matrices of method 0 (kept by the caller between calls).
 
     Returns (k_bad, theta0): k_bad = -1 when every sample went through, else the index of
     the first sample after which the state was non-finite or out of ``limits``; frames
     from that sample on are not written and ``x`` is left as it was found there.
     """
+    cache_m, cache_e, valid, h_cached = cache
     nx = x.shape[0]
+    nz = nx + 3
     k1, k2, k3, k4 = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
     xt, xn, dxn = np.empty(nx), np.empty(nx), np.empty(nx)
+    z0, z1, term, nxt = np.empty(nz), np.empty(nz), np.empty(nz), np.empty(nz)
     g0, g1 = np.empty(NSWITCH), np.empty(NSWITCH)
     gd0, gd1 = np.empty(NSWITCH), np.empty(NSWITCH)
     averaging = mean.shape[0] == out.shape[0]
@@ -137,6 +252,7 @@ def _advance(rhs, write_frame, switching, switching_rates, transition,
         n = n_per * n_out
         h = dt / n
         slope = (ws[k] - w_a) / dt
+        tol = 8.0 * 2.220446049250313e-16 * (abs(ts[k]) + 1.0) / n
         _reset_record(rec)
         for i in range(n):
             tau, tau_end = i * h, (i + 1) * h
@@ -145,7 +261,23 @@ def _advance(rhs, write_frame, switching, switching_rates, transition,
             while True:
                 hh = tau_end - tau
                 w_start = w_a + slope * tau
-                _rk4(rhs, x, w_start, slope, hh, mode, p, k1, k2, k3, k4, xt, xn)
+                if method == 0:
+                    m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
+                    for q in range(nx):
+                        z0[q] = x[q]
+                    z0[nx], z0[nx + 1], z0[nx + 2] = w_start, slope, 1.0
+                    if located == 0:  # a whole substep: the cached exponential
+                        for r in range(nx):
+                            a = 0.0
+                            for q in range(nz):
+                                a += e[r, q] * z0[q]
+                            xn[r] = a
+                    else:
+                        _flow(m, z0, hh, z1, term, nxt)
+                        for q in range(nx):
+                            xn[q] = z1[q]
+                else:
+                    _rk4(rhs, x, w_start, slope, hh, mode, p, k1, k2, k3, k4, xt, xn)
                 fired = False
                 if located < max_events:
                     switching(xn, w_end, slope, mode, p, g1)
@@ -158,22 +290,42 @@ def _advance(rhs, write_frame, switching, switching_rates, transition,
                 if not fired:
                     break
                 switching(x, w_start, slope, mode, p, g0)
+                if method == 0:
+                    rhs(x, w_start, slope, mode, p, k1)
                 switching_rates(x, k1, slope, mode, p, gd0)
                 rhs(xn, w_end, slope, mode, p, dxn)
                 switching_rates(xn, dxn, slope, mode, p, gd1)
                 s_best, j_best = 2.0, 0
                 for j in range(NSWITCH):
                     if g1[j] < 0.0:
-                        s = crossing(g0[j], g1[j], gd0[j] * hh, gd1[j] * hh)
-                        if s < s_best:
-                            s_best, j_best = s, j
-                if s_best > 0.0:
-                    _rk4(rhs, x, w_start, slope, s_best * hh, mode, p, k1, k2, k3, k4, xt, xn)
-                    for j in range(nx):
-                        x[j] = xn[j]
-                    tau = tau + s_best * hh
-                    if tau > tau_end:
-                        tau = tau_end
+                        sj = crossing(g0[j], g1[j], gd0[j] * hh, gd1[j] * hh)
+                        if sj < s_best:
+                            s_best, j_best = sj, j
+                t_ev = s_best * hh
+                if t_ev > 0.0:
+                    if method == 0:
+                        m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e,
+                                         valid, h_cached)
+                        _flow(m, z0, t_ev, z1, term, nxt)
+                        # one Newton step on the exact flow: g_j(t_ev) / g_j'(t_ev)
+                        w_ev = w_start + slope * t_ev
+                        switching(z1[:nx], w_ev, slope, mode, p, g1)
+                        rhs(z1[:nx], w_ev, slope, mode, p, dxn)
+                        switching_rates(z1[:nx], dxn, slope, mode, p, gd1)
+                        if gd1[j_best] != 0.0:
+                            t_new = t_ev - g1[j_best] / gd1[j_best]
+                            if 0.0 < t_new <= hh:
+                                _flow(m, z1, t_new - t_ev, z0, term, nxt)  # a short flow
+                                t_ev = t_new
+                                for q in range(nz):
+                                    z1[q] = z0[q]
+                        for q in range(nx):
+                            x[q] = z1[q]
+                    else:
+                        _rk4(rhs, x, w_start, slope, t_ev, mode, p, k1, k2, k3, k4, xt, xn)
+                        for q in range(nx):
+                            x[q] = xn[q]
+                    tau = min(tau + t_ev, tau_end)
                 transition(x, w_a + slope * tau, slope, mode, p, j_best)
                 located += 1
                 counts[0] += 1

@@ -25,10 +25,11 @@ from ..models import frame as F
 from ..models import get_model
 from ..params import DrivelineParams
 from ..models.records import frame_records
-from .kernel import MODEL_CODES, advance
+from .kernel import METHOD_CODES, MODEL_CODES, NMODES, advance
 
 DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (docs/performance.md)
 DEFAULT_MAX_EVENTS = 4  # mode switches located per substep at most (bounds the cost)
+DEFAULT_METHOD = "exp"  # exact flow per mode (kernel.py); "rk4" for the curve
 
 
 def as_samples(t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -99,6 +100,7 @@ class Stepper:
         n_out: int = 1,
         average: bool = False,
         max_events: int = DEFAULT_MAX_EVENTS,
+        method: str = DEFAULT_METHOD,
     ) -> None:
         if not h_max > 0:
             raise ValueError(f"h_max must be > 0 s, got {h_max!r}")
@@ -115,6 +117,12 @@ class Stepper:
         if int(max_events) != max_events or max_events < 1:
             raise ValueError(f"max_events must be a whole number >= 1, got {max_events!r}")
         self.max_events = int(max_events)
+        if method not in METHOD_CODES:
+            raise ValueError(f"method must be one of {sorted(METHOD_CODES)}, got {method!r}")
+        self.method = method
+        nz = self._model.NSTATE + 3
+        self._cache = (np.zeros((NMODES, nz, nz)), np.zeros((NMODES, nz, nz)),
+                       np.zeros(NMODES, dtype=np.int64), np.zeros(NMODES))
         self.x = np.zeros(self._model.NSTATE)
         self.mode = np.zeros(self._model.NMODE, dtype=np.int64)
         self.a0 = 0.0  # flywheel acceleration of the last interval (rad/s^2)
@@ -176,9 +184,9 @@ class Stepper:
             mean = np.empty((out.shape[0] if self.average else 0, F.NCOL))
             sub = np.empty((out.shape[0], F.NSUB))
             k_bad, theta0 = advance(
-                MODEL_CODES[self.model_name], self.x, self.mode, self._p, self._limits,
-                self.t, self.omega0, self.theta0, ts, ws, self.h_max, self.n_out,
-                self.max_events, out, mean, sub, self._counts,
+                MODEL_CODES[self.model_name], METHOD_CODES[self.method], self.x, self.mode,
+                self._p, self._limits, self.t, self.omega0, self.theta0, ts, ws, self.h_max,
+                self.n_out, self.max_events, out, mean, sub, self._counts, self._cache,
             )
             done = ts.size if k_bad < 0 else k_bad
             chunks.append(out[: done * self.n_out])
