@@ -39,7 +39,8 @@ def test_rhs_linearisation_matches_linear_matrices(params) -> None:
 
     def f(x: np.ndarray) -> np.ndarray:
         dx = np.empty(8)
-        fourdof.rhs(np.ascontiguousarray(x), 0.0, arr, dx)
+        x = np.ascontiguousarray(x)
+        fourdof.rhs(x, 0.0, 0.0, fourdof.mode_of(x, 0.0, 0.0, arr), arr, dx)
         return dx
 
     x0 = np.zeros(8)
@@ -54,7 +55,8 @@ def test_rhs_linearisation_matches_linear_matrices(params) -> None:
 def test_drag_equilibrium_rests_on_nominal_flanks(params, omega0: float) -> None:
     x = fourdof.equilibrium(params, omega0)
     dx = np.empty(8)
-    fourdof.rhs(x, omega0, params.as_array(), dx)
+    arr = params.as_array()
+    fourdof.rhs(x, omega0, 0.0, fourdof.mode_of(x, omega0, 0.0, arr), arr, dx)
     np.testing.assert_allclose(dx[4:], 0.0, atol=1e-8)  # no acceleration
     np.testing.assert_allclose(dx[:4], 0.0, atol=1e-12)  # no relative motion
     assert x[2] > params.b / 2  # headset pair on its + flank
@@ -86,5 +88,6 @@ def test_clutch_mode_of_reduced_model(params) -> None:
 def test_twodof_equilibrium(params) -> None:
     x = twodof.equilibrium(params, 50.0)
     dx = np.empty(2)
-    twodof.rhs(x, 50.0, params.as_array(), dx)
+    arr = params.as_array()
+    twodof.rhs(x, 50.0, 0.0, twodof.mode_of(x, 50.0, 0.0, arr), arr, dx)
     np.testing.assert_allclose(dx, 0.0, atol=1e-9)

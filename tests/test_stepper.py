@@ -21,7 +21,7 @@ def test_linear_free_vibration_matches_closed_form(params) -> None:
     w0 = 100.0
     s = Stepper(p, model="2dof", h_max=2e-5)
     s.step(0.0, w0)
-    s.x[:] = [0.05, w0]  # released from theta01 = 0.05 rad at rest relative to the flywheel
+    s.set_state([0.05, w0])  # released from theta01 = 0.05 rad at rest relative to the flywheel
     t = np.arange(1, 2001) * 1e-3
     frames = s.step(t, np.full(t.size, w0)).frames
     k, c, i = p.K_I, p.C01, p.I_reduced
@@ -93,5 +93,8 @@ def test_stamps_must_increase(params) -> None:
 
 
 def test_substep_respects_stability_bound(params) -> None:
-    p = params.replace(eps_dtheta01=0.005)  # 10x sharper friction: stiffer
-    assert Stepper(p, h_max=1e-3).h_max < 1e-5
+    """The substep is capped where the fastest linear mode turns 1.4 rad a step (RK4's
+    stability with margin 2; the exact flow's Taylor series converges fast there)."""
+    h = Stepper(params, h_max=1e-3).h_max
+    stiff = Stepper(params.replace(K_III=100 * params.K_III), h_max=1e-3).h_max
+    assert h < 1e-4 and stiff < h

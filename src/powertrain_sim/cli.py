@@ -39,7 +39,7 @@ def cmd_params(args: argparse.Namespace) -> None:
         _emit(params.to_dict())
         return
     for k, v in params.to_dict().items():
-        print(f"{k:14s} {v:<14.6g} {UNITS[k]}")
+        print(f"{k:14s} {v:<14.6g} {UNITS[k]}" if isinstance(v, float) else f"{k:14s} {v:<14} {UNITS[k]}")
 
 
 def cmd_eig(args: argparse.Namespace) -> None:

@@ -142,20 +142,34 @@ def _expm(m, h, e):
 @njit(cache=True, error_model="numpy")
 def _flow(m, z, tau, out, term, nxt):
     """out = exp(M tau) z by the Taylor series on the vector (partial steps at events),
-    summed until a term no longer changes any component (at most TAYLOR_TERMS)."""
+    summed until a term no longer changes any component (at most TAYLOR_TERMS).
+
+    The augmented part is done by hand: of its terms only omega0's first one, tau a0, is
+    not zero, so the series runs on the model's rows and columns alone after that."""
     nz = z.shape[0]
+    nx = nz - 3
     for i in range(nz):
-        term[i] = z[i]
         out[i] = z[i]
-    for k in range(1, TAYLOR_TERMS + 1):
+    for i in range(nx):  # first term, with the input columns
+        a = 0.0
+        for q in range(nz):
+            a += m[i, q] * z[q]
+        term[i] = a * tau
+        out[i] += term[i]
+    out[nx] += tau * z[nx + 1]
+    for k in range(2, TAYLOR_TERMS + 1):
         f = tau / k
-        small = True
-        for i in range(nz):
+        for i in range(nx):
             a = 0.0
-            for q in range(nz):
+            for q in range(nx):
                 a += m[i, q] * term[q]
             nxt[i] = a * f
-        for i in range(nz):
+        # omega0's first term (tau a0) feeds the second term of the model rows
+        if k == 2:
+            for i in range(nx):
+                nxt[i] += m[i, nx] * (tau * z[nx + 1]) * f
+        small = True
+        for i in range(nx):
             term[i] = nxt[i]
             before = out[i]
             out[i] += nxt[i]
@@ -197,7 +211,7 @@ def crossing(g0: float, g1: float, m0: float, m1: float) -> float:
     if g0 < 0.0:
         return 0.0
     lo, hi = 0.0, 1.0
-    for _ in range(48):
+    for _ in range(32):  # 2e-10 of the step; the exp method then refines by Newton
         mid = 0.5 * (lo + hi)
         if _hermite(mid, g0, g1, m0, m1) >= 0.0:
             lo = mid
