@@ -221,7 +221,13 @@ def cmd_bench(args: argparse.Namespace) -> None:
                 print(f"{k:34s} {v}")
         return
     params = load_params(args.config)
-    if args.analyze:
+    if args.accuracy:
+        from .bench_accuracy import plot_curve, run_accuracy_bench
+
+        result = run_accuracy_bench(params, rtf_duration_s=args.duration or 30.0)
+        if args.plot:
+            plot_curve(result, str(args.plot))
+    elif args.analyze:
         result = run_analyze_bench(params, duration_s=args.duration or 60.0)
     elif args.estimate:
         result = run_estimate_bench(params, duration_s=args.duration or 60.0)
@@ -578,6 +584,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the live node over DDS: latency p50/p99, rate without drops, CPU")
     p.add_argument("--analyze", action="store_true",
                    help="time analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)")
+    p.add_argument("--accuracy", action="store_true",
+                   help="the accuracy/cost curve against the exact nonsmooth reference, both "
+                        "inputs (bench_accuracy.py)")
+    p.add_argument("--plot", type=Path, help="--accuracy: write the curve's figure (PNG) here")
     p.add_argument("--batch-period", type=_window, default=0.0,
                    help="--node: the node's batch_period_s (s)")
     p.add_argument("--record", action="store_true",

@@ -23,8 +23,8 @@ import numpy as np
 
 from ..models import frame as F
 from ..models import get_model
-from ..params import DrivelineParams
 from ..models.records import frame_records
+from ..params import DrivelineParams
 from .kernel import METHOD_CODES, MODEL_CODES, NMODES, advance
 
 DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (docs/performance.md)
