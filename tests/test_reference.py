@@ -39,56 +39,65 @@ def test_free_vibration_inside_stage_II(params, method: str) -> None:
     np.testing.assert_allclose(fr[:, F.THETA01], exact, atol=1e-9 if method == "exp" else 1e-6)
 
 
-@pytest.mark.xfail(reason="set-up not finished: the 4DOF free-gear case still moves I3 (WIP)")
 def test_dead_zone_impact_rebound(params) -> None:
-    """A mass crossing a dead zone hits a linear spring: it leaves with the speed it came in
-    (undamped), after half a period pi sqrt(m/k) in contact. 4DOF output gear alone:
-    I4 moves freely across the 3-4 backlash and bounces on its + flank."""
+    """Two free gears across an open backlash hit the mesh spring: in the relative coordinate
+    delta34 (effective stiffness k = Kg (r_ui^2/I3 + r_uo^2/I4)) the undamped impact sends
+    it back with the speed it came in, after half a period pi/sqrt(k) in contact, having
+    pressed the flank by v/sqrt(k). Everything else at rest, no drag, no damping."""
     p = params.replace(**QUIET, C23=0.0, C34=0.0, C12=0.0)
     t = np.arange(0, 21) * 1e-4
     s = Stepper(p, h_max=1e-5)
     s.step(0.0, 0.0)
     v = 0.05  # m/s along the line of action, towards the + flank
     x = np.zeros(8)
-    x[2] = 0.0
-    x[3] = 0.0
-    x[7] = v / p.r_uo  # output gear speed
+    x[7] = v / p.r_uo  # output gear spins, countershaft at rest
     s.set_state(x)
     fr = s.step(t[1:], np.zeros(t.size - 1)).frames
-    k = p.Kg * p.r_uo**2 / p.I4  # contact stiffness over inertia (output gear only moves)
-    t_hit = 0.5 * p.b / v
-    t_off = t_hit + np.pi / np.sqrt(k)
-    d = fr[:, F.DELTA34]
+    k = p.Kg * (p.r_ui**2 / p.I3 + p.r_uo**2 / p.I4)
+    t_off = 0.5 * p.b / v + np.pi / np.sqrt(k)
+    rate = p.r_ui * fr[:, F.OMEGA3] + p.r_uo * fr[:, F.OMEGA4]
     after = fr[:, F.T] > t_off + 1e-5
-    np.testing.assert_allclose(fr[after, F.OMEGA4] * p.r_uo, -v, rtol=1e-6)  # rebound
-    assert d.max() == pytest.approx(0.5 * p.b + v / np.sqrt(k), rel=1e-3)  # penetration
-    ref = exact_reference(p, t, np.zeros(t.size), rtol=1e-12)
-    np.testing.assert_allclose(ref.frames[after, F.OMEGA4] * p.r_uo, -v, rtol=1e-7)
+    assert after.sum() > 5 and np.all(np.abs(fr[:, F.DELTA23]) < 0.5 * p.b)  # 2-3 stays open
+    np.testing.assert_allclose(rate[after], -v, rtol=1e-9)  # elastic rebound
+    ref = exact_reference(p, t, np.zeros(t.size), rtol=1e-12, n_sub=200, x0=x)
+    rf = ref.frames[1:]
+    rate_ref = p.r_ui * rf[:, F.OMEGA3] + p.r_uo * rf[:, F.OMEGA4]
+    np.testing.assert_allclose(rate_ref[after], -v, rtol=1e-8)
+    np.testing.assert_allclose(fr[:, F.DELTA34], rf[:, F.DELTA34], atol=1e-12)
+    # the deepest press on a fine grid: the analytic v / sqrt(k) beyond the edge
+    fine = Stepper(p, h_max=1e-6, n_out=100)
+    fine.step(0.0, 0.0)
+    fine.set_state(x)
+    d = fine.step(t[1:], np.zeros(t.size - 1)).frames[:, F.DELTA34]
+    assert d.max() - 0.5 * p.b == pytest.approx(v / np.sqrt(k), rel=1e-4)
 
 
-@pytest.mark.xfail(reason="test set-up error (H_I given twice); WIP")
 def test_stick_slip_of_a_mass_on_a_spring_with_dry_friction(params) -> None:
     """2DOF, flywheel at constant speed, no viscous damping: released from theta01 = A in
     stage I, the hub slides; each half swing loses 2 H/(2 K) of amplitude (Coulomb), and it
     sticks for good at the first reversal inside |theta01| <= H / (2 K)."""
     h = 0.3
-    p = params.replace(**QUIET, H_I=h, phi_I_c=10.0, phi_I_d=10.0)
+    p = params.replace(**{**QUIET, "H_I": h}, phi_I_c=10.0, phi_I_d=10.0)
     k, w0, a = p.K_I, 50.0, 0.01
     s = Stepper(p, model="2dof", h_max=2e-5)
     s.step(0.0, w0)
     s.set_state([a, w0])
-    t = np.arange(1, 4001) * 1e-3
-    fr = s.step(t, _hold(t, w0)).frames
+    t = np.arange(1, 1001) * 1e-3
+    fr = s.step(t, np.full(t.size, w0)).frames
     band = 0.5 * h / k
     n_half = int(np.ceil((a - band) / (2 * band)))
     final = (-1) ** n_half * (a - 2 * band * n_half)
     assert abs(final) <= band
     np.testing.assert_allclose(fr[-1, F.THETA01], final, atol=1e-9)
     assert s.mode[1] == 0  # stuck
-    ref = exact_reference(p, np.concatenate([[0.0], t]), _hold(t, w0)[:1].repeat(t.size + 1),
-                          model="2dof")
-    assert ref.frames[-1, F.THETA01] == pytest.approx(
-        exact_reference(p, [0.0, 1e-3], [w0, w0], model="2dof").frames[0, F.THETA01])
+    np.testing.assert_array_equal(F.dtheta01(fr[-100:]), 0.0)  # it stays stuck
+    ref = exact_reference(p, np.concatenate([[0.0], t]), np.full(t.size + 1, w0),
+                          model="2dof", x0=[a, w0])
+    np.testing.assert_allclose(ref.frames[1:, F.THETA01], th := fr[:, F.THETA01], atol=1e-9)
+    # turning points: the Coulomb staircase of amplitudes
+    turns = th[1:-1][(np.diff(th)[:-1] * np.diff(th)[1:] < 0)]
+    np.testing.assert_allclose(np.abs(turns[:n_half - 1]),
+                               [a - 2 * band * (j + 1) for j in range(n_half - 1)], atol=2e-5)
 
 
 @pytest.mark.parametrize("name", ["startup", "startup_rattle"])
@@ -105,28 +114,44 @@ def test_stepper_model_error_against_exact_reference(params, name: str) -> None:
     assert max(e["rattle_23"], e["rattle_34"]) < 0.02
 
 
-@pytest.mark.xfail(reason="records equal to rounding, not bit for bit, across n_out (WIP)")
 def test_metrics_do_not_depend_on_output_rate(params) -> None:
+    """Taken at every substep end: the same max, min, t_max at 1, 5 and 25 frames a sample,
+    the rattle to rounding; and a recording's frames at the substep rate give them again."""
     tr = startup_trace(duration_s=1.0)
     got = []
     for n_out in (1, 5, 25):
         res = Stepper(params, n_out=n_out).step(tr.t, tr.omega0)
         got.append(transient_metrics(res.frames, params.b, sub=res.sub))
-    assert got[0] == got[1] == got[2]
-    res = Stepper(params, n_out=25).step(tr.t, tr.omega0)  # instantaneous at the substep rate
-    assert transient_metrics(res.frames, params.b) == got[0]  # = a recording's metrics
+    inst = transient_metrics(res.frames, params.b)  # the 25 kHz frames alone, as analyze
+    for m in (*got[1:], inst):
+        assert (m.theta01_dot_max, m.theta01_dot_min, m.t_max, m.n) == (
+            got[0].theta01_dot_max, got[0].theta01_dot_min, got[0].t_max, got[0].n)
+        assert m.rattle_23 == pytest.approx(got[0].rattle_23, rel=1e-12)
+        assert m.rattle_34 == pytest.approx(got[0].rattle_34, rel=1e-12)
+    at_samples = transient_metrics(res.frames[::25], params.b)  # the old definition
+    assert at_samples.theta01_dot_max < got[0].theta01_dot_max
 
 
-@pytest.mark.parametrize("choice", ["always", "contact"])
-def test_mesh_damping_choice(params, choice: str) -> None:
-    """Mesh damping across the open backlash (paper) or only in contact: the gap phase of a
-    free gear is undamped either way only with 'contact'; stepper and reference agree."""
-    p = params.replace(mesh_damping=choice)
-    tr = startup_trace(duration_s=0.6)
-    ref = exact_reference(p, tr.t, tr.omega0, rtol=1e-12)
-    res = Stepper(p).step(tr.t, tr.omega0)
-    w, wr = F.dtheta01(res.frames), F.dtheta01(ref.frames)
-    assert np.sqrt(np.mean((w - wr) ** 2) / np.mean(wr**2)) < 0.01
-    other = Stepper(params.replace(mesh_damping="contact" if choice == "always" else "always"))
-    w2 = F.dtheta01(other.step(tr.t, tr.omega0).frames)
-    assert np.sqrt(np.mean((w2 - w) ** 2) / np.mean(w**2)) > 0.01  # the choice matters
+def test_mesh_damping_choice(params) -> None:
+    """'always' (the paper) against 'contact' (ElastoBacklash): the stepper meets the
+    reference for each, and the choice changes the response more than that. With damping
+    only in contact a pair resting on its flank under drag bounces without damping in the
+    gap (a bouncing ball with restitution < 1, impacts accumulating): the trace is then
+    sensitive (the reference differs from itself by ~5 % rms between rtol 1e-11 and 1e-12),
+    so 'contact' is checked on the window metrics."""
+    tr = startup_trace(duration_s=1.5)
+    out = {}
+    for choice in ("always", "contact"):
+        p = params.replace(mesh_damping=choice)
+        ref = exact_reference(p, tr.t, tr.omega0, rtol=1e-12, n_sub=25)
+        res = Stepper(p).step(tr.t, tr.omega0)
+        m = transient_metrics(res.frames, p.b, sub=res.sub)
+        e = errors(res.frames, m, ref.frames, transient_metrics(ref.frames, p.b, sub=ref.sub))
+        assert max(e["theta01_dot_max"], e["theta01_dot_min"], e["theta01_dot_pp"]) < 0.03
+        assert max(e["rattle_23"], e["rattle_34"]) < 0.05 and e["t_max_s"] <= 0.001
+        if choice == "always":
+            assert e["trace_rms"] < 0.01
+        out[choice] = m
+    a, c = out["always"], out["contact"]
+    assert c.theta01_dot_max > 1.05 * a.theta01_dot_max
+    assert c.loss_fraction_34 > a.loss_fraction_34 + 0.1

@@ -72,24 +72,31 @@ def _best(fn, repeat: int) -> tuple[float, Any]:
 
 
 def per_sample_times(params: DrivelineParams, trace: FlywheelTrace, method: str,
-                     h: float) -> dict[str, float]:
-    """Wall time of one ``Stepper.step`` call per sample (the live node's path)."""
+                     h: float, runs: int = 3) -> dict[str, float]:
+    """Wall time of one ``Stepper.step`` call per sample (the live node's path). Each
+    sample's figure is the least of ``runs`` runs (what the computation costs, without the
+    machine's preemptions); the max of single runs is reported beside it."""
     s = Stepper(params, method=method, h_max=h)
     for i in range(3):  # compile (or load) every specialisation first
         s.step(trace.t[i], trace.omega0[i])
-    s = Stepper(params, method=method, h_max=h)
-    dt = np.empty(trace.t.size)
-    for i in range(trace.t.size):
-        t0 = time.perf_counter()
-        s.step(trace.t[i], trace.omega0[i])
-        dt[i] = time.perf_counter() - t0
-    return {"per_sample_max_us": float(dt.max() * 1e6),
-            "per_sample_p99_us": float(np.percentile(dt, 99) * 1e6),
-            "per_sample_p50_us": float(np.median(dt) * 1e6)}
+    times = np.empty((runs, trace.t.size))
+    for r in range(runs):
+        s = Stepper(params, method=method, h_max=h)
+        for i in range(trace.t.size):
+            t0 = time.perf_counter()
+            s.step(trace.t[i], trace.omega0[i])
+            times[r, i] = time.perf_counter() - t0
+    least = times.min(axis=0)
+    worst = int(np.argmax(least))
+    return {"per_sample_worst_us": float(least[worst] * 1e6),
+            "per_sample_worst_at_s": float(trace.t[worst]),
+            "per_sample_p99_us": float(np.percentile(least, 99) * 1e6),
+            "per_sample_p50_us": float(np.median(least) * 1e6),
+            "per_sample_max_single_run_us": float(times.max() * 1e6)}
 
 
 def run_accuracy_bench(params: DrivelineParams, rtf_duration_s: float = 30.0,
-                       repeat: int = 3) -> dict[str, Any]:
+                       repeat: int = 5) -> dict[str, Any]:
     """The accuracy/cost curve and the goal's figures, measured in one process."""
     warnings.simplefilter("ignore", FutureWarning)
     inputs = {"startup": startup_trace(duration_s=WINDOW_S), "startup_rattle": rattle_startup_trace()}
@@ -98,13 +105,18 @@ def run_accuracy_bench(params: DrivelineParams, rtf_duration_s: float = 30.0,
         r = exact_reference(params, tr.t, tr.omega0, rtol=REF_RTOL, n_sub=100)
         refs[name] = (r.frames, transient_metrics(r.frames, params.b, sub=r.sub), r.events)
     long = startup_trace(duration_s=rtf_duration_s)
+    best_long = {pt: np.inf for pt in CURVE}
+    for pt in CURVE:
+        Stepper(params, method=pt[0], h_max=pt[1]).step(long.t[:3], long.omega0[:3])
+    for _ in range(repeat):  # interleaved, so that the machine's load spreads over all points
+        for method, h in CURVE:
+            t_long, _ = _best(lambda m=method, hh=h: Stepper(params, method=m, h_max=hh)
+                              .step(long.t, long.omega0), 1)
+            best_long[(method, h)] = min(best_long[(method, h)], t_long)
     curve = []
     for method, h in CURVE:
-        Stepper(params, method=method, h_max=h).step(long.t[:3], long.omega0[:3])
-        t_long, _ = _best(lambda m=method, hh=h: Stepper(params, method=m, h_max=hh)
-                          .step(long.t, long.omega0), repeat)
         point: dict[str, Any] = {"method": method, "h_s": h, "default": (method, h) == DEFAULT,
-                                 "real_time_factor": rtf_duration_s / t_long}
+                                 "real_time_factor": rtf_duration_s / best_long[(method, h)]}
         ok = True
         for name, tr in inputs.items():
             fresh = iter([Stepper(params, method=method, h_max=h) for _ in range(repeat)])

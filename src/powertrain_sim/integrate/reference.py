@@ -77,13 +77,14 @@ def exact_reference(
     rtol: float = 1e-10,
     method: str = "DOP853",
     n_sub: int = 25,
+    x0: np.ndarray | None = None,
 ) -> Reference:
-    """Frames at every sample time of (t, omega0), starting from drag equilibrium."""
+    """Frames at every sample time of (t, omega0), starting from drag equilibrium (or x0)."""
     mod = get_model(model)
     p = params.as_array()
     t = np.asarray(t, dtype=np.float64)
     w = np.asarray(omega0, dtype=np.float64)
-    x = mod.equilibrium(params, w[0])
+    x = mod.equilibrium(params, w[0]) if x0 is None else np.array(x0, dtype=np.float64)
     mode = mod.mode_of(x, w[0], 0.0, p)
     atol = rtol * np.abs(mod.state_limits(params)) * 1e-3
     sw = _Switch(mod, p, mode)
