@@ -34,13 +34,13 @@ def bags(tmp_path_factory: pytest.TempPathFactory, params) -> dict[str, Path]:
     return {"bare": tmp / "bare", "none": tmp / "none", "mean": tmp / "mean", "tmp": tmp}
 
 
-def _estimator(bags: dict[str, Path], params) -> tuple[Estimator, np.ndarray]:
+def _estimator(bags: dict[str, Path], params) -> tuple[Estimator, np.ndarray, np.ndarray]:
     """The estimator driven directly with the bag's samples on estimate's model time
-    (stamps from the whole second of the first one), and its frames."""
+    (stamps from the whole second of the first one), its frames and metric records."""
     src = read_flywheel(bags["bare"])
     est = Estimator(params)
-    frames = est.push(src.t - np.floor(src.t[0]) * 1e9 * 1e-9, src.omega0).frames
-    return est, frames
+    block = est.push(src.t - np.floor(src.t[0]) * 1e9 * 1e-9, src.omega0)
+    return est, block.frames, block.sub
 
 
 @pytest.fixture(scope="module")
@@ -101,14 +101,16 @@ def test_analyze_metrics_equal_estimates(bags, direct, params) -> None:
               "loss_fraction_23", "loss_fraction_34", "n"):
         assert getattr(a.metrics, k) == getattr(ref, k), k
     assert a.metrics.t_max == pytest.approx(ref.t_max, abs=1e-9)
-    # the running-metric topics give the window's rattle independently
-    assert a.from_running["rattle_23_pct"] == pytest.approx(ref.rattle_23, rel=1e-9)
-    assert a.from_running["rattle_34_pct"] == pytest.approx(ref.rattle_34, rel=1e-9)
+    # the running-metric topics give the estimator's window rattle (at every substep end)
+    est, frames, sub = _estimator(bags, params)
+    ref_sub = transient_metrics(frames, params.b, window, sub=sub)
+    assert a.from_running["rattle_23_pct"] == pytest.approx(ref_sub.rattle_23, rel=1e-9)
+    assert a.from_running["rattle_34_pct"] == pytest.approx(ref_sub.rattle_34, rel=1e-9)
     whole = analyze(bags["none"], params, window=(0.0, DURATION))
-    est, _ = _estimator(bags, params)
-    assert whole.metrics.theta01_dot_pp == est.window_metrics().theta01_dot_pp
+    # the recorded 1 kHz frames are a subset of the substep ends: never a wider pp
+    assert whole.metrics.theta01_dot_pp <= est.window_metrics().theta01_dot_pp
     assert whole.from_running["theta01_dot_pp_rpm"] == pytest.approx(
-        whole.metrics.to_json()["theta01_dot_pp_rpm"], rel=1e-12)
+        est.window_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
 
 
 def test_mean_filtered_bag_and_bare_bag(bags, params) -> None:
@@ -119,7 +121,8 @@ def test_mean_filtered_bag_and_bare_bag(bags, params) -> None:
     mean = analyze(bags["mean"], params, window=bare.window)
     assert bare.estimated and not mean.estimated
     assert bare.window_source == "start-up event" and bare.window[1] - bare.window[0] == 1.5
-    assert mean.from_running["rattle_23_pct"] == pytest.approx(bare.metrics.rattle_23, rel=1e-9)
+    assert mean.from_running["rattle_23_pct"] == pytest.approx(bare.from_running["rattle_23_pct"],
+                                                              rel=1e-9)
     # averaging over 1 ms lowers the peaks, never raises them
     assert mean.metrics.theta01_dot_max <= bare.metrics.theta01_dot_max
     assert mean.metrics.theta01_dot_pp == pytest.approx(bare.metrics.theta01_dot_pp, rel=0.1)
@@ -156,7 +159,8 @@ def test_report_files_self_contained(bags, params) -> None:
     srcs = re.findall(r'src="([^"]*)"', html)
     assert len(srcs) == 7 and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert base64.b64decode(srcs[0].split(",", 1)[1]) == (out / "time.png").read_bytes()
-    assert "http" not in html.replace("http://www.w3.org", "")  # nothing fetched
+    text = re.sub(r'src="data:[^"]*"', "", html)  # base64 can hold "http" by chance
+    assert "http" not in text.replace("http://www.w3.org", "")  # nothing fetched
     m = json.loads((out / "metrics.json").read_text())
     assert m["metrics"]["theta01_dot_pp_rpm"] == pytest.approx(a.metrics.theta01_dot_pp * 60 / (2 * np.pi))
     assert m["input_counts"]["rejected"] == 0 and m["paper_table2"]["experiment"]["t_max_s"] == 0.44

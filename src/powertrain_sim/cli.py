@@ -71,7 +71,7 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     block = est.push(trace.t, trace.omega0)
     wall = time.perf_counter() - t0
     try:
-        metrics = transient_metrics(block.frames, params.b, window)
+        metrics = transient_metrics(block.frames, params.b, window, sub=block.sub)
     except ValueError as exc:
         raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
     out = {**metrics.to_json(), "wall_s": wall, "model": args.model, "input": trace.name,

@@ -72,7 +72,7 @@ class LiveSession:
             self._recent -= self._arrivals.popleft()[1]
         t_before = self.estimator.stepper.t
         block = self.estimator.push(t, omega0)
-        events = self.events.update(block.frames)
+        events = self.events.update(block.frames, block.sub)
         if events:
             self.last_event = events[-1]
         if block.frames.shape[0]:

@@ -174,22 +174,35 @@ def stage_transitions(theta01: np.ndarray, phi_I_c: float, phi_I_d: float) -> di
 
 
 def _from_running(rec: DrivelineRecording, inside: np.ndarray, b: float) -> dict[str, float]:
-    """Window metrics recovered from the running topics (instantaneous states).
+    """Window metrics recovered from the running topics (the estimator's values, taken at
+    every integrator substep end, docs/model.md).
 
-    Running rattle r_i after i + 1 samples encodes the sum of squared departures,
-    S_i = (r_i b / 100)^2 (i + 1) (Eqs. 8-9), so a window's rattle is that of S differences.
+    Running rattle r_i after row i encodes the sum of squared departures over the N_i
+    substep ends so far, S_i = (r_i b / 100)^2 N_i (Eqs. 8-9), so a window's rattle is that
+    of S differences. N_i counts 1 for the first row and, for every later one, the
+    substeps the kernel took over its interval, ceil(interval / DEFAULT_H_MAX) (as the
+    kernel cuts it, with the estimator's default substep): exact for ``estimate`` at the
+    input rate; off for a recording made with another h_max, across a gap that
+    re-initialised the model, or where an interval is within the stamps' rounding (1 ns) of
+    a whole number of substeps.
     """
+    from ..integrate import DEFAULT_H_MAX
+
     idx = np.flatnonzero(inside)
     n = rec.frames.shape[0]
     out: dict[str, float] = {}
     if idx.size == 0:
         return out
     i0, i1 = int(idx[0]), int(idx[-1])
+    per_row = np.ones(n)
+    per_row[1:] = np.maximum(1.0, np.ceil(np.diff(rec.frames[:, F.T]) / DEFAULT_H_MAX - 1e-9))
+    counts = np.cumsum(per_row)
     for key in ("rattle_23", "rattle_34"):
         if key in rec.running and rec.running[key][1].size == n and b > 0:
-            s = (rec.running[key][1] * b / 100.0) ** 2 * np.arange(1, n + 1)
+            s = (rec.running[key][1] * b / 100.0) ** 2 * counts
             total = s[i1] - (s[i0 - 1] if i0 else 0.0)
-            out[f"{key}_pct"] = float(np.sqrt(max(total, 0.0) / (i1 - i0 + 1)) / b * 100.0)
+            cnt = counts[i1] - (counts[i0 - 1] if i0 else 0.0)
+            out[f"{key}_pct"] = float(np.sqrt(max(total, 0.0) / cnt) / b * 100.0)
     pp = rec.running.get("theta01_dot_pp")
     if i0 == 0 and pp is not None and pp[1].size == n:
         out["theta01_dot_pp_rpm"] = float(pp[1][i1] / RPM)

@@ -46,7 +46,11 @@ class StartupDetector:
     def active(self) -> bool:
         return self._start is not None
 
-    def update(self, frames: np.ndarray) -> list[StartupEvent]:
+    def update(self, frames: np.ndarray, sub: np.ndarray | None = None) -> list[StartupEvent]:
+        """``sub``: the rows' metric records (``Block.sub``: the metrics at the integrator's
+        resolution); without them each frame is one sample."""
+        if sub is not None:
+            frames = np.hstack([frames, sub])  # rows travel with their records
         done: list[StartupEvent] = []
         i = 0
         n = frames.shape[0]
@@ -56,7 +60,7 @@ class StartupDetector:
                 continue
             t = frames[i:, F.T]
             end = i + int(np.searchsorted(t, self._start + self.window, side="right"))
-            self._metrics.update(frames[i:end])
+            self._feed(frames[i:end])
             i = end
             if i < n:  # the window is complete (an empty one, after a long gap, is dropped)
                 if self._metrics.n:
@@ -65,6 +69,12 @@ class StartupDetector:
                 self._start = None
                 self._last_rest = None
         return done
+
+    def _feed(self, rows: np.ndarray) -> None:
+        if rows.shape[1] > F.NCOL:
+            self._metrics.update(rows[:, :F.NCOL], rows[:, F.NCOL:])
+        else:
+            self._metrics.update(rows)
 
     def _seek(self, frames: np.ndarray, i: int) -> int:
         """Look for rest, then the idle crossing; returns where to continue."""
@@ -94,6 +104,6 @@ class StartupDetector:
         self._start = self._last_rest
         self._metrics.reset()
         for part in self._buffer:  # the rise, from rest to the crossing
-            self._metrics.update(part[part[:, F.T] <= self._start + self.window])
+            self._feed(part[part[:, F.T] <= self._start + self.window])
         self._buffer = []
         return i + first_above
