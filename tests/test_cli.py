@@ -26,7 +26,8 @@ def test_eig_json() -> None:
 
 def test_params_json_flat_si() -> None:
     out = json.loads(run("params", "--json").stdout)
-    assert set(out) == set(FIELDS) and all(isinstance(v, float) for v in out.values())
+    assert set(out) == set(FIELDS) and out.pop("mesh_damping") == "always"
+    assert all(isinstance(v, float) for v in out.values())
 
 
 @pytest.mark.parametrize("model", ["4dof", "2dof"])

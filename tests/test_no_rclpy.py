@@ -16,7 +16,7 @@ from powertrain_sim.study import identify
 tr = startup_trace(duration_s=0.2)
 e = Estimator(load_params())
 e.push(tr.t, tr.omega0)
-assert e.window_metrics().n == tr.t.size
+assert e.window_metrics().n == 1 + 25 * (tr.t.size - 1)  # every substep end (40 us)
 assert not any(m.startswith(('rclpy', 'rosidl', 'rosbag')) for m in sys.modules if sys.modules[m])
 print('ok')
 """

@@ -167,8 +167,11 @@ def test_bridge_reproduces_the_2dof_model_when_the_vehicle_is_the_sdof(params: D
     assert out["sdof"]["theta_m_vehicle"] == pytest.approx(1.0, abs=0.03)
     assert out["sdof"]["zeta"] == pytest.approx(0.03)
     sweep, twodof = out["sdof_sweep"], out["twodof"]
-    assert twodof["Emax_rad"] == pytest.approx(sweep["Emax_rad"], rel=0.02)
-    assert twodof["peak_rpm"] == pytest.approx(sweep["peak_rpm"], rel=0.02)
+    # 3 %: the 2DOF model is exact since issue 12 (stick-slip of the hysteresis friction,
+    # exact preload step); the SDOF sweep regularises both (insensitive to the band: Emax
+    # moves < 0.03 % for 10x sharper). Measured 2.7 % on Emax, 1.3 % on the peak.
+    assert twodof["Emax_rad"] == pytest.approx(sweep["Emax_rad"], rel=0.03)
+    assert twodof["peak_rpm"] == pytest.approx(sweep["peak_rpm"], rel=0.03)
 
 
 # --- CLI ----------------------------------------------------------------------------------

@@ -267,6 +267,10 @@ def damper_angle(p: DrivelineParams, torque: float) -> float:
         t_lo = spring(max(lo, -1.0), k, arr)
         t_hi = spring(min(hi, 1.0), k, arr)
         slope = (t_hi - t_lo) / (min(hi, 1.0) - max(lo, -1.0))
+        if slope == 0.0:  # a stage without stiffness (K_I = 0): any angle in it holds 0
+            if torque == t_lo:
+                return float(min(max(0.0, lo), hi))
+            continue
         th = max(lo, -1.0) + (torque - t_lo) / slope
         if lo <= th <= hi:
             return float(th)
