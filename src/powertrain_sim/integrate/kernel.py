@@ -47,12 +47,12 @@ def advance(model, method, x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, 
     """Advance state ``x`` and ``mode`` (in place) through samples ``ts, ws``; fill ``out``
     with frames and ``sub`` with the metric records. See ``_advance``."""
     if model == 0:
-        return _advance(fourdof.rhs, fourdof.write_frame, fourdof.switching,
-                        fourdof.switching_rates, fourdof.transition, method,
+        return _advance(fourdof.rhs, fourdof.write_frame, fourdof.metric_state,
+                        fourdof.switching, fourdof.switching_rates, fourdof.transition, method,
                         x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
                         out, mean, sub, counts, cache)
-    return _advance(twodof.rhs, twodof.write_frame, twodof.switching,
-                    twodof.switching_rates, twodof.transition, method,
+    return _advance(twodof.rhs, twodof.write_frame, twodof.metric_state,
+                    twodof.switching, twodof.switching_rates, twodof.transition, method,
                     x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
                     out, mean, sub, counts, cache)
 
@@ -221,7 +221,7 @@ def crossing(g0: float, g1: float, m0: float, m1: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(rhs, write_frame, switching, switching_rates, transition, method,
+def _advance(rhs, write_frame, metric_state, switching, switching_rates, transition, method,
              x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max, n_out, max_events,
              out, mean, sub, counts, cache):
     """Event-located integration through samples ``ts, ws`` with one model's functions.
@@ -348,12 +348,15 @@ def _advance(rhs, write_frame, switching, switching_rates, transition, method,
             w0 = w_a + slope * (i * h)
             theta0 += 0.5 * (w0 + w_end) * h
             t_end = ts[k] if i == n - 1 else t_a + (i + 1) * h
-            write_frame(x, w_end, slope, mode, p, tmp)
-            _record(rec, t_end, w_end - tmp[F.OMEGA1], tmp[F.DELTA23], tmp[F.DELTA34], b)
+            w1, d23, d34 = metric_state(x, p)
+            _record(rec, t_end, w_end - w1, d23, d34, b)
+            at_output = (i + 1) % n_per == 0
+            if averaging or at_output:
+                write_frame(x, w_end, slope, mode, p, tmp)
             if averaging:
                 for c in range(F.THETA01, tmp.shape[0]):
                     acc[c] += tmp[c]
-            if (i + 1) % n_per == 0:
+            if at_output:
                 out[row, F.T] = t_end
                 out[row, F.THETA0] = theta0
                 out[row, F.OMEGA0] = w_end

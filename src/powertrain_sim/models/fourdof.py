@@ -201,6 +201,12 @@ def write_frame(x: np.ndarray, omega0: float, a0: float, mode: np.ndarray, p: np
     row[F.F34] = contact_force(x[3], mode[MESH34], p[_KG], p[_B])
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def metric_state(x: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+    """(omega1, delta23, delta34): what the metric records need of a state."""
+    return x[4], x[2], x[3]
+
+
 @njit(cache=True, error_model="numpy")
 def mode_of(x: np.ndarray, omega0: float, a0: float, p: np.ndarray) -> np.ndarray:
     """The mode a state is in (dtheta01 = 0 exactly: stick or slide, by the holding torque)."""

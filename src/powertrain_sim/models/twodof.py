@@ -141,6 +141,12 @@ def write_frame(x: np.ndarray, omega0: float, a0: float, mode: np.ndarray, p: np
     row[F.F34] = f34
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def metric_state(x: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+    """(omega1, delta23, delta34) of the rigid gearbox (each pair on its nominal flank)."""
+    return x[1], 0.5 * p[_B], -0.5 * p[_B]
+
+
 @njit(cache=True, error_model="numpy")
 def mode_of(x: np.ndarray, omega0: float, a0: float, p: np.ndarray) -> np.ndarray:
     """The mode a state is in (see ``fourdof.mode_of``)."""
