@@ -207,11 +207,13 @@ def crossing(g0: float, g1: float, m0: float, m1: float) -> float:
     """Fraction s in [0, 1] of a step at which a switching function, >= 0 at the start
     (value g0, rate m0 per step) and < 0 at the end (g1, m1), goes negative: bisection of
     its cubic Hermite interpolant, returned on the negative side (so the event state has
-    crossed). g0 < 0 (a jump at a sample time, e.g. of the flywheel acceleration): 0."""
+    crossed). g0 < 0 (a jump at a sample time, e.g. of the flywheel acceleration): 0.
+    The "exp" method refines the result by a Newton step on the exact flow; "rk4" keeps it
+    (its own step error is larger)."""
     if g0 < 0.0:
         return 0.0
     lo, hi = 0.0, 1.0
-    for _ in range(32):  # 2e-10 of the step; the exp method then refines by Newton
+    for _ in range(20):  # 1e-6 of the step: finer than the cubic's own error (~(w h)^4 / 384)
         mid = 0.5 * (lo + hi)
         if _hermite(mid, g0, g1, m0, m1) >= 0.0:
             lo = mid
