@@ -155,3 +155,23 @@ def test_mesh_damping_choice(params) -> None:
     a, c = out["always"], out["contact"]
     assert c.theta01_dot_max > 1.05 * a.theta01_dot_max
     assert c.loss_fraction_34 > a.loss_fraction_34 + 0.1
+
+
+def test_jittery_stamps_exact_and_block_invariant(params) -> None:
+    """Stamps with +-20 us jitter (a real recording's): the kernel keeps its substep length
+    and lets the last substep of each interval take up the rest (one Taylor flow a sample,
+    no new exponentials); the trace still meets the exact reference, and any split of the
+    input into blocks gives the same bits."""
+    tr = startup_trace(duration_s=0.7)
+    rng = np.random.default_rng(3)
+    t = tr.t + rng.uniform(-2e-5, 2e-5, tr.t.size)
+    t[0] = 0.0
+    ref = exact_reference(params, t, tr.omega0, rtol=1e-12)
+    whole = Stepper(params).step(t, tr.omega0).frames
+    w, wr = F.dtheta01(whole), F.dtheta01(ref.frames)
+    assert np.sqrt(np.mean((w - wr) ** 2) / np.mean(wr**2)) < 0.01
+    s = Stepper(params)
+    cuts = np.sort(rng.choice(np.arange(1, t.size), size=30, replace=False))
+    parts = [s.step(a, b).frames for a, b in zip(np.split(t, cuts), np.split(tr.omega0, cuts),
+                                                 strict=True)]
+    assert np.array_equal(np.concatenate(parts), whole)

@@ -2,9 +2,11 @@
 
 Between two input samples (t_a, w_a) and (t_b, w_b) the flywheel speed is linear in time
 (first-order hold; its slope a0 is the flywheel acceleration), which is also what the
-reference integrator sees. The interval is cut into n equal substeps, n the smallest
-multiple of ``n_out`` with (t_b - t_a)/n <= h_max, so every interval ends exactly on its
-sample time and yields ``n_out`` evenly spaced frames. The flywheel angle is integrated by
+reference integrator sees. The interval is cut into n substeps, n the smallest multiple of
+``n_out`` with (t_b - t_a)/n <= h_max, so every interval ends exactly on its sample time
+and yields ``n_out`` frames, evenly spaced for evenly spaced stamps. (Method "exp" keeps
+one substep length while the stamps' intervals stay within 5 % of it, the last substep of
+each interval taking up the rest: jittery stamps then need no new matrix exponentials.) The flywheel angle is integrated by
 the trapezoidal rule, exact for a linear speed.
 
 Nonsmooth laws without smoothing (docs/model.md): each model's right-hand side is smooth
@@ -248,7 +250,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
     the first sample after which the state was non-finite or out of ``limits``; frames
     from that sample on are not written and ``x`` is left as it was found there.
     """
-    cache_m, cache_e, valid, h_cached = cache
+    cache_m, cache_e, valid, h_cached, grid = cache
     nx = x.shape[0]
     nz = nx + 3
     k1, k2, k3, k4 = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
@@ -269,9 +271,19 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
         h = dt / n
         slope = (ws[k] - w_a) / dt
         tol = 8.0 * 2.220446049250313e-16 * (abs(ts[k]) + 1.0) / n
+        if method == 0:
+            # Substeps of the kept length grid[0] (whose exponentials are cached), the last
+            # one taking up the rest of the interval: jittery stamps then cost one Taylor
+            # flow a sample instead of new exponentials. A new length when h moves by > 5 %.
+            last = dt - (n - 1) * grid[0]
+            if not (abs(h - grid[0]) <= 0.05 * grid[0] and 0.0 < last <= 2.0 * grid[0]):
+                grid[0] = h
+            h = grid[0]
         _reset_record(rec)
         for i in range(n):
             tau, tau_end = i * h, (i + 1) * h
+            if i == n - 1:
+                tau_end = dt
             w_end = w_a + slope * tau_end
             located = 0
             while True:
@@ -282,7 +294,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                     for q in range(nx):
                         z0[q] = x[q]
                     z0[nx], z0[nx + 1], z0[nx + 2] = w_start, slope, 1.0
-                    if located == 0:  # a whole substep: the cached exponential
+                    if located == 0 and abs(hh - h) <= tol:  # a whole substep: cached exp
                         for r in range(nx):
                             a = 0.0
                             for q in range(nz):
@@ -348,7 +360,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
             for j in range(nx):
                 x[j] = xn[j]
             w0 = w_a + slope * (i * h)
-            theta0 += 0.5 * (w0 + w_end) * h
+            theta0 += 0.5 * (w0 + w_end) * (tau_end - i * h)
             t_end = ts[k] if i == n - 1 else t_a + (i + 1) * h
             w1, d23, d34 = metric_state(x, p)
             _record(rec, t_end, w_end - w1, d23, d34, b)

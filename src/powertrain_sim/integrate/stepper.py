@@ -122,7 +122,7 @@ class Stepper:
         self.method = method
         nz = self._model.NSTATE + 3
         self._cache = (np.zeros((NMODES, nz, nz)), np.zeros((NMODES, nz, nz)),
-                       np.zeros(NMODES, dtype=np.int64), np.zeros(NMODES))
+                       np.zeros(NMODES, dtype=np.int64), np.zeros(NMODES), np.zeros(1))
         self.x = np.zeros(self._model.NSTATE)
         self.mode = np.zeros(self._model.NMODE, dtype=np.int64)
         self.a0 = 0.0  # flywheel acceleration of the last interval (rad/s^2)
