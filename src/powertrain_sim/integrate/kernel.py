@@ -6,8 +6,8 @@ reference integrator sees. The interval is cut into n substeps, n the smallest m
 ``n_out`` with (t_b - t_a)/n <= h_max, so every interval ends exactly on its sample time
 and yields ``n_out`` frames, evenly spaced for evenly spaced stamps. (Method "exp" keeps
 one substep length while the stamps' intervals stay within 5 % of it, the last substep of
-each interval taking up the rest: jittery stamps then need no new matrix exponentials.) The flywheel angle is integrated by
-the trapezoidal rule, exact for a linear speed.
+each interval taking up the rest: jittery stamps then need no new matrix exponentials.)
+The flywheel angle is integrated by the trapezoidal rule, exact for a linear speed.
 
 Nonsmooth laws without smoothing (docs/model.md): each model's right-hand side is smooth
 within a discrete ``mode`` (damper region, stick/slip, mesh contact states). A substep
