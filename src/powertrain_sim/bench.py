@@ -127,7 +127,7 @@ def run_bench(params: DrivelineParams, duration_s: float = 30.0, repeat: int = 5
         "stepper_h_max_s": Stepper(params).h_max,
         "stepper_meets_bar": meets_bar(step_err),
         "stepper_errors": step_err,
-        "scipy_method": "LSODA",
+        "scipy_method": "DOP853 with event location (integrate/reference.py)",
         "scipy_rtol": scipy_rtol,
         "scipy_wall_s": scipy_time,
         "scipy_errors": scipy_err,
