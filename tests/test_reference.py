@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from powertrain_sim.bench_accuracy import errors, rattle_startup_trace
+from powertrain_sim.bench_accuracy import errors
 from powertrain_sim.integrate import Stepper
 from powertrain_sim.integrate.reference import exact_reference
 from powertrain_sim.models import frame as F
 from powertrain_sim.signals import startup_trace, transient_metrics
+from powertrain_sim.signals.inputs import rattle_startup_trace
 
 QUIET = dict(H_I=0.0, H_II_c=0.0, H_II_d=0.0, Tp=0.0, T_D1=0.0, T_D2=0.0, T_D3=0.0, C01=0.0)
 
@@ -175,3 +176,15 @@ def test_jittery_stamps_exact_and_block_invariant(params) -> None:
     parts = [s.step(a, b).frames for a, b in zip(np.split(t, cuts), np.split(tr.omega0, cuts),
                                                  strict=True)]
     assert np.array_equal(np.concatenate(parts), whole)
+
+
+def test_shipped_rattle_input_is_the_generator() -> None:
+    """tests/data/startup_rattle.csv (for ``simulate --input``) holds the benchmark's second
+    input to the last bit."""
+    from pathlib import Path
+
+    from powertrain_sim.signals import load_trace
+
+    csv = load_trace(Path(__file__).parent / "data" / "startup_rattle.csv")
+    tr = rattle_startup_trace()
+    assert np.array_equal(csv.t, tr.t) and np.array_equal(csv.omega0, tr.omega0)

@@ -24,7 +24,7 @@ from .integrate.reference import exact_reference
 from .models import frame as F
 from .params import DrivelineParams
 from .signals import FlywheelTrace, startup_trace, transient_metrics
-from .signals.inputs import Pulsation
+from .signals.inputs import rattle_startup_trace
 from .signals.metrics import TransientMetrics
 
 WINDOW_S = 1.5
@@ -35,14 +35,6 @@ CURVE = (("exp", 2e-5), ("exp", 4e-5), ("exp", 6e-5), ("exp", 8e-5),
 DEFAULT = ("exp", 4e-5)
 SCIPY_RTOLS = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)
 REF_RTOL = 1e-12
-
-
-def rattle_startup_trace(rate_hz: float = 1000.0, duration_s: float = WINDOW_S) -> FlywheelTrace:
-    """Rattle-heavy start-up: cranking at 180 rpm (not 250), ripple 60/18/6 rpm at idle
-    (1.5x the default): more time near the 12 Hz clutch mode, harder gear impacts."""
-    tr = startup_trace(rate_hz=rate_hz, duration_s=duration_s, crank_rpm=180.0,
-                       pulsation=Pulsation(a2_rpm=60.0, a4_rpm=18.0, a6_rpm=6.0))
-    return FlywheelTrace(tr.t, tr.omega0, "startup_rattle")
 
 
 def errors(frames: np.ndarray, m: TransientMetrics, ref_frames: np.ndarray,

@@ -119,6 +119,15 @@ def startup_trace(
     return _with_pulsation(t, rpm * RPM, pulsation or Pulsation(), "startup")
 
 
+def rattle_startup_trace(rate_hz: float = 1000.0, duration_s: float = 1.5) -> FlywheelTrace:
+    """Rattle-heavy start-up (issue 12's second benchmark input): cranking at 180 rpm instead
+    of 250 and 1.5x the ripple (60/18/6 rpm at idle): longer near the 12 Hz clutch mode,
+    harder gear impacts. Shipped as ``tests/data/startup_rattle.csv`` (0-1.5 s, 1 kHz)."""
+    tr = startup_trace(rate_hz=rate_hz, duration_s=duration_s, crank_rpm=180.0,
+                       pulsation=Pulsation(a2_rpm=60.0, a4_rpm=18.0, a6_rpm=6.0))
+    return FlywheelTrace(tr.t, tr.omega0, "startup_rattle")
+
+
 def shutdown_trace(
     rate_hz: float = 1000.0,
     duration_s: float = 3.0,
