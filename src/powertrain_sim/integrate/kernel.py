@@ -196,6 +196,29 @@ def _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached):
     return cache_m[idx], cache_e[idx]
 
 
+@njit(cache=True, error_model="numpy")
+def prefill(model, p, h, cache):
+    """Build every mode's matrices for substep h ahead of time (at most 135 modes, ~30 us
+    each), so that the first visit of a mode costs no exponential in the live path."""
+    if model == 0:
+        _prefill(fourdof.rhs, fourdof.NSTATE, 1, p, h, cache)
+    else:
+        _prefill(twodof.rhs, twodof.NSTATE, 0, p, h, cache)
+
+
+@njit(cache=True, error_model="numpy")
+def _prefill(rhs, nx, meshes, p, h, cache):
+    cache_m, cache_e, valid, h_cached, grid = cache
+    mode = np.zeros(4, dtype=np.int64)
+    for k in range(-2, 3):
+        for sl in range(-1, 2):
+            for m23 in range(-meshes, meshes + 1):
+                for m34 in range(-meshes, meshes + 1):
+                    mode[0], mode[1], mode[2], mode[3] = k, sl, m23, m34
+                    _matrices(rhs, mode, p, nx, h, 0.0, cache_m, cache_e, valid, h_cached)
+    grid[0] = h
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _hermite(s, g0, g1, m0, m1):
     s2 = s * s
