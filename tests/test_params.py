@@ -97,3 +97,27 @@ def test_cli_bad_config_one_line_nonzero(tmp_path: Path, command: str) -> None:
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "'I3'" in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_smoothing_keys_deprecated_and_mesh_damping_choice(tmp_path) -> None:
+    """Issue 12: a file that still has the smoothing keys loads, with one warning line per
+    key; mesh_damping takes always | contact and nothing else."""
+    import warnings
+
+    text = CONFIG.read_text(encoding="utf-8")
+    old = tmp_path / "old.yaml"
+    old.write_text(text + "eps_theta01: 1.0e-3\neps_dtheta01: 0.05\n", encoding="utf-8")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        p = load_params(old)
+    lines = [str(w.message) for w in caught if issubclass(w.category, FutureWarning)]
+    assert len(lines) == 2 and all("deprecated" in m for m in lines)
+    assert any("eps_theta01" in m for m in lines) and any("eps_dtheta01" in m for m in lines)
+    assert p.mesh_damping == "always" and p.as_array()[list(p.to_dict()).index("mesh_damping")] == 0
+    contact = tmp_path / "contact.yaml"
+    contact.write_text(text.replace("mesh_damping: always", "mesh_damping: contact"), "utf-8")
+    assert load_params(contact).mesh_damping == "contact"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("mesh_damping: always", "mesh_damping: sometimes"), "utf-8")
+    with pytest.raises(ParamError, match=r"mesh_damping.*always \| contact"):
+        load_params(bad)
