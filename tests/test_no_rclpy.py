@@ -22,7 +22,7 @@ from powertrain_sim.study.vehicle import identify
 tr = startup_trace(duration_s=0.2)
 e = Estimator(load_params())
 e.push(tr.t, tr.omega0)
-assert e.window_metrics().n == tr.t.size
+assert e.window_metrics().n == 1 + 25 * (tr.t.size - 1)  # every substep end (40 us)
 import powertrain_sim.bench.stepper as stepper
 stepper.run_bench = lambda params, **kw: {"stubbed": 1}  # the CLI path of bench stepper only
 assert powertrain_sim.cli.main(["bench", "stepper", "--json"]) == 0

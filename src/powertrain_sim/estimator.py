@@ -24,7 +24,7 @@ import numpy as np
 
 from .gate import GateConfig, InputCounts, InputGate
 from .integrate import DEFAULT_H_MAX, Divergence, Stepper
-from .integrate.stepper import as_samples
+from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
@@ -43,9 +43,10 @@ def model_origin_ns(first_stamp_ns: int) -> int:
 class Block:
     """Output of one ``push``: frames and the running metrics after each frame.
 
-    ``frames`` are instantaneous states at the output instants (the metrics use them);
-    ``published`` are the frames to publish: with ``average`` the mean over the substeps
-    since the previous output instant (anti-aliased), else the instantaneous ones.
+    ``frames`` are instantaneous states at the output instants; ``published`` are the
+    frames to publish: with ``average`` the mean over the substeps since the previous
+    output instant (anti-aliased), else the instantaneous ones; ``sub`` the metric record
+    of each row, taken at every integrator substep (the metrics use these).
     """
 
     frames: np.ndarray
@@ -54,6 +55,7 @@ class Block:
     rattle_23: np.ndarray
     rattle_34: np.ndarray
     resets: list[Divergence] = field(default_factory=list)
+    sub: np.ndarray | None = None  # the rows' metric records (models/frame.py SUB_COLUMNS)
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
 
 
@@ -97,6 +99,7 @@ class Estimator:
         ts, ws = as_samples(t, omega0)
         pieces: list[np.ndarray] = []
         means: list[np.ndarray] = []
+        subs: list[np.ndarray] = []
         resets: list[Divergence] = []
         for seg in self.gate.split(ts, ws):
             seg_t, seg_w = seg.t, seg.w
@@ -104,18 +107,21 @@ class Estimator:
                 self.stepper.reset(seg_t[0], seg_w[0])
                 pieces.append(self.stepper.frame_now())
                 means.append(pieces[-1])
+                subs.append(frame_record(pieces[-1], self.params.b))
                 seg_t, seg_w = seg_t[1:], seg_w[1:]
             result = self.stepper.step(seg_t, seg_w)
             pieces.append(result.frames)
             means.append(result.frames if result.mean is None else result.mean)
+            subs.append(result.sub)
             resets += result.resets
         self.counts.resets += len(resets)
         frames = F.joined(pieces)
         published = F.joined(means) if means else frames
-        run = self.metrics.update(frames)
+        sub = joined_records(subs)
+        run = self.metrics.update(frames, sub)
         stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
         return Block(frames, published, run["theta01_dot_pp"], run["rattle_23"],
-                     run["rattle_34"], resets, stamps)
+                     run["rattle_34"], resets, sub, stamps)
 
     def finish(self) -> None:
         """The input has ended: samples held by the gate as a possible jump are rejected."""

@@ -10,6 +10,7 @@ import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 from ..params import load_params
@@ -43,6 +44,15 @@ def _node_options(p: argparse.ArgumentParser) -> None:
                         "path (the floor) and on rclpy's executor")
 
 
+def _accuracy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plot", type=Path, help="also write the curve's figure (PNG) here")
+
+
+def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
+    if args.plot is not None:
+        lib("bench.accuracy", "plot_curve")(result, str(args.plot))
+
+
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, batch_period_s="batch_period"), "record": args.record,
             "baseline": args.baseline}
@@ -59,6 +69,7 @@ class Benchmark:
     duration_help: str = "simulated seconds"
     options: Callable[[argparse.ArgumentParser], None] = _no_options
     extra: Callable[[argparse.Namespace], dict[str, Any]] = lambda _args: {}
+    after: Callable[[dict[str, Any], argparse.Namespace], None] = lambda _r, _a: None
 
 
 BENCHMARKS = (
@@ -72,6 +83,10 @@ BENCHMARKS = (
               options=_node_options, extra=_node_kwargs),
     Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
               "run_analyze_bench"),
+    Benchmark("accuracy", "the accuracy/cost curve against the exact nonsmooth reference on "
+              "both inputs", "run_accuracy_bench", width=34, duration="rtf_duration_s",
+              duration_help="seconds of input behind the real-time factors",
+              options=_accuracy_options, after=_plot_curve),
 )
 
 
@@ -80,6 +95,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
     run = lib(f"bench.{b.name}", b.function)  # bench.node imports rclpy: only when it runs
     first = (load_params(args.config),) if b.vehicle else ()
     result = run(*first, **given(args, **{b.duration: "duration"}), **b.extra(args))
+    b.after(result, args)
     if args.json:
         emit(result)
     else:
@@ -87,7 +103,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze")
+    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)

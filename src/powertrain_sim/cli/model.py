@@ -26,7 +26,7 @@ def cmd_params(args: argparse.Namespace) -> None:
         emit(params.to_dict())
         return
     for k, v in params.to_dict().items():
-        print(f"{k:14s} {v:<14.6g} {UNITS[k]}")
+        print(f"{k:14s} {v:<14.6g} {UNITS[k]}" if isinstance(v, float) else f"{k:14s} {v!s:<14} {UNITS[k]}")
 
 
 def cmd_eig(args: argparse.Namespace) -> None:
@@ -58,7 +58,7 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     block = est.push(trace.t, trace.omega0)
     wall = time.perf_counter() - t0
     try:
-        metrics = transient_metrics(block.frames, params.b, window)
+        metrics = transient_metrics(block.frames, params.b, window, sub=block.sub)
     except ValueError as exc:  # an empty window, or an input whose time runs backwards
         source = "--window" if args.window else "the metrics window (from --input)"
         raise UsageError(f"{source} {window[0]:g} {window[1]:g}: {exc}") from None
