@@ -85,7 +85,7 @@ class Monitor:
             self._recent -= self._arrivals.popleft()[1]
         t_before = self.estimator.stepper.t
         block = push(t, omega0)
-        events = self.events.update(block.frames)
+        events = self.events.update(block.frames, block.sub)
         if events:
             self.last_event = events[-1]
         if block.frames.shape[0]:
