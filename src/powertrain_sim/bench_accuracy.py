@@ -82,6 +82,7 @@ def per_sample_times(params: DrivelineParams, trace: FlywheelTrace, method: str,
     worst = int(np.argmax(least))
     return {"per_sample_worst_us": float(least[worst] * 1e6),
             "per_sample_worst_at_s": float(trace.t[worst]),
+            "per_sample_worst_after_first_us": float(least[1:].max() * 1e6),
             "per_sample_p99_us": float(np.percentile(least, 99) * 1e6),
             "per_sample_p50_us": float(np.median(least) * 1e6),
             "per_sample_max_single_run_us": float(times.max() * 1e6)}
