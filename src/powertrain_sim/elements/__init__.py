@@ -1,6 +1,7 @@
 """One module per physical element; each is a pure, compiled function of relative motion.
 
-- ``smoothing``: the regularised step and sign used where a law is discontinuous.
+- ``modes``: the discontinuous laws exactly, by mode (the 4DOF and 2DOF models).
+- ``smoothing``: the regularised step and sign (the SDOF study's damper law).
 - ``damper``: the multi-staged clutch damper, Eq. (1).
 - ``backlash``: the gear mesh with backlash, Eqs. (6)-(7).
 """

@@ -12,6 +12,10 @@ Sign convention: the engine turns +. External meshes make the countershaft turn 
 (omega3 ~ -(r_hi/r_ho) omega2) and the output gear + again. Drag torques resist rotation,
 so T_D2 enters Eq. (4) with the opposite sign to Eqs. (3) and (5); the mean drag presses
 the headset pair onto its +b/2 flank and the unloaded pair onto -b/2 (``equilibrium``).
+
+Nonsmooth laws exactly (issue 12, docs/model.md): with the mode (damper region, stick or
+slip, contact of each mesh; elements/modes.py) every law is linear in the state; the
+switching functions say when the mode changes, ``transition`` changes it.
 """
 
 from __future__ import annotations
