@@ -188,3 +188,20 @@ def test_shipped_rattle_input_is_the_generator() -> None:
     csv = load_trace(Path(__file__).parent / "data" / "startup_rattle.csv")
     tr = rattle_startup_trace()
     assert np.array_equal(csv.t, tr.t) and np.array_equal(csv.omega0, tr.omega0)
+
+
+def test_metrics_rate_independent_with_rounded_stamps(params) -> None:
+    """Stamps off by up to 0.25 us (a float's ulp at the epoch, as recordings have them):
+    the substep grid stays 25 a sample (STAMP_SLACK), so 1 and 25 frames a sample still
+    give the same metrics."""
+    from powertrain_sim.estimator import Estimator
+
+    tr = startup_trace(duration_s=0.8)
+    rng = np.random.default_rng(5)
+    t = tr.t + rng.uniform(-2.5e-7, 2.5e-7, tr.t.size)
+    got = [Estimator(params, n_out=n).push(t, tr.omega0) for n in (1, 25)]
+    m1, m25 = (transient_metrics(b.frames, params.b, sub=b.sub) for b in got)
+    assert m1.n == m25.n == 1 + 25 * (t.size - 1)
+    assert (m1.theta01_dot_max, m1.theta01_dot_min, m1.t_max) == (
+        m25.theta01_dot_max, m25.theta01_dot_min, m25.t_max)
+    assert m1.rattle_23 == pytest.approx(m25.rattle_23, rel=1e-12)

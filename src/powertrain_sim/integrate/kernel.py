@@ -1,23 +1,25 @@
-"""The compiled real-time integrator: RK4 with event-located mode switching.
+"""The compiled real-time integrator: the exact flow per mode (or RK4), event-located switches.
 
 Between two input samples (t_a, w_a) and (t_b, w_b) the flywheel speed is linear in time
 (first-order hold; its slope a0 is the flywheel acceleration), which is also what the
 reference integrator sees. The interval is cut into n substeps, n the smallest multiple of
-``n_out`` with (t_b - t_a)/n <= h_max, so every interval ends exactly on its sample time
-and yields ``n_out`` frames, evenly spaced for evenly spaced stamps. (Method "exp" keeps
-one substep length while the stamps' intervals stay within 5 % of it, the last substep of
-each interval taking up the rest: jittery stamps then need no new matrix exponentials.)
-The flywheel angle is integrated by the trapezoidal rule, exact for a linear speed.
+``n_out`` with (t_b - t_a)/n <= h_max (to 0.1 %: ``STAMP_SLACK``), so every interval ends
+exactly on its sample time and yields ``n_out`` frames, evenly spaced for evenly spaced
+stamps. (Method "exp" keeps one substep length while the stamps' intervals stay within
+5 % of it, the last substep of each interval taking up the rest: jittery stamps then need
+no new matrix exponentials.) The flywheel angle is integrated by the trapezoidal rule,
+exact for a linear speed.
 
 Nonsmooth laws without smoothing (docs/model.md): each model's right-hand side is smooth
-within a discrete ``mode`` (damper region, stick/slip, mesh contact states). A substep
-is taken by classical RK4 in the current mode; if a switching function of the model is
-negative at its end, the crossing time is found on the cubic Hermite interpolant of that
-function (values and rates at both ends; the earliest of those that fired), the step is
-redone up to the crossing, the mode changes there and the rest of the substep follows in
-the new mode. At most ``max_events`` switches per substep are located (the bound that
-keeps the cost per sample bounded, see ``Stepper``); beyond it the substep completes in the
-mode it is in, and the count of such substeps is returned.
+within a discrete ``mode`` (damper region, stick/slip, mesh contact states), and linear.
+A substep is taken in the current mode (method "exp": the exact flow exp(M h), cached per
+mode; "rk4": classical RK4); if a switching function of the model is negative at its end,
+the crossing time is found on the cubic Hermite interpolant of that function (values and
+rates at both ends; the earliest of those that fired; "exp" refines it by a Newton step
+on the exact flow), the step is redone up to the crossing, the mode changes there and the
+rest of the substep follows in the new mode. At most ``max_events`` switches per substep
+are located (the bound that keeps the cost per sample bounded, see ``Stepper``); beyond it
+the substep completes in the mode it is in, and the count of such substeps is returned.
 
 Metrics at the integrator's resolution: every substep end adds to a record per output
 row (``models.frame.SUB_COLUMNS``), so that the metrics do not depend on the output rate.
@@ -81,6 +83,9 @@ def _rk4(rhs, x, w0, a0, h, mode, p, k1, k2, k3, k4, xt, xn):
 
 #: Integration methods of the kernel.
 METHOD_CODES: dict[str, int] = {"exp": 0, "rk4": 1}
+#: An interval up to 0.1 % longer than n substeps of h_max still gets n: stamps rounded to
+#: the clock's resolution (ns, or a float's ulp at the epoch) then keep the substep grid.
+STAMP_SLACK = 1e-3
 NMODES = 5 * 3 * 3 * 3  # damper region x friction x mesh 2-3 x mesh 3-4
 TAYLOR_TERMS = 30  # of exp(M h) with |lambda| h <= 2 (h is capped so): error < 2^30/30! ~ 4e-24
 
@@ -289,7 +294,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
     row = 0
     for k in range(ts.shape[0]):
         dt = ts[k] - t_a
-        n_per = max(1, math.ceil(dt / (h_max * n_out) - 1e-9))
+        n_per = max(1, math.ceil(dt / (h_max * n_out) * (1.0 - STAMP_SLACK)))
         n = n_per * n_out
         h = dt / n
         slope = (ws[k] - w_a) / dt

@@ -26,7 +26,7 @@ from ..models import frame as F
 from ..models import get_model
 from ..models.records import frame_records
 from ..params import DrivelineParams
-from .kernel import METHOD_CODES, MODEL_CODES, NMODES, advance, prefill
+from .kernel import METHOD_CODES, MODEL_CODES, NMODES, STAMP_SLACK, advance, prefill
 
 DEFAULT_H_MAX = 4e-5  # s; 10 substeps per period of the 2.5 kHz mesh mode (docs/performance.md)
 DEFAULT_MAX_EVENTS = 4  # mode switches located per substep at most (bounds the cost)
@@ -125,7 +125,7 @@ class Stepper:
         self._cache = (np.zeros((NMODES, nz, nz)), np.zeros((NMODES, nz, nz)),
                        np.zeros(NMODES, dtype=np.int64), np.zeros(NMODES), np.zeros(1))
         if method == "exp":  # every mode's exponential for the substep of a 1 kHz input
-            h_1k = 1e-3 / max(1, math.ceil(1e-3 / self.h_max - 1e-9))
+            h_1k = 1e-3 / max(1, math.ceil(1e-3 / self.h_max * (1.0 - STAMP_SLACK)))
             prefill(MODEL_CODES[model], self._p, h_1k, self._cache)
         self.x = np.zeros(self._model.NSTATE)
         self.mode = np.zeros(self._model.NMODE, dtype=np.int64)

@@ -180,13 +180,14 @@ def _from_running(rec: DrivelineRecording, inside: np.ndarray, b: float) -> dict
     Running rattle r_i after row i encodes the sum of squared departures over the N_i
     substep ends so far, S_i = (r_i b / 100)^2 N_i (Eqs. 8-9), so a window's rattle is that
     of S differences. N_i counts 1 for the first row and, for every later one, the
-    substeps the kernel took over its interval, ceil(interval / DEFAULT_H_MAX) (as the
+    substeps the kernel took over its interval, ceil(interval / DEFAULT_H_MAX / 1.001) (as the
     kernel cuts it, with the estimator's default substep): exact for ``estimate`` at the
     input rate; off for a recording made with another h_max, across a gap that
     re-initialised the model, or where an interval is within the stamps' rounding (1 ns) of
     a whole number of substeps.
     """
     from ..integrate import DEFAULT_H_MAX
+    from ..integrate.kernel import STAMP_SLACK
 
     idx = np.flatnonzero(inside)
     n = rec.frames.shape[0]
@@ -195,7 +196,8 @@ def _from_running(rec: DrivelineRecording, inside: np.ndarray, b: float) -> dict
         return out
     i0, i1 = int(idx[0]), int(idx[-1])
     per_row = np.ones(n)
-    per_row[1:] = np.maximum(1.0, np.ceil(np.diff(rec.frames[:, F.T]) / DEFAULT_H_MAX - 1e-9))
+    intervals = np.diff(rec.frames[:, F.T])
+    per_row[1:] = np.maximum(1.0, np.ceil(intervals / DEFAULT_H_MAX * (1.0 - STAMP_SLACK)))
     counts = np.cumsum(per_row)
     for key in ("rattle_23", "rattle_34"):
         if key in rec.running and rec.running[key][1].size == n and b > 0:
