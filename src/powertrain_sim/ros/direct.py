@@ -1,7 +1,7 @@
 """A subscription served straight from its own wait set, beside rclpy's executor.
 
 Why: rclpy's (Jazzy) executor rebuilds its wait set in Python and wraps every callback in a
-task for each message it dispatches. Measured here at 1 kHz (``bench --node --baseline``),
+task for each message it dispatches. Measured here at 1 kHz (``bench node --baseline``),
 a relay that does nothing else spends 54-61 % of a core that way, 19-23 % served like this.
 On a 2-core machine the CPU saved is latency saved: every process that handles the stream
 competes for the same cores.
