@@ -112,6 +112,7 @@ class Estimator:
             result = self.stepper.step(seg_t, seg_w)
             pieces.append(result.frames)
             means.append(result.frames if result.mean is None else result.mean)
+            assert result.sub is not None  # the kernel writes a record per row
             subs.append(result.sub)
             resets += result.resets
         self.counts.resets += len(resets)

@@ -124,7 +124,8 @@ class DrivelineParams:
         unknown = set(changes) - set(FIELDS)
         if unknown:
             raise ParamError(f"unknown key '{sorted(unknown)[0]}'")
-        return DrivelineParams(**{**self.to_dict(), **changes})
+        values: dict[str, Any] = {**self.to_dict(), **changes}
+        return DrivelineParams(**values)
 
     # --- derived quantities ---------------------------------------------------------
     @property

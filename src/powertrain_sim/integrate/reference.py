@@ -18,6 +18,7 @@ checked against closed-form solutions of each nonsmooth element (tests/test_refe
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -57,16 +58,24 @@ class _Switch:
             self.key = key
         return self.g
 
-    def event(self, j: int):
-        def g(tt: float, y: np.ndarray) -> float:
-            # exactly 0 only on the boundary a transition has just put the state on: there it
-            # counts as inside (scipy's first step can be so short that nothing moves)
-            v = float(self.values(tt, y)[j])
-            return v if v != 0.0 else 1e-300
+    def event(self, j: int) -> _Event:
+        return _Event(self, j)
 
-        g.terminal = True
-        g.direction = -1
-        return g
+
+class _Event:
+    """Switching function j as a solve_ivp event: terminal, on the way down."""
+
+    terminal = True
+    direction = -1
+
+    def __init__(self, switches: Any, j: int) -> None:
+        self.switches, self.j = switches, j
+
+    def __call__(self, tt: float, y: np.ndarray) -> float:
+        # exactly 0 only on the boundary a transition has just put the state on: there it
+        # counts as inside (scipy's first step can be so short that nothing moves)
+        v = float(self.switches.values(tt, y)[self.j])
+        return v if v != 0.0 else 1e-300
 
 
 def exact_reference(

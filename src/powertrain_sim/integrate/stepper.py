@@ -182,6 +182,7 @@ class Stepper:
             subs.append(frame_record(chunks[-1], self.params.b))
             ts, ws = ts[1:], ws[1:]
         while ts.size:
+            assert self.t is not None  # started above
             if ts[0] <= self.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
                 raise ValueError("sample stamps must increase strictly")
             out = np.empty((ts.size * self.n_out, F.NCOL))

@@ -80,7 +80,7 @@ def records_of(frames: np.ndarray, b: float) -> np.ndarray:
     return sub
 
 
-def _rattle(sum_sq: np.ndarray, n: np.ndarray | int, b: float) -> np.ndarray:
+def _rattle(sum_sq: np.ndarray, n: np.ndarray | float, b: float) -> np.ndarray:
     """Eqs. (8)-(9) from the sum of squared departures over n samples (%)."""
     if b == 0.0:
         return np.zeros_like(sum_sq)
