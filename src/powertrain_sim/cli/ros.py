@@ -25,14 +25,17 @@ def cmd_replay(args: argparse.Namespace) -> None:
 
 
 def cmd_node(args: argparse.Namespace) -> None:
-    from ..ros.node import main as node_main
-
     if args.help:
         from ..ros.parameters import help_text
 
-        print(f"usage: {PROG} node [-h] [--ros-args ...]\n\nthe live ROS 2 node driveline_estimator "
-              f"(see docs/node.md)\n\n{help_text()}")
+        print(f"usage: {PROG} node [-h] [--managed] [--ros-args ...]\n\nthe live ROS 2 node "
+              f"driveline_estimator (see docs/node.md)\n\n  --managed   a lifecycle (managed) node: "
+              f"starts unconfigured, driven through\n              <node>/change_state\n\n{help_text()}")
         return
+    if args.managed:
+        from ..ros.managed import main as node_main
+    else:
+        from ..ros.node import main as node_main
     code = node_main(["powertrain-sim", *args.ros_args])
     if code:
         raise SystemExit(code)
@@ -52,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("node", help="the live ROS 2 node driveline_estimator (--ros-args ...)",
                        add_help=False)
     p.add_argument("-h", "--help", action="store_true", help="the node's parameters")
+    p.add_argument("--managed", action="store_true",
+                   help="a lifecycle (managed) node, driven through <node>/change_state")
     p.set_defaults(func=cmd_node)
 
     p = sub.add_parser("replay", help="publish a bag with its recorded timing, like ros2 bag play")

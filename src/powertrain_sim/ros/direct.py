@@ -60,7 +60,8 @@ class DirectSubscription:
                                             callback_group=_ServedHere(), **kwargs)
         self.callback = callback
         self._context = node.context
-        self._wake = GuardCondition(None, None, node.context)  # ``stop`` ends a wait at once
+        # ``stop`` ends a wait at once
+        self._wake: GuardCondition | None = GuardCondition(None, None, node.context)
         self._stop = threading.Event()
 
     @property
@@ -82,11 +83,13 @@ class DirectSubscription:
         events = list(self.sub.event_handlers)
         ws = _rclpy.WaitSet(1, 1, 0, 0, 0, len(events), self._context.handle)
         handle = self.sub.handle
+        wake = self._wake
+        assert wake is not None, "spin after destroy"
         timeout_ns = int(POLL_S * 1e9)
         while self.running():
             ws.clear_entities()
             ws.add_subscription(handle)
-            ws.add_guard_condition(self._wake.handle)
+            ws.add_guard_condition(wake.handle)
             for ev in events:
                 ev.add_to_wait_set(ws)
             ws.wait(timeout_ns)  # releases the GIL; Python's signal handler runs after it
@@ -98,10 +101,14 @@ class DirectSubscription:
 
     def stop(self) -> None:
         self._stop.set()
-        self._wake.trigger()
+        if self._wake is not None:
+            self._wake.trigger()
 
     def destroy(self) -> None:
-        self._wake.destroy()
+        """Destroy the wake-up guard condition (once; the subscription stays the node's)."""
+        if self._wake is not None:
+            self._wake.destroy()
+            self._wake = None
 
 
 def spin_beside(node: Node, direct: DirectSubscription) -> None:

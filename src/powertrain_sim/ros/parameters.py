@@ -68,8 +68,10 @@ SPECS: dict[str, Spec] = {
 THRESHOLDS = ("pp_warn_rpm", "pp_error_rpm", "rattle_warn_pct", "rattle_error_pct", "stale_after_s")
 
 
-def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, read_only=spec.read_only)
+def descriptor(name: str, spec: Spec, read_only: bool = True) -> ParameterDescriptor:
+    """The parameter's descriptor; ``read_only=False`` leaves every parameter writable (the
+    managed node fixes the structural ones itself, while it is configured)."""
+    d = ParameterDescriptor(name=name, read_only=spec.read_only and read_only)
     text = spec.description
     if spec.choices:
         text += f" (one of: {', '.join(spec.choices)})"

@@ -1,0 +1,408 @@
+"""The node's wiring, shared by the plain node and the managed (lifecycle) node.
+
+``Wiring`` owns everything a driveline_estimator creates on its rclpy node, in the
+lifecycle's stages, so that both nodes run the same code:
+
+- ``configure``: read and validate the structural parameters and the vehicle config,
+  compile the kernels, create the publishers and the (paused) timers;
+- ``activate``: a fresh ``LiveSession`` (model state, counters, a new bag) and the input
+  subscription (``direct``), served on the calling thread (plain node) or on a thread of
+  its own (managed node, whose main thread serves the lifecycle services); timers run;
+- ``deactivate``: the input stopped and its thread joined before anything is destroyed,
+  what was received stepped, the recording finalised; timers paused;
+- ``cleanup``: publishers and timers destroyed.
+
+The plain node runs configure + activate at start and deactivate + cleanup at exit.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.serialization import serialize_message
+from rclpy.timer import Timer
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ..bag.cdr import decode_joint_velocity
+from ..estimator import GateConfig
+from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
+from ..live.session import DIAGNOSTICS, EVENTS
+from ..offline import provenance
+from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
+from ..params import DrivelineParams, load_params
+from ..resources import config_path
+from ..signals.events import StartupEvent
+from ..signals.inputs import RPM
+from . import parameters as P
+from .direct import DirectSubscription
+
+NAME = "driveline_estimator"
+INPUT_TOPIC = "flywheel/joint_states"
+# Start-up events are rare and wanted whole: reliable and latched (transient local, the last
+# 10 kept), so that a subscriber that matches after the start-up, or asks with the same
+# durability later, still gets them.
+EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TYPES = {"sensor_msgs/msg/JointState": JointState, "std_msgs/msg/Float64": Float64}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The structural parameters and the vehicle, read once (at configure)."""
+
+    params: DrivelineParams
+    model: str
+    mode: str
+    rate_hz: float
+    float64: bool
+    scale: float
+    input_qos: str
+    average: bool
+    gate: GateConfig
+    event_window_s: float
+    batch_period_s: float
+    diagnostics_period_s: float
+    record_dir: str
+
+    @property
+    def input_driven(self) -> bool:
+        return self.mode == "input-driven"
+
+
+def read_settings(get: Callable[[str], Any]) -> Settings:
+    """The settings from the parameter values ``get(name)``; ValueError with one line
+    (the first bad value, or what is wrong with the vehicle config)."""
+    for name in P.SPECS:
+        if why := P.check(name, get(name)):
+            raise ValueError(why)
+    return Settings(
+        params=load_params(resolve_config(str(get("config")))), model=str(get("model")),
+        mode=str(get("mode")), rate_hz=float(get("rate_hz")),
+        float64=get("input_type") == "float64", scale=RPM if get("input_units") == "rpm" else 1.0,
+        input_qos=str(get("input_qos")), average=get("output_filter") == "mean",
+        gate=GateConfig(max_speed=get("max_speed_rpm") * RPM, max_gap=get("max_gap_s")),
+        event_window_s=float(get("event_window_s")), batch_period_s=float(get("batch_period_s")),
+        diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")))
+
+
+class Wiring:
+    """Publishers, timers, the session and the input of one node, stage by stage."""
+
+    def __init__(self, node: Node, lifecycle: bool = False, threaded_input: bool = False) -> None:
+        self.node = node
+        self.lifecycle = lifecycle  # lifecycle publishers: silent unless the node is active
+        self.threaded_input = threaded_input
+        # The input is served on its own thread (or the main one), timers, services and QoS
+        # events by rclpy's executor on another: every callback holds this lock.
+        self.lock = threading.RLock()
+        self.settings: Settings | None = None
+        self.pubs: dict[str, Any] = {}
+        self.diag_pub: Any = None
+        self.event_pub: Any = None
+        self.timers: list[Timer] = []
+        self.session: LiveSession | None = None
+        self.direct: DirectSubscription | None = None
+        self._thread: threading.Thread | None = None
+        self.last_tick: float | None = None
+
+    def _p(self, name: str) -> Any:
+        return self.node.get_parameter(name).value
+
+    # --- stages -----------------------------------------------------------------------------
+    def configure(self) -> Settings:
+        """Settings, kernels, publishers, paused timers. ValueError (one line) on a bad value
+        or vehicle config, with nothing created."""
+        s = read_settings(self._p)
+        compile_kernels(s.params, s.model, s.average)
+        node = self.node
+        create = node.create_lifecycle_publisher if self.lifecycle else node.create_publisher  # type: ignore[attr-defined]
+        # No QoS-event handlers on the publishers: each one is a waitable that rclpy's
+        # executor rebuilds into its wait set at every wake-up (~0.5 ms each time here)
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self.pubs = {name: create(TYPES[typ], name, 10, event_callbacks=quiet)
+                     for name, typ in OUTPUT_TOPICS}
+        self.diag_pub = create(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
+        self.event_pub = create(DiagnosticStatus, EVENTS[0], EVENTS_QOS, event_callbacks=quiet)
+        # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
+        # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
+        # diagnostics are wall-clock duties. Stamps still come from the node's clock.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        duties: list[tuple[float, Callable[[], None]]] = [(s.diagnostics_period_s, self._on_diagnostics)]
+        if s.input_driven and s.batch_period_s > 0:
+            duties.append((s.batch_period_s, self._drain))
+        if not s.input_driven:
+            duties.append((1.0 / s.rate_hz, self._on_tick))
+        self.timers = [node.create_timer(period, self.guarded(duty), clock=steady)
+                       for period, duty in duties]
+        for t in self.timers:
+            t.cancel()  # until activate
+        self.settings = s
+        return s
+
+    def activate(self) -> LiveSession:
+        """A fresh session (recording to a new bag) and the input subscription; timers run.
+        With ``threaded_input`` the input is served on a thread started here."""
+        s = self.settings
+        assert s is not None, "configure first"
+        node = self.node
+        # sensor-data QoS (best effort, volatile) with a deeper queue than its 5, so that a
+        # burst (a chunk written to disk, a GC pause) does not drop samples on our side
+        qos = QoSProfile(depth=1000)
+        if s.input_qos == "sensor_data":
+            qos.reliability = qos_profile_sensor_data.reliability
+            qos.durability = qos_profile_sensor_data.durability
+        spec = InputSpec(float64=s.float64, joint=str(self._p("flywheel_joint")), scale=s.scale)
+        monitor = Monitor(s.params, self.thresholds({}), model=s.model, average=s.average,
+                          gate=s.gate, event_window_s=s.event_window_s)
+        with self.lock:
+            self.session = LiveSession(monitor, spec, lambda: node.get_clock().now().nanoseconds,
+                                       time.monotonic, self._log, self._recording(s, qos))
+            self.last_tick = None
+        events = SubscriptionEventCallbacks(
+            incompatible_type=self.guarded(lambda _s: self._count("wrong_type", 1)),
+            message_lost=self.guarded(lambda st: self._count("lost_in_dds", st.total_count_change)),
+            use_default_callbacks=False)
+        self.direct = DirectSubscription(node, TYPES[spec.msgtype], INPUT_TOPIC,
+                                         self.guarded(self._on_input), qos, event_callbacks=events)
+        if self.threaded_input:
+            self._thread = threading.Thread(target=self.direct.spin, name="flywheel-input", daemon=True)
+            self._thread.start()
+        for t in self.timers:
+            t.reset()
+        return self.session
+
+    def deactivate(self) -> Path | None:
+        """Input stopped (its thread joined, then destroyed), pending samples stepped, the
+        recording finalised; timers paused. The bag's folder, if any. Idempotent."""
+        if self.direct is not None:
+            self.direct.stop()
+            if self._thread is not None:  # never under the lock: the input callback takes it
+                self._thread.join()
+                self._thread = None
+            self.direct.destroy()
+            self.node.destroy_subscription(self.direct.sub)
+            self.direct = None
+        for t in self.timers:
+            t.cancel()
+        with self.lock:
+            session, self.session = self.session, None
+            if session is None or self.settings is None:
+                return None
+            closed = session.close(self._publish, provenance(
+                self.settings.params, {"input_counts": session.input_counts}))
+        if closed is not None:
+            self.node.get_logger().info(f"recording closed: {closed}")
+        return closed
+
+    def cleanup(self) -> None:
+        """Everything ``configure`` created destroyed (after ``deactivate``). Idempotent."""
+        self.deactivate()
+        node = self.node
+        for t in self.timers:
+            node.destroy_timer(t)
+        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub]:
+            if pub is None:
+                continue
+            if self.lifecycle:
+                node.destroy_lifecycle_publisher(pub)  # type: ignore[attr-defined]
+            else:
+                node.destroy_publisher(pub)
+        self.timers, self.pubs, self.diag_pub, self.event_pub = [], {}, None, None
+        self.settings = None
+
+    # --- callbacks --------------------------------------------------------------------------
+    def guarded(self, callback: Callable[..., None]) -> Callable[..., None]:
+        """A callback that holds the node's lock, and logs and counts an unexpected error
+        instead of ending the node."""
+
+        def run(*args: object) -> None:
+            with self.lock:
+                try:
+                    callback(*args)
+                except Exception as exc:  # the node must outlive a bug met by one message
+                    if self.session is None:
+                        self.node.get_logger().error(f"internal error in {callback.__name__}: {exc!r}")
+                        return
+                    self.session.skipped["internal_errors"] += 1
+                    self.session.warn("internal", f"internal error in {callback.__name__}: {exc!r}",
+                                      error=True)
+
+        return run
+
+    def _count(self, reason: str, n: int) -> None:
+        if self.session is not None:
+            self.session.count(reason, n)
+
+    def _log(self, text: str, error: bool) -> None:
+        if error:  # two call sites: rclpy refuses one site logging at two severities
+            self.node.get_logger().error(text)
+        else:
+            self.node.get_logger().warning(text)
+
+    def _on_input(self, raw: bytes) -> None:
+        session, s, direct = self.session, self.settings, self.direct
+        if session is None or s is None or direct is None:
+            return  # deactivated between the take and the lock: nobody wants it
+        session.receive(raw)
+        if s.input_driven and s.batch_period_s == 0:
+            # take what else is queued already, so that one step serves them all: single
+            # samples while the node keeps up, larger batches when it has fallen behind
+            while (more := direct.take()) is not None:
+                session.receive(more)
+            self._drain()
+
+    def _drain(self) -> None:
+        if self.session is not None and self.settings is not None:
+            self._publish_events(self.session.drain(self._publish, step=self.settings.input_driven))
+
+    def _on_tick(self) -> None:
+        if self.session is None or self.settings is None:
+            return
+        events = self.session.tick(self._publish, 1.0 / self.settings.rate_hz,
+                                   float(self._p("stale_after_s")), self.last_tick)
+        self.last_tick = time.monotonic()
+        self._publish_events(events)
+
+    def _publish(self, msgs: OutputMessages) -> None:
+        for name, pub in self.pubs.items():
+            # lazy publishing: a volatile topic without subscribers would drop the message
+            # anyway, and each publish costs 5-40 us here (more right after idle)
+            if pub.get_subscription_count():
+                for data in msgs.messages(name):
+                    pub.publish(data)
+
+    def _publish_events(self, events: list[StartupEvent]) -> None:
+        assert self.session is not None
+        for ev in events:
+            data = ev.to_json()
+            st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.node.get_name()}: start-up",
+                                  message="start-up event", hardware_id="driveline")
+            st.values = [KeyValue(key=k, value=f"{v:.6g}") for k, v in data.items()]
+            self.event_pub.publish(st)
+            self.session.emit(EVENTS[0], self.node.get_clock().now().nanoseconds, serialize_message(st))
+            self.node.get_logger().info("start-up event: " + ", ".join(f"{k}={v:.4g}"
+                                                                       for k, v in data.items()))
+
+    def _on_diagnostics(self) -> None:
+        session = self.session
+        if session is None:
+            return
+        self._check_input_type(session)
+        s = session.monitor.status()
+        st = DiagnosticStatus(level=bytes([s.level]), name=f"{self.node.get_name()}: estimator",
+                              message=s.message, hardware_id="driveline")
+        st.values = [KeyValue(key=k, value=v) for k, v in {**s.values, **session.report()}.items()]
+        arr = DiagnosticArray(status=[st])
+        now = self.node.get_clock().now()
+        arr.header.stamp = now.to_msg()
+        self.diag_pub.publish(arr)
+        session.emit(DIAGNOSTICS[0], now.nanoseconds, serialize_message(arr))
+        if s.level != STALE and s.level > 0:
+            session.warn("status", s.message, every_s=10.0)
+
+    def _check_input_type(self, session: LiveSession) -> None:
+        if self.direct is None:
+            return
+        want = session.spec.msgtype
+        topic = self.direct.topic_name
+        wrong = [i for i in self.node.get_publishers_info_by_topic(topic) if i.topic_type != want]
+        if wrong:
+            session.skipped["wrong_type"] = len(wrong)
+            session.warn("wrong_type_publisher", f"{len(wrong)} publisher(s) on {topic} of type "
+                         f"{wrong[0].topic_type}, expected {want}: ignored", 10.0, error=True)
+
+    # --- parameters and recording -----------------------------------------------------------
+    def thresholds(self, changes: dict[str, Any]) -> Thresholds:
+        return Thresholds(**{k: float(changes.get(k, self._p(k))) for k in P.THRESHOLDS})
+
+    def on_set(self, params: list[Parameter], structural_fixed: bool = True) -> SetParametersResult:
+        """Validate a set request and apply what applies at run time. ``structural_fixed``
+        refuses the read-only ones (the managed node: while configured)."""
+        with self.lock:
+            changes = {p.name: p.value for p in params}
+            for name, value in changes.items():
+                if why := P.check(name, value):
+                    return SetParametersResult(successful=False, reason=why)
+                spec = P.SPECS.get(name)
+                if structural_fixed and spec is not None and spec.read_only:
+                    return SetParametersResult(successful=False, reason=(
+                        f"{name} is fixed while the node is configured: deactivate and clean up "
+                        "first"))
+            if any(k in P.THRESHOLDS for k in changes):
+                try:
+                    th = self.thresholds(changes)
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+                if self.session is not None:
+                    self.session.monitor.thresholds = th
+            if "flywheel_joint" in changes and self.session is not None:  # from the next message on
+                spec_in = self.session.spec
+                self.session.spec = InputSpec(spec_in.float64, spec_in.scale, str(changes["flywheel_joint"]))
+            return SetParametersResult(successful=True)
+
+    def _recording(self, s: Settings, qos: QoSProfile) -> RecordingSpec | None:
+        if not s.record_dir:
+            return None
+        node = self.node
+        names = {n: node.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
+        custom = provenance(s.params, {"node": node.get_fully_qualified_name()})
+        best_effort = qos.reliability == qos_profile_sensor_data.reliability
+        return RecordingSpec(Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort,
+                             names, custom, node.resolve_topic_name(EVENTS[0]))
+
+
+def declare_parameters(node: Node, strict: bool, read_only: bool = True) -> dict[str, str]:
+    """Declare every parameter of ``P.SPECS`` on ``node``, checking the values given at start
+    (-p, --params-file) here: one clear line, not rclpy's exception. ``strict``: the first
+    bad value raises ValueError; else bad values are declared at their default and returned
+    by name with the reason (the managed node refuses to configure while any stands).
+    ``read_only``: the structural parameters are read-only (plain node)."""
+    node.add_pre_set_parameters_callback(P.coerce_all)  # integers for doubles, at any time
+    bad: dict[str, str] = {}
+    overrides = node._parameter_overrides
+    for name, spec in P.SPECS.items():
+        given = overrides.get(name)
+        if given is not None:
+            value = P.coerce(name, given.value)
+            if why := P.check(name, value):
+                if strict:
+                    raise ValueError(why)
+                bad[name] = why
+                del overrides[name]
+            else:
+                overrides[name] = Parameter(name, value=value)
+        node.declare_parameter(name, spec.default, P.descriptor(name, spec, read_only))
+    return bad
+
+
+def resolve_config(path: str) -> Path:
+    """A relative config path: against the working directory, else the package's bundled
+    config (``config/truck_4dof.yaml`` or ``truck_4dof.yaml`` alike, as in a checkout)."""
+    p = Path(path)
+    if p.is_absolute() or p.exists():
+        return p
+    bundled = config_path(p.name if p.parent == Path("config") else str(p))
+    return bundled if bundled.exists() else p  # else the loader's error names the path given
+
+
+def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
+    """Compile (or load from the cache) every kernel of the stream before the first sample
+    arrives, for the array layouts the stream uses: a block, then a single sample."""
+    monitor = Monitor(params, model=model, average=average)
+    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0])):
+        block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
+        msgs = encode_block(block, params)
+        decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
