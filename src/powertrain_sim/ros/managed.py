@@ -23,6 +23,7 @@ import gc
 import time
 from typing import Any
 
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -30,7 +31,7 @@ from rclpy.parameter import Parameter
 
 from .. import interrupt
 from . import runtime
-from .direct import POLL_S
+from .direct import POLL_S, RCLError
 from .wiring import NAME, Wiring, declare_parameters
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -50,8 +51,29 @@ class ManagedDrivelineEstimator(LifecycleNode):
         self.wiring = Wiring(self, lifecycle=True, threaded_input=True)
         self.finalized_at: float | None = None
         self.add_on_set_parameters_callback(self._on_set)
+        self._guard_change_state()
         self.get_logger().info(f"ready: managed, unconfigured (lifecycle services under "
                                f"{self.get_fully_qualified_name()}/)")
+
+    def _guard_change_state(self) -> None:
+        """rclpy 7.1.6 raises from the change_state service on a transition the current
+        state does not have (activate while unconfigured): the caller gets no reply and the
+        exception ends the spin. Refused with success = false instead, as rclcpp does."""
+        service = self._service_change_state
+        serve = service.callback
+
+        def change_state(req: ChangeState.Request, resp: ChangeState.Response) -> ChangeState.Response:
+            try:
+                return serve(req, resp)
+            except RCLError as exc:
+                self.get_logger().warning(
+                    f"change_state refused: transition {req.transition.label or req.transition.id} "
+                    f"is not available in state {self._state_machine.current_state[1]} "
+                    f"({str(exc).splitlines()[0]})")
+                resp.success = False
+                return resp
+
+        service.callback = change_state
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         result = self.wiring.on_set(params, structural_fixed=self.wiring.settings is not None)
