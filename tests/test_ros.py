@@ -294,6 +294,9 @@ def test_colcon_package_installs_a_working_node(tmp_path: Path, ros) -> None:
     assert build.returncode == 0, build.stdout + build.stderr
     exe = tmp_path / "install" / "powertrain_sim_ros" / "lib" / "powertrain_sim_ros" / "driveline_estimator"
     assert exe.exists()
+    assert exe.with_name("driveline_estimator_managed").exists()  # the lifecycle node
+    share = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros"
+    assert (share / "launch" / "driveline_estimator.launch.py").exists()
     params = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros" / "config"
     diags: list[DiagnosticArray] = []
     sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)

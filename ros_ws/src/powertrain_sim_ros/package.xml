@@ -12,11 +12,20 @@
   <maintainer email="powertrain-sim@example.com">powertrain_sim developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- what powertrain_sim.ros imports (tests/test_ros_ws.py checks the list against the code) -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- launch/driveline_estimator.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- the rest of powertrain_sim's Python dependencies (numba, mcap, rosbags, ...) come
+       with pip install of the project -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
