@@ -159,7 +159,7 @@ def test_lifecycle_transitions_record_one_bag_per_activation(tmp_path: Path, ros
     log = "".join(early) + out
     assert node.returncode == 0 and "Traceback" not in log, log[-3000:]
     assert log.count("recording closed") == 2, log[-3000:]
-    assert "change_state refused: transition 3 is not available in state unconfigured" in log
+    assert "change_state refused: activate is not available in state unconfigured" in log
     assert goals == [State.PRIMARY_STATE_INACTIVE, State.PRIMARY_STATE_ACTIVE,
                      State.PRIMARY_STATE_INACTIVE, State.PRIMARY_STATE_ACTIVE,
                      State.PRIMARY_STATE_INACTIVE, State.PRIMARY_STATE_UNCONFIGURED,
@@ -169,8 +169,9 @@ def test_lifecycle_transitions_record_one_bag_per_activation(tmp_path: Path, ros
 def test_bad_configuration_fails_configure_cleanly(tmp_path: Path, ros) -> None:
     """A bad parameter given at start, a missing vehicle config, one that is not YAML: each
     configure fails with one line and the node stays unconfigured, then configures once
-    fixed through set_parameters; structural parameters are fixed while configured; SIGTERM
-    while active finalises the bag and exits 0."""
+    fixed through set_parameters; a recording folder that cannot be made fails activate
+    with one line; structural parameters are fixed while configured; SIGTERM while active
+    finalises the bag and exits 0."""
     rec = tmp_path / "rec"
     broken = tmp_path / "broken.yaml"
     broken.write_text("mass: [1, 2\n")
@@ -189,6 +190,14 @@ def test_bad_configuration_fails_configure_cleanly(tmp_path: Path, ros) -> None:
                 assert lc.set_param(*fix).successful
         assert not lc.set_param("max_gap_s", -2.0).successful  # checked when set, too
         assert lc.set_param("config", "config/truck_4dof.yaml").successful
+        # a recording folder that cannot be made: activate fails, the node stays inactive
+        (tmp_path / "a_file").write_text("")
+        assert lc.set_param("record_dir", str(tmp_path / "a_file" / "rec")).successful
+        assert lc.transition(T.TRANSITION_CONFIGURE)
+        assert lc.transition(T.TRANSITION_ACTIVATE) is False
+        assert lc.state() == "inactive"
+        assert lc.transition(T.TRANSITION_CLEANUP)
+        assert lc.set_param("record_dir", str(rec)).successful
         assert lc.transition(T.TRANSITION_CONFIGURE)
         assert lc.state() == "inactive"
         refused = lc.set_param("model", "2dof")
@@ -209,6 +218,7 @@ def test_bad_configuration_fails_configure_cleanly(tmp_path: Path, ros) -> None:
     assert "max_gap_s must lie in [0.0001, 60], got -1.0" in failed[0]
     assert "missing.yaml: cannot read" in failed[1]
     assert "broken.yaml: not valid YAML" in failed[2]
+    assert len([ln for ln in log.splitlines() if "activate failed" in ln]) == 1, log[-3000:]
     counts = _counts(next(rec.iterdir()))  # finalised on SIGTERM while active
     assert counts["/flywheel/joint_states"] == 200 == counts["/driveline/clutch"]
 

@@ -23,6 +23,7 @@ import gc
 import time
 from typing import Any
 
+from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
@@ -35,6 +36,9 @@ from .direct import POLL_S, RCLError
 from .wiring import NAME, Wiring, declare_parameters
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+#: transition ids by name, for the log (configure, activate, ...)
+TRANSITIONS = {getattr(Transition, k): k.removeprefix("TRANSITION_").lower()
+               for k in dir(Transition) if k.startswith("TRANSITION_") and k.isupper()}
 #: after the shutdown transition the process serves this long more, so that the reply to
 #: change_state (and get_state's "finalized") reach the orchestrator before it goes (s)
 LINGER_S = 1.0
@@ -65,11 +69,11 @@ class ManagedDrivelineEstimator(LifecycleNode):
         def change_state(req: ChangeState.Request, resp: ChangeState.Response) -> ChangeState.Response:
             try:
                 return serve(req, resp)
-            except RCLError as exc:
-                self.get_logger().warning(
-                    f"change_state refused: transition {req.transition.label or req.transition.id} "
-                    f"is not available in state {self._state_machine.current_state[1]} "
-                    f"({str(exc).splitlines()[0]})")
+            except RCLError:
+                t = req.transition
+                name = t.label or TRANSITIONS.get(t.id, str(t.id))
+                self.get_logger().warning(f"change_state refused: {name} is not available in state "
+                                          f"{self._state_machine.current_state[1]}")
                 resp.success = False
                 return resp
 
