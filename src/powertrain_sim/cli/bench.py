@@ -71,6 +71,9 @@ BENCHMARKS = (
               options=_node_options, extra=_node_kwargs),
     Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
               "run_analyze_bench"),
+    Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
+              "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
+              duration="cycles", duration_help="activate/deactivate cycles"),
 )
 
 
@@ -86,7 +89,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze")
+    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, lifecycle")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)

@@ -38,6 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ..bag.cdr import decode_joint_velocity
+from ..bag.schemas import schema_text, type_hash
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
 from ..live.session import DIAGNOSTICS, EVENTS
@@ -127,6 +128,8 @@ class Wiring:
         or vehicle config, with nothing created."""
         s = read_settings(self._p)
         compile_kernels(s.params, s.model, s.average)
+        if s.record_dir:
+            warm_recording(s.float64)
         node = self.node
         create = node.create_lifecycle_publisher if self.lifecycle else node.create_publisher  # type: ignore[attr-defined]
         # No QoS-event handlers on the publishers: each one is a waitable that rclpy's
@@ -396,6 +399,15 @@ def resolve_config(path: str) -> Path:
         return p
     bundled = config_path(p.name if p.parent == Path("config") else str(p))
     return bundled if bundled.exists() else p  # else the loader's error names the path given
+
+
+def warm_recording(float64: bool) -> None:
+    """Load the schemas and type hashes the recording writes (rosbags' type store, ~0.4 s
+    the first time), so that activate opens its bag at once."""
+    for typ in {InputSpec(float64=float64).msgtype, *(t for _, t in OUTPUT_TOPICS), DIAGNOSTICS[1],
+                EVENTS[1]}:
+        schema_text(typ)
+        type_hash(typ)
 
 
 def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
