@@ -1,5 +1,5 @@
-"""The physics core imports and runs with rclpy unavailable; only ros/ and bench/node.py
-import rclpy."""
+"""The physics core imports and runs with rclpy unavailable; only ros/ and the DDS
+benchmarks (bench/node.py, bench/lifecycle.py) import rclpy."""
 
 from __future__ import annotations
 
@@ -38,11 +38,11 @@ def _imports_rclpy(path: Path) -> bool:
     return any(m.split(".")[0] == "rclpy" for m in names)
 
 
-def test_only_ros_and_the_node_bench_import_rclpy() -> None:
+def test_only_ros_and_the_dds_benches_import_rclpy() -> None:
     pkg = Path(powertrain_sim.__file__).parent
     importers = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if _imports_rclpy(p)}
     assert importers, "the scan finds nothing: it is broken"
-    assert {p for p in importers if not p.startswith("ros/")} <= {"bench/node.py"}
+    assert {p for p in importers if not p.startswith("ros/")} <= {"bench/node.py", "bench/lifecycle.py"}
     assert "bench/node.py" in importers
 
 
