@@ -294,6 +294,9 @@ def test_colcon_package_installs_a_working_node(tmp_path: Path, ros) -> None:
     assert build.returncode == 0, build.stdout + build.stderr
     exe = tmp_path / "install" / "powertrain_sim_ros" / "lib" / "powertrain_sim_ros" / "driveline_estimator"
     assert exe.exists()
+    assert exe.with_name("driveline_estimator_managed").exists()  # the lifecycle node
+    share = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros"
+    assert (share / "launch" / "driveline_estimator.launch.py").exists()
     params = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros" / "config"
     diags: list[DiagnosticArray] = []
     sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
@@ -473,7 +476,7 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     cold = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if moment == "compiling" else {}
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
                      **cold)
-    early = dds.wait_for_line(node, "recording to" if moment == "compiling" else "ready", 90)
+    early = dds.wait_for_line(node, "configuring" if moment == "compiling" else "ready", 90)
     signalled = False
     try:
         if moment != "compiling":
@@ -492,14 +495,16 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
         log = "".join(early) + rest
         ros.node.destroy_publisher(pub)
     assert node.returncode == 0, log[-3000:]
-    assert "Traceback" not in log and "recording closed" in log, log[-3000:]
+    assert "Traceback" not in log, log[-3000:]
+    assert moment == "compiling" or "recording closed" in log, log[-3000:]
+    if moment == "compiling":  # stopped before it was up: no bag was opened yet
+        assert "ready" not in log and not (rec.exists() and any(rec.iterdir())), log[-3000:]
+        return
     info = bag_summary(next(rec.iterdir()))  # finalised: opens without `bag recover`
     counts = {t["topic"]: t["count"] for t in info["topics"]}
     n_in = counts["/flywheel/joint_states"]
-    if moment == "compiling":
-        assert "ready" not in log and info["messages"] == 0  # stopped before it was up
-    elif moment == "before_first":
-        assert n_in == 0 and counts["/driveline/clutch"] == 0
+    if moment == "before_first":  # /diagnostics (recorded) may have reported once meanwhile
+        assert sum(n for t, n in counts.items() if t != "/diagnostics") == 0, counts
     else:
         assert n_in >= 200 if moment == "mid_stream" else n_in == 400
         assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped

@@ -87,6 +87,9 @@ BENCHMARKS = (
               "both inputs", "run_accuracy_bench", width=34, duration="rtf_duration_s",
               duration_help="seconds of input behind the real-time factors",
               options=_accuracy_options, after=_plot_curve),
+    Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
+              "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
+              duration="cycles", duration_help="activate/deactivate cycles"),
 )
 
 
@@ -103,7 +106,8 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy")
+    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
+                           "lifecycle")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)
