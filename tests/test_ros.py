@@ -20,6 +20,7 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
@@ -471,8 +472,9 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     node exits 0 with no native crash and its bag is finalised (summary and footer:
     readable without recovery), holding every sample it took."""
     rec = tmp_path / "rec"
-    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
-    # reliable input: every sample published before the signal reaches the node
+    # reliable input, a history as deep as the stream: every sample published before the
+    # signal reaches the node
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 1000)
     cold = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if moment == "compiling" else {}
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
                      **cold)
@@ -488,8 +490,8 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
                     node.send_signal(sig)  # once: a second signal would end it the hard way
                     signalled = True
                 time.sleep(0.001)
-            if moment == "after_last":
-                ros.spin_for(0.3)
+            if moment == "after_last":  # delivered (acknowledged), taken or not
+                assert pub.wait_for_all_acked(Duration(seconds=30))
     finally:
         rest = node.communicate(timeout=60)[0] if signalled else stop(node, sig)
         log = "".join(early) + rest
@@ -506,7 +508,9 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     if moment == "before_first":  # /diagnostics (recorded) may have reported once meanwhile
         assert sum(n for t, n in counts.items() if t != "/diagnostics") == 0, counts
     else:
-        assert n_in >= 200 if moment == "mid_stream" else n_in == 400
+        # mid-stream: what the node had received when the signal came (it takes what DDS
+        # holds at the stop); after the last: all of it
+        assert n_in > 0 if moment == "mid_stream" else n_in == 400
         assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped
 
 

@@ -192,13 +192,16 @@ class Wiring:
         return self.session
 
     def deactivate(self) -> Path | None:
-        """Input stopped (its thread joined, then destroyed), pending samples stepped, the
-        recording finalised; timers paused. The bag's folder, if any. Idempotent."""
+        """Input stopped (its thread joined, then destroyed), what it had received taken and
+        stepped, the recording finalised; timers paused. The bag's folder, if any. Idempotent."""
         if self.direct is not None:
             self.direct.stop()
             if self._thread is not None:  # never under the lock: the input callback takes it
                 self._thread.join()
                 self._thread = None
+            with self.lock:  # received by DDS, not yet taken: not lost at a stop either
+                while self.session is not None and (raw := self.direct.take()) is not None:
+                    self.session.receive(raw)
             self.direct.destroy()
             self.node.destroy_subscription(self.direct.sub)
             self.direct = None
