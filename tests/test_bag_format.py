@@ -158,7 +158,7 @@ def test_mcap_records_and_metadata(tmp_path: Path) -> None:
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["ros_distro"] == "jazzy" and info["message_count"] == 6000
     assert info["duration"]["nanoseconds"] == 2999 * 1_000_000
-    assert info["relative_file_paths"] == ["demo_0.mcap"] and info["compression_format"] == "zstd"
+    assert info["relative_file_paths"] == ["demo_0.mcap"] and info["compression_format"] == ""
     t = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
     meta = t["/flywheel/joint_states"]["topic_metadata"]
     assert isinstance(meta["offered_qos_profiles"], list) and meta["serialization_format"] == "cdr"

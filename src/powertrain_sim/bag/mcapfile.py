@@ -18,7 +18,7 @@ import zlib
 from collections import defaultdict
 from collections.abc import Sequence
 from itertools import chain
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 from mcap.data_stream import RecordBuilder
@@ -53,12 +53,18 @@ class McapFile:
         self._compression = compression
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
-        self._chunk_indexes: list[ChunkIndex] = []
+        # the summary's chunk indexes, serialised as each chunk is booked: ~150 bytes a
+        # chunk instead of ~1.5 kB as record objects (36,000 chunks an hour live)
+        self._chunk_indexes = bytearray()
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: dict[int, int] = defaultdict(int)
         self._start = self._end = None
         self._chunk_count = 0
         self._pending: list[tuple[np.ndarray, bytes]] = []  # (headers, records) per batch
+        self._zstd: Any = None
+        #: where the file ends when the OS has everything written so far: what a failed
+        #: write is cut back to (``salvage``)
+        self.durable = 0
         self._write_raw(MAGIC)
         self._write_record(Header(profile, library))
 
@@ -81,6 +87,7 @@ class McapFile:
         self.flush_chunk()
         start = self._offset
         self._write_record(Metadata(name=name, metadata=data))
+        self.sync()
         self._metadata_indexes.append(MetadataIndex(offset=start, length=self._offset - start, name=name))
 
     # --- messages -------------------------------------------------------------------------
@@ -112,10 +119,11 @@ class McapFile:
     def flush_chunk(self) -> None:
         """Close the open chunk: write it and its message indexes, hand it to the OS.
 
-        Built first, written with one ``write`` call, then booked (pending cleared, chunk
-        index, counts, times): an exception between the write and the booking (a
-        KeyboardInterrupt where no ``interrupt`` handler is installed) leaves a chunk that
-        the summary does not list, a valid file; never offsets that point elsewhere.
+        Built first, written with one ``write`` call and handed to the OS, then booked
+        (pending cleared, chunk index, counts, times): an exception between the write and
+        the booking (a KeyboardInterrupt where no ``interrupt`` handler is installed, a
+        full disk) leaves a chunk that the summary does not list, a valid file; never
+        offsets that point elsewhere. A write error leaves the chunk pending.
         """
         if not self._pending:
             return
@@ -126,9 +134,11 @@ class McapFile:
         t0, t1 = int(head["log"].min()), int(head["log"].max())
         packed = body
         if self._compression == "zstd":
-            import zstandard
+            if self._zstd is None:
+                import zstandard
 
-            packed = zstandard.ZstdCompressor().compress(body)
+                self._zstd = zstandard.ZstdCompressor()
+            packed = self._zstd.compress(body)
         b = RecordBuilder()
         Chunk(compression=self._compression, data=packed, message_start_time=t0,
               message_end_time=t1, uncompressed_crc=zlib.crc32(body),
@@ -149,18 +159,44 @@ class McapFile:
             counts[cid] = entries.size
         indexes = b"".join(pieces)
         self._write_raw(chunk_record + indexes)
+        self.sync()
         self._pending = []
-        self._chunk_indexes.append(ChunkIndex(
+        ci = RecordBuilder()
+        ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_start,
             chunk_length=len(chunk_record), message_index_offsets=index_offsets,
             message_index_length=len(indexes), compression=self._compression,
-            compressed_size=len(packed), uncompressed_size=len(body)))
+            compressed_size=len(packed), uncompressed_size=len(body)).write(ci)
+        self._chunk_indexes += ci.end()
         for cid, n in counts.items():
             self._counts[cid] += n
         self._start = t0 if self._start is None else min(self._start, t0)
         self._end = t1 if self._end is None else max(self._end, t1)
         self._chunk_count += 1
+
+    @property
+    def channel_counts(self) -> dict[int, int]:
+        """Messages in the booked chunks, by channel id."""
+        return dict(self._counts)
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the booked chunks."""
+        return sum(self._counts.values())
+
+    def sync(self) -> None:
+        """Hand what is written to the OS; ``durable`` moves up to it."""
         self._fh.flush()
+        self.durable = self._offset
+
+    def salvage(self, fh: IO[bytes]) -> None:
+        """After a failed write: go on in ``fh`` (the same file, reopened), cut back to the
+        last ``durable`` end, with the failed chunk dropped; ``finish`` then closes it as a
+        valid file holding everything booked."""
+        self._fh = fh
+        fh.truncate(self.durable)
+        fh.seek(self.durable)
+        self._pending = []
 
     # --- end ------------------------------------------------------------------------------
     def finish(self) -> None:
@@ -178,26 +214,34 @@ class McapFile:
                 metadata_count=len(self._metadata_indexes), chunk_count=self._chunk_count,
                 message_start_time=self._start or 0, message_end_time=self._end or 0,
                 channel_message_counts=dict(self._counts))]),
-            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.CHUNK_INDEX, bytes(self._chunk_indexes)),
             (Opcode.METADATA_INDEX, self._metadata_indexes),
         ]
+        parts: list[bytes] = []
+        size = 0
         for opcode, records in groups:
-            start = b.count
-            for r in records:
-                r.write(b)
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                         group_length=b.count - start))
-        offset_start = summary_start + b.count
+            if isinstance(records, bytes):
+                part = records
+            else:
+                for r in records:
+                    r.write(b)
+                part = b.end()
+            if part:  # the spec: a summary offset for each group present
+                offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + size,
+                                             group_length=len(part)))
+            parts.append(part)
+            size += len(part)
+        offset_start = summary_start + size
         for o in offsets:
             o.write(b)
-        summary = b.end()
+        summary = b"".join(parts) + b.end()
         crc = zlib.crc32(summary)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), crc)
         self._write_raw(summary)
         self._write_record(Footer(summary_start=summary_start, summary_offset_start=offset_start,
                                   summary_crc=crc))
         self._write_raw(MAGIC)
-        self._fh.flush()
+        self.sync()
 
     # --- helpers --------------------------------------------------------------------------
     def _write_record(self, record: object) -> None:

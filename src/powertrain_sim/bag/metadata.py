@@ -45,21 +45,41 @@ class TopicInfo:
     type_hash: str
 
 
+@dataclass(frozen=True)
+class FileInfo:
+    """One MCAP file of a (split) bag: its name, first and last log time, message count."""
+
+    path: str
+    start_ns: int
+    end_ns: int
+    messages: int
+
+    def as_dict(self) -> dict[str, Any]:
+        start, end = (self.start_ns, self.end_ns) if self.messages else (0, 0)
+        return {"path": self.path, "starting_time": {"nanoseconds_since_epoch": int(start)},
+                "duration": {"nanoseconds": int(end - start)}, "message_count": int(self.messages)}
+
+
 def bag_info_dict(
     topics: Sequence[TopicInfo],
     counts: Mapping[str, int],
     start_ns: int,
     end_ns: int,
-    file_name: str,
+    files: str | Sequence[FileInfo],
     compression: str,
     custom_data: Mapping[str, str] | None,
 ) -> dict[str, Any]:
-    """The mapping under ``rosbag2_bagfile_information``."""
+    """The mapping under ``rosbag2_bagfile_information``. ``files``: the bag's MCAP files
+    in order (one name: a single file holding everything). ``compression`` is rosbag2's
+    file/message compression, which MCAP chunk compression is not: rosbag2 leaves it empty
+    for zstd chunks, and ``ros2 bag play`` refuses a bag that names a format without a mode."""
     total = sum(counts.values())
     if total == 0:
         start_ns = end_ns = 0
     duration = {"nanoseconds": int(end_ns - start_ns)}
     start = {"nanoseconds_since_epoch": int(start_ns)}
+    if isinstance(files, str):
+        files = [FileInfo(files, start_ns, end_ns, total)]
     return {
         "version": VERSION,
         "storage_identifier": "mcap",
@@ -79,9 +99,8 @@ def bag_info_dict(
         ],
         "compression_format": compression,
         "compression_mode": "",
-        "relative_file_paths": [file_name],
-        "files": [{"path": file_name, "starting_time": dict(start), "duration": dict(duration),
-                   "message_count": total}],
+        "relative_file_paths": [f.path for f in files],
+        "files": [f.as_dict() for f in files],
         "custom_data": dict(custom_data) if custom_data else None,
         "ros_distro": "jazzy",
     }

@@ -16,6 +16,7 @@ messages it could not write are counted in ``dropped``.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
@@ -27,7 +28,16 @@ import numpy as np
 from .. import __version__
 from .errors import BagError
 from .mcapfile import McapFile
-from .metadata import RELIABLE, Qos, TopicInfo, bag_info_dict, dump_info, qos_yaml, write_metadata_yaml
+from .metadata import (
+    RELIABLE,
+    FileInfo,
+    Qos,
+    TopicInfo,
+    bag_info_dict,
+    dump_info,
+    qos_yaml,
+    write_metadata_yaml,
+)
 from .schemas import schema_text, type_hash
 
 __all__ = ["BagError", "BagWriter", "Topic", "WriteBatch"]  # BagError: the old import path
@@ -55,6 +65,14 @@ class BagWriter:
     can at worst leave the last chunk out of the summary, never a wrong offset (see
     ``McapFile.flush_chunk``). With ``interrupt`` installed, signals only set a flag, so
     nothing arrives inside a write at all.
+
+    Splitting, as ``ros2 bag record --max-bag-size/--max-bag-duration``: a file is
+    finalised and ``path_1.mcap`` (``_2``, ...) begun at the first chunk boundary where the
+    file reaches ``max_file_bytes`` (it may exceed it by one chunk), and before the first
+    message whose log time lies ``max_file_duration_s`` or more after the file's first; 0
+    is no limit. Every file is complete on its own (schemas, channels, summary, footer);
+    metadata.yaml lists them all. A write error finalises the open file as far as it got
+    (cut back to its last complete chunk) when the disk lets it.
     """
 
     def __init__(
@@ -66,16 +84,18 @@ class BagWriter:
         chunk_period_s: float = 0.5,
         metadata_period_s: float = 2.0,
         clock: Callable[[], float] = time.monotonic,
+        max_file_bytes: int = 0,
+        max_file_duration_s: float = 0.0,
     ) -> None:
         self.dir = Path(path)
         if compression not in ("", "zstd"):
             raise BagError(f"compression must be '' or 'zstd', got {compression!r}")
+        if max_file_bytes < 0 or max_file_duration_s < 0:
+            raise BagError("max_file_bytes and max_file_duration_s must be >= 0")
         if self.dir.exists():
             raise BagError(f"{self.dir}: exists; refusing to overwrite a bag")
         try:
             self.dir.mkdir(parents=True)
-            self.file_name = f"{self.dir.name}_0.mcap"
-            self._fh = open(self.dir / self.file_name, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise BagError(f"{self.dir}: cannot create the bag ({exc.strerror})") from None
         self.custom_data = dict(custom_data or {})
@@ -83,33 +103,81 @@ class BagWriter:
         self.chunk_period_ns = int(chunk_period_s * 1e9)
         self.chunk_period_s = chunk_period_s
         self.metadata_period_s = metadata_period_s
+        self.max_file_bytes = int(max_file_bytes)
+        self.max_file_duration_ns = int(max_file_duration_s * 1e9)
         self._clock = clock
-        self._mcap = McapFile(self._fh, "ros2", f"powertrain_sim/{__version__}", compression)
-        self.topics: dict[str, TopicInfo] = {}
+        self.topics = {t.name: TopicInfo(t.name, t.type, t.qos, type_hash(t.type)) for t in topics}
         self._channels: dict[str, int] = {}
-        schemas: dict[str, int] = {}
-        for t in topics:
-            info = TopicInfo(t.name, t.type, t.qos, type_hash(t.type))
-            if t.type not in schemas:
-                schemas[t.type] = self._mcap.add_schema(
-                    t.type, "ros2msg", schema_text(t.type).encode())
-            self._channels[t.name] = self._mcap.add_channel(
-                t.name, "cdr", schemas[t.type],
-                {"offered_qos_profiles": qos_yaml(t.qos), "topic_type_hash": info.type_hash})
-            self.topics[t.name] = info
+        self._topic_of: dict[int, str] = {}
+        self._booked: Counter[str] = Counter()  # messages of the closed files, by topic
         self.counts = dict.fromkeys(self.topics, 0)
         self.start_ns: int | None = None
         self.end_ns = 0
         self.dropped = 0
         self.error: str | None = None
+        self.files: list[FileInfo] = []  # the closed files
         self._chunk_start_ns: int | None = None
         self._chunk_wall = self._meta_wall = clock()
         self._closed = False
-        self._guard(self._write_rosbag2_record)
-        # header, schemas, channels on disk now: a recorder killed before its first chunk
-        # leaves a bag that ``recover`` turns into a valid, empty one
-        self._guard(self._fh.flush)
+        try:
+            self._open_file()
+        except OSError as exc:
+            raise BagError(f"{self.dir}: cannot create the bag ({exc.strerror})") from None
         self._guard(self._write_metadata)
+
+    def _open_file(self) -> None:
+        """The next MCAP file: header, schemas, channels and the ``rosbag2`` record on disk
+        now, so that a recorder killed before its first chunk leaves a file that
+        ``recover`` turns into a valid, empty one."""
+        self.file_name = f"{self.dir.name}_{len(self.files)}.mcap"
+        self._fh = open(self.dir / self.file_name, "wb")  # noqa: SIM115 - closed in _close_file()
+        self._file_start_ns: int | None = None
+        self._file_end_ns = 0
+        self._file_messages = 0
+        self._file_open = True
+        self._mcap = McapFile(self._fh, "ros2", f"powertrain_sim/{__version__}", self.compression)
+        schemas: dict[str, int] = {}
+        for t in self.topics.values():
+            if t.type not in schemas:
+                schemas[t.type] = self._mcap.add_schema(t.type, "ros2msg", schema_text(t.type).encode())
+            self._channels[t.name] = self._mcap.add_channel(
+                t.name, "cdr", schemas[t.type],
+                {"offered_qos_profiles": qos_yaml(t.qos), "topic_type_hash": t.type_hash})
+            self._topic_of[self._channels[t.name]] = t.name
+        self._write_rosbag2_record()  # flushes
+
+    def _close_file(self) -> None:
+        """Finalise the open file (summary, footer) and book it."""
+        if not self._file_open:
+            return
+        self._guard(self._write_rosbag2_record)
+        self._guard(self._mcap.finish)
+        if not self._file_open:  # a failure salvaged it
+            return
+        self._file_open = False
+        try:
+            self._fh.close()
+        except OSError as exc:
+            self._fail(exc, 0)
+        self._book()
+
+    def _book(self) -> None:
+        for cid, n in self._mcap.channel_counts.items():
+            self._booked[self._topic_of[cid]] += n
+        self.files.append(self._current())
+
+    def _current(self) -> FileInfo:
+        return FileInfo(self.file_name, self._file_start_ns or 0, self._file_end_ns,
+                        self._file_messages)
+
+    def _split(self) -> None:
+        self._close_file()
+        if self.error is None:
+            try:
+                self._open_file()
+            except OSError as exc:
+                self._fail(exc, 0)
+            self._guard(self._write_metadata)
 
     # --- writing ------------------------------------------------------------------------
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
@@ -142,21 +210,38 @@ class BagWriter:
         logs = np.asarray(log_times_ns, dtype=np.int64)
         pubs = logs if publish_times_ns is None else np.asarray(publish_times_ns, dtype=np.int64)
         horizon = np.maximum.accumulate(logs)
+        i = 0
         try:
-            i = 0
-            while i < n:  # cut the batch where a chunk reaches its log-time span
+            while i < n:  # cut the batch where a chunk reaches its log-time span, or a file its
                 if self._chunk_start_ns is None:
                     self._chunk_start_ns = int(logs[i])
+                if self._file_start_ns is None:
+                    self._file_start_ns = int(logs[i])
                 limit = self._chunk_start_ns + self.chunk_period_ns
+                split_at = (self._file_start_ns + self.max_file_duration_ns
+                            if self.max_file_duration_ns else None)
+                if split_at is not None:
+                    limit = min(limit, split_at)
                 j = i + int(np.searchsorted(horizon[i:], limit, side="left"))
                 if j == i:
-                    self._mcap.flush_chunk()
+                    if split_at is not None and horizon[i] >= split_at and self._file_messages:
+                        self._mcap.flush_chunk()
+                        self._split()
+                        if self.error is not None:
+                            break
+                    else:
+                        self._end_chunk()
                     self._chunk_start_ns = None
                     continue
                 self._mcap.add_messages(ids[i:j], logs[i:j], pubs[i:j], data[i:j])
+                self._file_messages += j - i
+                self._file_end_ns = max(self._file_end_ns, int(horizon[j - 1]))
                 i = j
         except OSError as exc:
-            self._fail(exc, n)
+            self._fail(exc, n - i)
+            return
+        if self.error is not None:
+            self.dropped += n - i
             return
         for name, count in Counter(names).items():
             self.counts[name] += count
@@ -165,16 +250,23 @@ class BagWriter:
         self.end_ns = max(self.end_ns, last)
         self._periodic()
 
+    def _end_chunk(self) -> None:
+        """Close the open chunk; begin the next file if this one is full."""
+        self._mcap.flush_chunk()
+        if self.max_file_bytes and self._mcap.durable >= self.max_file_bytes and self._file_messages:
+            self._split()
+
     def flush(self) -> None:
         """Close the open chunk now (the caller knows a natural boundary)."""
-        self._guard(self._mcap.flush_chunk)
+        if not self._closed:
+            self._guard(self._end_chunk)
         self._chunk_start_ns = None
 
     def _periodic(self) -> None:
         now = self._clock()
         if now - self._chunk_wall >= self.chunk_period_s:
             self._chunk_wall = now
-            self._guard(self._mcap.flush_chunk)
+            self._guard(self._end_chunk)
             self._chunk_start_ns = None
         if now - self._meta_wall >= self.metadata_period_s:
             self._meta_wall = now
@@ -182,18 +274,12 @@ class BagWriter:
 
     # --- closing ------------------------------------------------------------------------
     def close(self) -> None:
-        """Finish the MCAP (summary, indexes, final ``rosbag2`` record) and metadata.yaml."""
+        """Finish the open MCAP (summary, indexes, final ``rosbag2`` record) and metadata.yaml."""
         if self._closed:
             return
         self._closed = True
-        if self.error is None:
-            self._guard(self._write_rosbag2_record)
-            self._guard(self._mcap.finish)
-        try:
-            self._fh.close()
-        except OSError as exc:
-            self._fail(exc, 0)
-        self._guard(self._write_metadata)
+        self._close_file()
+        self._guard(self._write_metadata, always=True)
 
     def __enter__(self) -> BagWriter:
         return self
@@ -201,11 +287,18 @@ class BagWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @property
+    def bytes_written(self) -> int:
+        """Bytes of the bag's MCAP files on disk so far."""
+        return sum((self.dir / f.path).stat().st_size for f in self.files
+                   if (self.dir / f.path).exists()) + (self._mcap.durable if self._file_open else 0)
+
     # --- helpers ------------------------------------------------------------------------
     def _info(self) -> dict:
         start = self.start_ns if self.start_ns is not None else 0
+        files = self.files + ([self._current()] if self._file_open else [])
         return bag_info_dict(list(self.topics.values()), self.counts, start, self.end_ns,
-                             self.file_name, self.compression, self.custom_data)
+                             files, "", self.custom_data)
 
     def _write_rosbag2_record(self) -> None:
         """The MCAP metadata record rosbag2 writes at open and at close."""
@@ -214,8 +307,8 @@ class BagWriter:
     def _write_metadata(self) -> None:
         write_metadata_yaml(self.dir, self._info())
 
-    def _guard(self, fn: Callable[[], object]) -> None:
-        if self.error is not None:
+    def _guard(self, fn: Callable[[], object], always: bool = False) -> None:
+        if self.error is not None and not always:
             return
         try:
             fn()
@@ -223,9 +316,35 @@ class BagWriter:
             self._fail(exc, 0)
 
     def _fail(self, exc: OSError, lost: int) -> None:
-        if self.error is None:
-            self.error = f"{self.dir}: writing stopped ({exc.strerror or exc})"
         self.dropped += lost
+        if self.error is not None:
+            return
+        self.error = f"{self.dir}: writing stopped ({exc.strerror or exc})"
+        if self._file_open:
+            self._salvage()
+
+    def _salvage(self) -> None:
+        """The open file cut back to its last complete chunk and finalised, if the disk
+        lets it; else cut back and left for ``bag recover``. The counts follow the file."""
+        self.dropped += self._file_messages - self._mcap.message_count
+        self._file_messages = self._mcap.message_count
+        self._file_open = False
+        with contextlib.suppress(OSError):  # the buffer that failed: dropped with the chunk
+            self._fh.close()
+        try:
+            with open(self.dir / self.file_name, "r+b") as fh:
+                self._mcap.salvage(fh)
+                try:
+                    self._write_rosbag2_record()
+                    self._mcap.finish()
+                except OSError:
+                    fh.truncate(self._mcap.durable)
+        except OSError:
+            pass
+        self._book()
+        self.counts = {name: self._booked[name] for name in self.topics}
+        with contextlib.suppress(OSError):  # close() tries again
+            self._write_metadata()
 
 
 class WriteBatch:
