@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import datetime as dt
 import math
+import shutil
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,24 @@ DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 EVENTS = ("driveline/events", "diagnostic_msgs/msg/DiagnosticStatus")
 #: the events' QoS, as the node offers it: reliable, latched (transient local, last 10)
 EVENTS_QOS = Qos(durability="transient_local", depth=10)
+#: the free space below which a live recording stops (bytes), checked this often (s)
+DISK_CHECK_S = 5.0
+
+
+@dataclass(frozen=True)
+class Emitted:
+    """A topic the node publishes besides the outputs, recorded and shown to the taps."""
+
+    topic: str  # as the node names it (relative or absolute)
+    type: str
+    qos: Qos = RELIABLE
+
+
+#: everything ``emit`` records: one line here adds a topic to the recording
+EMITTED = (
+    Emitted(*DIAGNOSTICS),
+    Emitted(*EVENTS, EVENTS_QOS),
+)
 
 
 @dataclass(frozen=True)
@@ -65,14 +84,24 @@ class InputSpec:
 
 @dataclass(frozen=True)
 class RecordingSpec:
-    """Where and under which (resolved) topic names the session records."""
+    """Where and under which (resolved) topic names the session records, and how.
+
+    ``max_bytes``/``max_duration_s``: split into files of about this size or log-time span
+    (0: no limit); ``compression``: MCAP chunk compression ('' or 'zstd'); the recording
+    stops cleanly when the disk's free space falls under ``min_free_bytes``.
+    """
 
     folder: Path
     input_topic: str
     best_effort: bool
     output_topics: dict[str, str]  # relative output topic -> resolved name
     custom_data: dict[str, str]
-    events_topic: str = "/driveline/events"  # resolved
+    emitted_topics: dict[str, str] = field(default_factory=dict)  # EMITTED topic -> resolved
+    output_qos: Qos = RELIABLE
+    max_bytes: int = 0
+    max_duration_s: float = 0.0
+    compression: str = ""
+    min_free_bytes: int = 0
 
 
 class LiveSession:
@@ -98,6 +127,11 @@ class LiveSession:
         self._names: dict[str, str] = {}
         self._input_name = ""
         self._other: dict[str, str] = {}  # emitted topic (relative) -> resolved name
+        self._min_free = 0
+        self._disk_checked = -math.inf
+        #: why the recording stopped before the end (disk low, a write failed), or None
+        self.recording_stopped: str | None = None
+        self.disk_free: int | None = None  # bytes, at the last check
         self.taps: list[Tap] = []
         if recording is not None:
             self._open(recording)
@@ -213,7 +247,7 @@ class LiveSession:
         name = self._other.get(topic, topic)
         if self.record is not None and topic in self._other:
             self.record.add([name], np.array([stamp_ns], dtype=np.int64), [data])
-        typ = dict((DIAGNOSTICS, EVENTS))[topic]
+        typ = next(e.type for e in EMITTED if e.topic == topic)
         for tap in self.taps:
             tap(name, typ, stamp_ns, data)
 
@@ -241,13 +275,63 @@ class LiveSession:
             p50, p99 = np.percentile(np.fromiter(self.stamp_latency, float), [50, 99]) * 1e3
             extra["stamp_to_publish_p50_ms"] = f"{p50:.3f}"
             extra["stamp_to_publish_p99_ms"] = f"{p99:.3f}"
-        if self.writer is not None and self.record is not None:
-            self.record.flush()  # a slow stream reaches the open chunk at least this often
+        if self.writer is not None:
+            if self.record is not None:
+                self.record.flush()  # a slow stream reaches the open chunk at least this often
+                self.check_recording()
             extra["recording"] = str(self.writer.dir)
+            extra["recording_state"] = ("recording" if self.recording_stopped is None
+                                        else f"stopped: {self.recording_stopped}")
+            extra["recording_files"] = str(len(self.writer.files) + (self.record is not None))
+            extra["recording_bytes"] = str(self.writer.bytes_written)
             extra["recording_dropped"] = str(self.writer.dropped)
+            if self.disk_free is not None:
+                extra["recording_disk_free_mb"] = f"{self.disk_free / 1e6:.0f}"
             if self.writer.error:
                 extra["recording_error"] = self.writer.error
         return extra
+
+    def recording_alarm(self) -> tuple[int, str] | None:
+        """(level, text) for /diagnostics while the recording is in trouble: ERROR once it
+        stopped early, WARN while the disk is within twice ``min_free_bytes`` of full."""
+        if self.writer is None:
+            return None
+        if self.recording_stopped is not None:
+            return 2, f"recording stopped: {self.recording_stopped}"
+        if self.disk_free is not None and self.disk_free < 2 * self._min_free:
+            return 1, f"disk low: {self.disk_free / 1e6:.0f} MB free for the recording"
+        return None
+
+    def check_recording(self, force: bool = False) -> None:
+        """Stop the recording cleanly (files finalised, metadata.yaml written) when a write
+        failed or the disk's free space fell under the limit; checked every
+        ``DISK_CHECK_S`` (a statvfs call), not per sample. The estimator goes on."""
+        if self.writer is None or self.record is None:
+            return
+        if self.writer.error is not None:
+            self._stop_recording(f"write failed ({self.writer.error})")
+            return
+        now = self._wall()
+        if not force and now - self._disk_checked < DISK_CHECK_S:
+            return
+        self._disk_checked = now
+        try:
+            self.disk_free = shutil.disk_usage(self.writer.dir).free
+        except OSError as exc:
+            self._stop_recording(f"the bag folder is gone ({exc.strerror})")
+            return
+        if self.disk_free < self._min_free:
+            self._stop_recording(f"disk low ({self.disk_free / 1e6:.0f} MB free, the limit is "
+                                 f"{self._min_free / 1e6:.0f} MB)")
+
+    def _stop_recording(self, why: str) -> None:
+        assert self.writer is not None and self.record is not None
+        self.record.flush()
+        self.record = None
+        self.writer.close()
+        self.recording_stopped = why
+        self._log(f"recording stopped, estimation goes on: {why}; the bag {self.writer.dir} "
+                  f"holds everything before ({self.writer.dropped} messages not written)", True)
 
     # --- recording --------------------------------------------------------------------------
     def _open(self, rec: RecordingSpec) -> None:
@@ -256,16 +340,20 @@ class LiveSession:
         self._input_name = rec.input_topic
         topics = [Topic(rec.input_topic, self.spec.msgtype,
                         SENSOR_DATA if rec.best_effort else RELIABLE)]
-        topics += [Topic(rec.output_topics[n], t) for n, t in OUTPUT_TOPICS]
+        topics += [Topic(rec.output_topics[n], t, rec.output_qos) for n, t in OUTPUT_TOPICS]
         self._names = {n: rec.output_topics[n] for n, _ in OUTPUT_TOPICS}
         # everything the node says is recorded: a recording opened in Foxglove shows the
         # Diagnostics panel and the events too
-        self._other = {DIAGNOSTICS[0]: DIAGNOSTICS[0], EVENTS[0]: rec.events_topic}
-        topics += [Topic(DIAGNOSTICS[0], DIAGNOSTICS[1]), Topic(rec.events_topic, EVENTS[1], EVENTS_QOS)]
+        self._other = {e.topic: rec.emitted_topics.get(e.topic, "/" + e.topic.lstrip("/"))
+                       for e in EMITTED}
+        topics += [Topic(self._other[e.topic], e.type, e.qos) for e in EMITTED]
         self.writer = BagWriter(path, topics, custom_data=rec.custom_data,
-                                chunk_period_s=LIVE_CHUNK_S)
+                                chunk_period_s=LIVE_CHUNK_S, compression=rec.compression,
+                                max_file_bytes=rec.max_bytes, max_file_duration_s=rec.max_duration_s)
         # a writer call costs the same for one sample as for many: gathered, ~70 per call
         self.record = WriteBatch(self.writer)
+        self._min_free = rec.min_free_bytes
+        self.check_recording(force=True)
 
     def close(self, publish: Publish, custom_data: dict[str, str] | None = None) -> Path | None:
         """Step what is pending, then finalise the recording (with ``custom_data`` added);
@@ -274,11 +362,13 @@ class LiveSession:
         self.unclocked = []
         self.drain(publish)
         self.monitor.estimator.finish()
-        if self.writer is None or self.record is None:
+        if self.writer is None:
             return None
-        self.record.flush()
-        self.writer.custom_data.update(custom_data or {})
-        self.writer.close()
+        if self.record is not None:
+            self.record.flush()
+            self.writer.custom_data.update(custom_data or {})
+            self.writer.close()
+            self.record = None
         return self.writer.dir
 
     @property

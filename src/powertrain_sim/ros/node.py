@@ -27,10 +27,11 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ..bag import RELIABLE, SENSOR_DATA
 from ..bag.cdr import decode_joint_velocity
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
-from ..live.session import DIAGNOSTICS, EVENTS
+from ..live.session import DIAGNOSTICS, EMITTED, EVENTS
 from ..offline import provenance
 from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
@@ -64,7 +65,8 @@ class DrivelineEstimator(Node):
         # No QoS-event handlers on the publishers: each one is a waitable that rclpy's
         # executor rebuilds into its wait set at every wake-up (~0.5 ms each time here)
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
-        self.pubs = {name: self.create_publisher(TYPES[typ], name, 10, event_callbacks=quiet)
+        out_qos = qos_profile_sensor_data if g("output_qos") == "sensor_data" else 10
+        self.pubs = {name: self.create_publisher(TYPES[typ], name, out_qos, event_callbacks=quiet)
                      for name, typ in OUTPUT_TOPICS}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
         self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", EVENTS_QOS,
@@ -181,16 +183,20 @@ class DrivelineEstimator(Node):
     def _on_diagnostics(self) -> None:
         self._check_input_type()
         s = self.session.monitor.status()
-        st = DiagnosticStatus(level=bytes([s.level]), name=f"{self.get_name()}: estimator",
-                              message=s.message, hardware_id="driveline")
-        st.values = [KeyValue(key=k, value=v) for k, v in {**s.values, **self.session.report()}.items()]
+        values = {**s.values, **self.session.report()}
+        level, message = s.level, s.message
+        if alarm := self.session.recording_alarm():  # the recording's trouble, said plainly
+            level, message = max(level, alarm[0]), f"{alarm[1]}; {message}"
+        st = DiagnosticStatus(level=bytes([level]), name=f"{self.get_name()}: estimator",
+                              message=message, hardware_id="driveline")
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
         now = self.get_clock().now()
         arr.header.stamp = now.to_msg()
         self.diag_pub.publish(arr)
         self.session.emit(DIAGNOSTICS[0], now.nanoseconds, serialize_message(arr))
-        if s.level != STALE and s.level > 0:
-            self.session.warn("status", s.message, every_s=10.0)
+        if level != STALE and level > 0:
+            self.session.warn("status", message, every_s=10.0)
 
     def _check_input_type(self) -> None:
         want = self.session.spec.msgtype
@@ -228,8 +234,13 @@ class DrivelineEstimator(Node):
         names = {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
         custom = provenance(self.params, {"node": self.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
-        return RecordingSpec(Path(folder), self.resolve_topic_name(input_topic), best_effort, names,
-                             custom, self.resolve_topic_name(EVENTS[0]))
+        return RecordingSpec(
+            Path(folder), self.resolve_topic_name(input_topic), best_effort, names, custom,
+            {e.topic: self.resolve_topic_name(e.topic) for e in EMITTED},
+            output_qos=SENSOR_DATA if self._p("output_qos") == "sensor_data" else RELIABLE,
+            max_bytes=int(self._p("max_bag_size")), max_duration_s=float(self._p("max_bag_duration")),
+            compression="" if self._p("record_compression") == "none" else "zstd",
+            min_free_bytes=int(self._p("record_min_free_mb") * 1e6))
 
     def close(self) -> None:
         """Step what is pending, then finalise the recording (input counts included)."""

@@ -63,6 +63,17 @@ SPECS: dict[str, Spec] = {
     "diagnostics_period_s": Spec(1.0, "period of /diagnostics (s)", True, (0.05, 60.0)),
     "record_dir": Spec("bags/recordings", "record input and outputs to a new bag in this folder "
                        "(empty: no recording)", True),
+    "max_bag_size": Spec(0.0, "split the recording into files of about this size (bytes; "
+                         "0: no limit), as ros2 bag record --max-bag-size", True, (0.0, 1e15)),
+    "max_bag_duration": Spec(0.0, "split the recording into files of this log-time span (s; "
+                             "0: no limit), as ros2 bag record --max-bag-duration", True, (0.0, 1e9)),
+    "record_compression": Spec("none", "MCAP chunk compression of the recording", True,
+                               choices=("none", "zstd")),
+    "record_min_free_mb": Spec(200.0, "stop the recording cleanly when the disk has less free "
+                               "space than this (MB; WARN below twice it)", True, (0.0, 1e9)),
+    "output_qos": Spec("reliable", "QoS of the high-rate outputs: reliable (depth 10) or "
+                       "sensor_data (best effort, depth 5; REP-2003)", True,
+                       choices=("reliable", "sensor_data")),
 }
 
 THRESHOLDS = ("pp_warn_rpm", "pp_error_rpm", "rattle_warn_pct", "rattle_error_pct", "stale_after_s")
