@@ -98,8 +98,13 @@ def test_recover_keeps_backups_of_what_it_rewrites(tmp_path: Path) -> None:
     assert (bag / "cut_0.mcap.orig").read_bytes() == cut
     assert (bag / "metadata.yaml.orig").read_bytes() == meta
     assert bag_summary(bag)["messages"] == 4000  # readable again, nothing lost
-    again = recover(bag)  # a complete bag: rewritten, the older original still kept
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in bag.iterdir()}
+    again = recover(bag)  # a complete bag: not touched at all
     assert again.complete and again.messages == 4000
+    assert not again.rewritten and not again.metadata_rewritten
+    assert {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in bag.iterdir()} == before
+    forced = recover(bag, force=True)  # asked to: rewritten, the older original still kept
+    assert forced.complete and forced.rewritten == ("cut_0.mcap",) and forced.messages == 4000
     assert (bag / "cut_0.mcap.orig").read_bytes() == cut
     assert sorted(p.name for p in bag.iterdir()) == ["cut_0.mcap", "cut_0.mcap.orig",
                                                       "metadata.yaml", "metadata.yaml.orig"]

@@ -93,8 +93,14 @@ def _stamp(ns: int) -> str:
 def cmd_bag_recover(args: argparse.Namespace) -> None:
     from ..bag import recover
 
-    rep = recover(args.bag)
-    state = "was complete; rewritten" if rep.complete else "recovered from a truncated file"
+    rep = recover(args.bag, force=args.force)
+    if rep.rewritten:
+        state = (("was complete; rewritten: " if rep.complete else "recovered: ")
+                 + ", ".join(rep.rewritten) + " (originals kept as .orig)")
+    elif rep.metadata_rewritten:
+        state = "files complete; metadata.yaml rebuilt (the old one kept as metadata.yaml.orig)"
+    else:
+        state = "complete; nothing to do (--force rewrites it)"
     print(f"{rep.bag}: {state}, {rep.messages} messages")
     for topic, n in sorted(rep.topics.items()):
         print(f"  {topic}: {n}")
@@ -116,8 +122,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", type=Path)
     json_arg(p)
     p.set_defaults(func=cmd_bag_info)
-    p = bsub.add_parser("recover", help="rebuild summary, indexes and metadata.yaml")
+    p = bsub.add_parser("recover", help="rebuild summary, indexes and metadata.yaml of a bag "
+                        "whose recorder was killed (complete files are left alone)")
     p.add_argument("bag", type=Path)
+    p.add_argument("--force", action="store_true",
+                   help="rewrite complete files too (chunk compression kept, originals kept as .orig)")
     p.set_defaults(func=cmd_bag_recover)
 
     p = sub.add_parser("estimate", help="bag in, bag out: run the estimator over a recording")
