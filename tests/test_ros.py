@@ -554,3 +554,89 @@ def test_time_that_jumps_is_recovered(tmp_path: Path, ros) -> None:
     assert "rejected" not in last.message  # the rejection warned once, not for good
     counts = {t["topic"]: t["count"] for t in bag_summary(next((tmp_path / "rec").iterdir()))["topics"]}
     assert counts["/driveline/clutch"] == 599
+
+
+def test_output_qos_sensor_data_and_a_split_zstd_recording(tmp_path: Path, ros, params) -> None:
+    """``output_qos:=sensor_data``: the high-rate outputs are offered best effort (REP-2003),
+    a sensor-data subscriber gets them and the recording says so. A split input bag replays
+    whole, and the node's recording, split every 0.5 s into zstd-chunked files (each
+    finalised), holds exactly what ``estimate`` writes."""
+    from mcap.reader import make_reader
+    from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
+
+    from .test_bag_split import _check_file, _meta, _split_copy
+
+    split = tmp_path / "demo_split"
+    _split_copy(DEMO, split, 1.0)
+    ref = tmp_path / "ref"
+    estimate_bag(DEMO, ref, params)
+    want = mcap_data(ref)
+    rec = tmp_path / "rec"
+    got: list[JointState] = []
+    sub = ros.node.create_subscription(JointState, "driveline/clutch", got.append,
+                                       qos_profile_sensor_data)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     "-p", "output_qos:=sensor_data", "-p", "max_bag_duration:=0.5",
+                     "-p", "record_compression:=zstd")
+    try:
+        assert ros.spin_until(lambda: sub.get_publisher_count() > 0, 90.0), "outputs never matched"
+        offered = ros.node.get_publishers_info_by_topic("/driveline/clutch")
+        assert [i.qos_profile.reliability for i in offered] == [ReliabilityPolicy.BEST_EFFORT]
+        replay = ros.run("replay", str(split), "--wait-for-subscribers", "60")
+        assert replay.returncode == 0, replay.stdout + replay.stderr
+        ros.spin_for(1.0)
+    finally:
+        log = stop(node)
+        ros.node.destroy_subscription(sub)
+    assert got, log[-3000:]  # a best-effort subscriber gets them
+    bag = next(rec.iterdir())
+    files = [bag / f for f in _meta(bag)["relative_file_paths"]]
+    assert len(files) >= 8, log[-3000:]
+    data: dict[str, list[bytes]] = {}
+    for f in files:
+        _check_file(f)
+        with f.open("rb") as fh:
+            reader = make_reader(fh)
+            assert {c.compression for c in reader.get_summary().chunk_indexes} <= {"zstd"}
+            for _, ch, m in reader.iter_messages():
+                data.setdefault(ch.topic, []).append(m.data)
+    for topic in want:
+        assert data[topic] == want[topic], (topic, len(data[topic]), len(want[topic]))
+    qos = {e["topic_metadata"]["name"]: e["topic_metadata"]["offered_qos_profiles"][0]
+           for e in _meta(bag)["topics_with_message_count"]}
+    assert qos["/driveline/clutch"]["reliability"] == "best_effort"
+    assert qos["/driveline/clutch"]["depth"] == 5
+    assert qos["/driveline/events"]["durability"] == "transient_local"
+
+
+def test_recording_stopped_for_a_low_disk_is_said_in_diagnostics(tmp_path: Path, ros) -> None:
+    """A disk with less free space than ``record_min_free_mb`` (here: any disk): the node
+    says so in /diagnostics (ERROR, the reason first in the message) and in its log, keeps
+    estimating, and leaves a finalised, empty bag."""
+    rec = tmp_path / "rec"
+    diags: list[DiagnosticArray] = []
+    sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     "-p", "record_min_free_mb:=1e9")
+    early = dds.wait_for_line(node, "ready", 90)
+
+    def values() -> dict[str, str]:
+        st = diags[-1].status[0]
+        return {kv.key: kv.value for kv in st.values}
+
+    try:
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        for i in range(200):
+            pub.publish(_js(50.0 + i * 1e-3, ["flywheel"], [80.0]))
+            time.sleep(0.001)
+        assert ros.spin_until(lambda: bool(diags) and values().get("input_accepted") == "200", 30)
+    finally:
+        log = "".join(early) + stop(node)
+        ros.node.destroy_subscription(sub)
+        ros.node.destroy_publisher(pub)
+    st = diags[-1].status[0]
+    assert st.level == DiagnosticStatus.ERROR and st.message.startswith("recording stopped: disk low")
+    assert values()["recording_state"].startswith("stopped: disk low")
+    assert "recording stopped, estimation goes on: disk low" in log and "Traceback" not in log
+    assert bag_summary(next(rec.iterdir()))["messages"] == 0
