@@ -127,7 +127,7 @@ sys.path.insert(0, sys.argv[3])
 from tests.test_bag_split import TOPICS, _feed
 from powertrain_sim.bag import BagWriter
 w = BagWriter(sys.argv[1], TOPICS, chunk_period_s=0.1, max_file_duration_s=1.0,
-              metadata_period_s=0.0)
+              metadata_period_s=0.0, clock=lambda: 0.0)  # chunks closed by log time only
 _feed(w, int(sys.argv[2]))
 os._exit(0)  # like SIGKILL: no close, nothing flushed by Python
 """
