@@ -58,7 +58,8 @@ class McapFile:
         self._chunk_indexes = bytearray()
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: dict[int, int] = defaultdict(int)
-        self._start = self._end = None
+        self._start: int | None = None
+        self._end: int | None = None
         self._chunk_count = 0
         self._pending: list[tuple[np.ndarray, bytes]] = []  # (headers, records) per batch
         self._zstd: Any = None
@@ -148,7 +149,7 @@ class McapFile:
         index_start = chunk_start + len(chunk_record)
         index_offsets: dict[int, int] = {}
         counts: dict[int, int] = {}
-        pieces = []
+        pieces: list[bytes] = []
         for cid in np.unique(head["ch"]).tolist():
             sel = head["ch"] == cid
             entries = np.zeros(int(sel.sum()), dtype=_INDEX_ENTRY)
@@ -205,7 +206,7 @@ class McapFile:
         summary_start = self._offset
         b = RecordBuilder()
         offsets = []
-        groups = [
+        groups: list[tuple[int, bytes | list[Any]]] = [
             (Opcode.SCHEMA, list(self._schemas.values())),
             (Opcode.CHANNEL, list(self._channels.values())),
             (Opcode.STATISTICS, [Statistics(
