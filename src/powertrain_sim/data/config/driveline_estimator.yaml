@@ -46,3 +46,13 @@ driveline_estimator:
     diagnostics_period_s: 1.0
     # record input and outputs to a new bag in this folder (empty: no recording); read-only
     record_dir: "bags/recordings"
+    # split the recording into files of about this size (bytes; 0: no limit), as ros2 bag record --max-bag-size [0, 1e+15]; read-only
+    max_bag_size: 0.0
+    # split the recording into files of this log-time span (s; 0: no limit), as ros2 bag record --max-bag-duration [0, 1e+09]; read-only
+    max_bag_duration: 0.0
+    # MCAP chunk compression of the recording (one of: none, zstd); read-only
+    record_compression: "none"
+    # stop the recording cleanly when the disk has less free space than this (MB; WARN below twice it) [0, 1e+09]; read-only
+    record_min_free_mb: 200.0
+    # QoS of the high-rate outputs: reliable (depth 10) or sensor_data (best effort, depth 5; REP-2003) (one of: reliable, sensor_data); read-only
+    output_qos: "reliable"
