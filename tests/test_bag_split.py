@@ -4,6 +4,7 @@ fills up for real (a small tmpfs), recovery of split bags, readers over split ba
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import subprocess
@@ -168,7 +169,22 @@ def _split_copy(src: Path, dst: Path, seconds: float) -> None:
         w.write_many([fw.topic], fw.log_ns, fw.raw)
 
 
+def _split_copy_all(src: Path, dst: Path, seconds: float) -> None:
+    """Every topic of a one-file bag, written again split every ``seconds``."""
+    with next(src.glob("*.mcap")).open("rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        topics = [Topic(c.topic, summary.schemas[c.schema_id].name) for c in summary.channels.values()]
+        msgs = [(ch.topic, m.log_time, m.data) for _, ch, m in reader.iter_messages()]
+    custom = _meta(src)["custom_data"]
+    with BagWriter(dst, topics, custom_data=custom, max_file_duration_s=seconds) as w:
+        w.write_many([t for t, _, _ in msgs], np.array([t for _, t, _ in msgs], dtype=np.int64),
+                     [d for _, _, d in msgs])
+
+
 def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
+    """estimate over a split input bag gives what it gives over the one-file bag; analyze
+    reads the driveline outputs from a split recording; bag info lists every file."""
     split = tmp_path / "split"
     _split_copy(DEMO, split, 0.5)
     assert len(_meta(split)["files"]) >= 4
@@ -182,11 +198,20 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
         outs[name] = yaml.safe_load(proc.stdout)
     assert outs["split"]["metrics"] == outs["whole"]["metrics"]
     assert outs["split"]["samples"] == outs["whole"]["samples"]
-    proc = subprocess.run([sys.executable, "-m", "powertrain_sim", "analyze", str(split), "--out",
-                           str(tmp_path / "report")], capture_output=True, text=True, timeout=600,
-                          cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "report" / "report.html").is_file()
+    outputs = tmp_path / "outputs_split"
+    _split_copy_all(tmp_path / "est_whole", outputs, 1.0)
+    assert len(_meta(outputs)["files"]) >= 4
+    for name, bag in (("whole", tmp_path / "est_whole"), ("split", outputs)):
+        proc = subprocess.run([sys.executable, "-m", "powertrain_sim", "analyze", str(bag), "--out",
+                               str(tmp_path / f"report_{name}")], capture_output=True, text=True,
+                              timeout=600, cwd=ROOT)
+        assert proc.returncode == 0, proc.stderr
+    reports = [json.loads((tmp_path / f"report_{n}" / "metrics.json").read_text())
+               for n in ("whole", "split")]
+    for r in reports:
+        r.pop("bag")
+    assert reports[0] == reports[1]  # the same figures from the split recording
+    assert (tmp_path / "report_split" / "report.html").is_file()
     info = subprocess.run([sys.executable, "-m", "powertrain_sim", "bag", "info", str(split)],
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert info.returncode == 0 and "split_3.mcap" in info.stdout
