@@ -110,6 +110,7 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._topic_of: dict[int, str] = {}
         self._booked: Counter[str] = Counter()  # messages of the closed files, by topic
+        self._closed_bytes = 0
         self.counts = dict.fromkeys(self.topics, 0)
         self.start_ns: int | None = None
         self.end_ns = 0
@@ -162,6 +163,7 @@ class BagWriter:
         self._book()
 
     def _book(self) -> None:
+        self._closed_bytes += self._mcap.durable
         for cid, n in self._mcap.channel_counts.items():
             self._booked[self._topic_of[cid]] += n
         self.files.append(self._current())
@@ -290,8 +292,7 @@ class BagWriter:
     @property
     def bytes_written(self) -> int:
         """Bytes of the bag's MCAP files on disk so far."""
-        return sum((self.dir / f.path).stat().st_size for f in self.files
-                   if (self.dir / f.path).exists()) + (self._mcap.durable if self._file_open else 0)
+        return self._closed_bytes + (self._mcap.durable if self._file_open else 0)
 
     # --- helpers ------------------------------------------------------------------------
     def _info(self) -> dict:
