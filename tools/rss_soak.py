@@ -1,7 +1,7 @@
 """RSS soak: the live node recording a 1 kHz stream for a long time, its memory sampled.
 
     .venv/bin/python tools/rss_soak.py --minutes 30 [--rate 1000] [--max-bag-duration 300]
-        [--max-bag-size 0] [--compression none] [--keep DIR]
+        [--max-bag-size 0] [--compression none] [--keep DIR] [--no-record]
 
 Spawns ``powertrain-sim node`` recording (split as asked) into a temporary folder, feeds it
 JointState samples at ``--rate`` over real DDS (localhost, its own domain) from another
@@ -52,6 +52,7 @@ def main() -> int:
     ap.add_argument("--max-bag-size", type=float, default=0.0)
     ap.add_argument("--compression", choices=("none", "zstd"), default="none")
     ap.add_argument("--keep", type=Path, default=None)
+    ap.add_argument("--no-record", action="store_true", help="the node without recording (baseline)")
     args = ap.parse_args()
 
     import rclpy
@@ -64,7 +65,8 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="powertrain_rss_"))
     node = subprocess.Popen(
         [sys.executable, "-m", "powertrain_sim", "node", "--ros-args",
-         "-p", f"record_dir:={tmp}", "-p", f"max_bag_duration:={args.max_bag_duration}",
+         "-p", "record_dir:=''" if args.no_record else f"record_dir:={tmp}",
+         "-p", f"max_bag_duration:={args.max_bag_duration}",
          "-p", f"max_bag_size:={args.max_bag_size}", "-p", f"record_compression:={args.compression}"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
     rclpy.init()
@@ -111,11 +113,12 @@ def main() -> int:
         rclpy.shutdown()
         node.send_signal(signal.SIGINT)
         node.wait(timeout=60)
-    bag = next(tmp.iterdir())
+    bag = next(tmp.iterdir(), tmp)
     files = sorted(p.name for p in bag.glob("*.mcap"))
     half = len(kb) // 2
     result = {
-        "rate_hz": args.rate, "minutes": args.minutes, "max_bag_duration_s": args.max_bag_duration,
+        "rate_hz": args.rate, "minutes": args.minutes, "recording": not args.no_record,
+        "max_bag_duration_s": args.max_bag_duration,
         "max_bag_size_bytes": args.max_bag_size, "compression": args.compression,
         "rss_start_mb": kb[0] / 1e3, "rss_end_mb": kb[-1] / 1e3,
         "rss_max_minus_start_mb": (max(kb) - kb[0]) / 1e3,
@@ -126,7 +129,7 @@ def main() -> int:
         "node_exit": node.returncode, "bag_files": len(files),
         "bag_bytes": sum((bag / f).stat().st_size for f in files),
     }
-    if args.keep:
+    if args.keep and files:
         shutil.move(str(bag), str(args.keep))
     shutil.rmtree(tmp, ignore_errors=True)
     print(json.dumps(result, indent=1))
