@@ -30,12 +30,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def rss_kb(pid: int) -> int:
+def rss_kb(pid: int, key: str = "VmRSS") -> int:
+    """VmRSS, or RssAnon (the heap and anonymous maps: what a leak grows) or RssFile (pages
+    of mapped files, libraries' code mostly: faulted in as code paths are first run, and
+    dropped again under memory pressure), in kB."""
     with open(f"/proc/{pid}/status") as fh:
         for line in fh:
-            if line.startswith("VmRSS:"):
+            if line.startswith(key + ":"):
                 return int(line.split()[1])
-    raise RuntimeError("no VmRSS")
+    raise RuntimeError(f"no {key}")
 
 
 def slope_kb_per_min(minutes: list[float], kb: list[int]) -> float | None:
@@ -92,7 +95,7 @@ def main() -> int:
         while int(diag.get("input_accepted", "0")) == 0:
             rclpy.spin_once(probe, timeout_sec=0.1)
         t0 = time.monotonic()
-        minutes, kb = [0.0], [rss_kb(node.pid)]
+        minutes, kb, anon = [0.0], [rss_kb(node.pid)], [rss_kb(node.pid, "RssAnon")]
         print(json.dumps({"minute": 0, "rss_mb": kb[0] / 1e3}), file=sys.stderr, flush=True)
         k = 1
         while pub.poll() is None:
@@ -100,7 +103,9 @@ def main() -> int:
             if time.monotonic() - t0 >= 60 * k:
                 minutes.append((time.monotonic() - t0) / 60)
                 kb.append(rss_kb(node.pid))
-                print(json.dumps({"minute": k, "rss_mb": kb[-1] / 1e3, "accepted": diag.get(
+                anon.append(rss_kb(node.pid, "RssAnon"))
+                print(json.dumps({"minute": k, "rss_mb": kb[-1] / 1e3, "anon_mb": anon[-1] / 1e3,
+                                  "accepted": diag.get(
                     "input_accepted"), "files": diag.get("recording_files")}), file=sys.stderr,
                     flush=True)
                 k += 1
@@ -125,6 +130,10 @@ def main() -> int:
         "rss_mb_per_minute": [round(v / 1e3, 2) for v in kb],
         "slope_kb_per_min": slope_kb_per_min(minutes, kb),
         "slope_kb_per_min_second_half": slope_kb_per_min(minutes[half:], kb[half:]),
+        "anon_start_mb": anon[0] / 1e3, "anon_end_mb": anon[-1] / 1e3,
+        "anon_mb_per_minute": [round(v / 1e3, 2) for v in anon],
+        "anon_slope_kb_per_min": slope_kb_per_min(minutes, anon),
+        "anon_slope_kb_per_min_second_half": slope_kb_per_min(minutes[half:], anon[half:]),
         "sent": n, "accepted_by_node": int(diag.get("input_accepted", "0")),
         "node_exit": node.returncode, "bag_files": len(files),
         "bag_bytes": sum((bag / f).stat().st_size for f in files),
