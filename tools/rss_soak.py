@@ -5,9 +5,10 @@
 
 Spawns ``powertrain-sim node`` recording (split as asked) into a temporary folder, feeds it
 JointState samples at ``--rate`` over real DDS (localhost, its own domain) from another
-process, and reads the node's resident set size (/proc/PID/status VmRSS) when the stream
-starts and every minute. Prints JSON: RSS at start and each minute (MB), the slope over the
-run and over its second half (kB/min, a least-squares fit), the node's accepted count from
+process, and reads the node's resident set size (/proc/PID/status VmRSS, and its anonymous
+part RssAnon, where a leak would show) when the stream starts and every minute. Prints JSON:
+both at start and each minute (MB), their slopes over the run and over its second half
+(kB/min, a least-squares fit), the node's accepted count from
 /diagnostics against the sent count, and the bag's files and bytes. The bag is deleted
 unless ``--keep`` names where to move it. Loads one core for the whole run: run it alone.
 """
