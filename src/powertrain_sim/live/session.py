@@ -47,7 +47,7 @@ DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 EVENTS = ("driveline/events", "diagnostic_msgs/msg/DiagnosticStatus")
 #: the events' QoS, as the node offers it: reliable, latched (transient local, last 10)
 EVENTS_QOS = Qos(durability="transient_local", depth=10)
-#: the free space below which a live recording stops (bytes), checked this often (s)
+#: how often (s) the recording's free disk space is checked (a statvfs call, not per sample)
 DISK_CHECK_S = 5.0
 
 
