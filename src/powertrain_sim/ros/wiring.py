@@ -38,11 +38,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from .. import interrupt
+from ..bag import RELIABLE, SENSOR_DATA
 from ..bag.cdr import decode_joint_velocity
 from ..bag.schemas import schema_text, type_hash
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
-from ..live.session import DIAGNOSTICS, EVENTS
+from ..live.session import DIAGNOSTICS, EMITTED, EVENTS
 from ..offline import provenance
 from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
@@ -139,7 +140,8 @@ class Wiring:
         # No QoS-event handlers on the publishers: each one is a waitable that rclpy's
         # executor rebuilds into its wait set at every wake-up (~0.5 ms each time here)
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
-        self.pubs = {name: create(TYPES[typ], name, 10, event_callbacks=quiet)
+        out_qos = qos_profile_sensor_data if self._p("output_qos") == "sensor_data" else 10
+        self.pubs = {name: create(TYPES[typ], name, out_qos, event_callbacks=quiet)
                      for name, typ in OUTPUT_TOPICS}
         self.diag_pub = create(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
         self.event_pub = create(DiagnosticStatus, EVENTS[0], EVENTS_QOS, event_callbacks=quiet)
@@ -312,16 +314,20 @@ class Wiring:
             return
         self._check_input_type(session)
         s = session.monitor.status()
-        st = DiagnosticStatus(level=bytes([s.level]), name=f"{self.node.get_name()}: estimator",
-                              message=s.message, hardware_id="driveline")
-        st.values = [KeyValue(key=k, value=v) for k, v in {**s.values, **session.report()}.items()]
+        values = {**s.values, **session.report()}
+        level, message = s.level, s.message
+        if alarm := session.recording_alarm():  # the recording's trouble, said plainly
+            level, message = max(level, alarm[0]), f"{alarm[1]}; {message}"
+        st = DiagnosticStatus(level=bytes([level]), name=f"{self.node.get_name()}: estimator",
+                              message=message, hardware_id="driveline")
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
         now = self.node.get_clock().now()
         arr.header.stamp = now.to_msg()
         self.diag_pub.publish(arr)
         session.emit(DIAGNOSTICS[0], now.nanoseconds, serialize_message(arr))
-        if s.level != STALE and s.level > 0:
-            session.warn("status", s.message, every_s=10.0)
+        if level != STALE and level > 0:
+            session.warn("status", message, every_s=10.0)
 
     def _check_input_type(self, session: LiveSession) -> None:
         if self.direct is None:
@@ -370,8 +376,14 @@ class Wiring:
         names = {n: node.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
         custom = provenance(s.params, {"node": node.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
-        return RecordingSpec(Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort,
-                             names, custom, node.resolve_topic_name(EVENTS[0]))
+        p = self._p
+        return RecordingSpec(
+            Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort, names, custom,
+            {e.topic: node.resolve_topic_name(e.topic) for e in EMITTED},
+            output_qos=SENSOR_DATA if p("output_qos") == "sensor_data" else RELIABLE,
+            max_bytes=int(p("max_bag_size")), max_duration_s=float(p("max_bag_duration")),
+            compression="" if p("record_compression") == "none" else "zstd",
+            min_free_bytes=int(p("record_min_free_mb") * 1e6))
 
 
 def declare_parameters(node: Node, strict: bool, read_only: bool = True) -> dict[str, str]:
