@@ -2,7 +2,8 @@
 
 One module per group of commands, each with a ``register(subparsers)``: ``model`` (params,
 eig, simulate), ``bags`` (synth, estimate, bag), ``analysis`` (analyze, sweep, compare,
-identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``.
+identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``, ``io``
+(import, export).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Sequence
 from .. import __version__, interrupt
 from ..bag.writer import BagError
 from ..params import ParamError
-from . import analysis, bags, bench, model, ros, sdof
+from . import analysis, bags, bench, io, model, ros, sdof
 from ._common import PROG, Parser, UsageError
 
 __all__ = ["PROG", "UsageError", "build_parser", "main"]
@@ -29,7 +30,7 @@ def build_parser() -> Parser:
     ap = Parser(prog=PROG, description=__doc__.split("\n", 1)[0])
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for group in (model, bench, analysis, bags, sdof, ros):
+    for group in (model, bench, analysis, bags, io, sdof, ros):
         group.register(sub)
     return ap
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from ..fsutil import replacing
@@ -28,6 +29,7 @@ from ._common import (
     trace_window,
     window_pair,
 )
+from .io import input_bag, measurement_args
 
 #: The command's own choices (the library takes any factors): Fig. 6's range, 11 cases.
 SWEEP_FACTORS = (0.0, 2.0)
@@ -35,6 +37,7 @@ SWEEP_STEPS = 11
 
 
 def cmd_analyze(args: argparse.Namespace) -> None:
+    from ..io import ChannelError
     from ..report.analyze import analyze
     from ..report.write import write_analysis
     from ..signals.spectra import StftSettings
@@ -44,9 +47,11 @@ def cmd_analyze(args: argparse.Namespace) -> None:
                                 zero_pad="stft_zero_pad"))  # its ValueError names the setting
     window = window_pair(args.window) if args.window else None
     try:
-        a = analyze(args.bag, load_params(args.config), window, stft)
+        with input_bag(args) as bag:  # a measurement file: imported into a temporary bag
+            a = dataclasses.replace(analyze(bag, load_params(args.config), window, stft),
+                                    bag=str(args.bag))
     except ValueError as exc:  # an empty or too short window
-        if window is None or isinstance(exc, ParamError):
+        if window is None or isinstance(exc, (ParamError, ChannelError)):
             raise
         raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
     with replacing(args.out):
@@ -150,7 +155,8 @@ def cmd_identify(args: argparse.Namespace) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("analyze", help="plots, spectrograms, order tracks, metrics and an HTML "
                        "report of a bag")
-    p.add_argument("bag", type=Path, help="a driveline recording, or a bare flywheel bag")
+    p.add_argument("bag", type=Path, help="a driveline recording, a bare flywheel bag, or a "
+                   "measurement file (.mf4, .csv) imported on the way")
     out_arg(p, "folder for the report and figures")
     p.add_argument("--window", nargs=2, type=finite, metavar=("T0", "T1"),
                    help="analysis window in s (default: the detected start-up, else all)")
@@ -162,6 +168,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="STFT overlap, fraction of the window in [0, 1) (default %(default)s)")
     p.add_argument("--stft-zero-pad", type=integer, default=param_default(*stft, "zero_pad"),
                    help="FFT length as a multiple of the window (default %(default)s)")
+    measurement_args(p)
     json_arg(p)
     p.set_defaults(func=cmd_analyze)
 

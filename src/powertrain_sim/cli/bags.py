@@ -24,6 +24,7 @@ from ._common import (
     progress,
     show_default,
 )
+from .io import MEASUREMENT_HELP, input_bag, measurement_args
 
 
 def cmd_synth(args: argparse.Namespace) -> None:
@@ -44,13 +45,15 @@ def cmd_estimate(args: argparse.Namespace) -> None:
     claim_output(args.out, args.force, folder=True, inputs=(args.bag,))
     params = load_params(args.config)
     bar = progress(args)
-    with replacing(args.out):  # a run that fails keeps the bag it would have replaced
-        res = estimate_bag(args.bag, args.out, params, input_topic=args.input_topic,
+    # a measurement file is imported into a temporary bag first; a failed run keeps the
+    # bag it would have replaced
+    with input_bag(args) as bag, replacing(args.out):
+        res = estimate_bag(bag, args.out, params, input_topic=args.input_topic,
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
                            progress=bar)
         end_progress(bar)
-        s = res.summary
+        s = {**res.summary, "input_bag": str(args.bag)}
         if args.json:
             emit({**s, "error": res.error})
         else:
@@ -121,7 +124,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_bag_recover)
 
     p = sub.add_parser("estimate", help="bag in, bag out: run the estimator over a recording")
-    p.add_argument("bag", type=Path)
+    p.add_argument("bag", type=Path, help=MEASUREMENT_HELP)
     out_arg(p, "output bag directory")
     config_arg(p)
     show_default(p.add_argument("--input-topic", help="flywheel topic (default %(library)s)"),
@@ -133,5 +136,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
                    help="mean: average over the substeps of each output interval (anti-alias)")
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    measurement_args(p)
     json_arg(p)
     p.set_defaults(func=cmd_estimate)
