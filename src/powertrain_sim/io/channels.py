@@ -16,8 +16,8 @@ import numpy as np
 
 RPM = 2.0 * np.pi / 60.0  # rad/s per rpm
 
-#: default search for the flywheel speed, in order: a normalised name (lower case, every run
-#: of other characters one "_") that holds one of these; position/angle channels are left out
+#: default search for the flywheel speed, in order: a normalised name (``normalise``) that
+#: holds one of these; position/angle channels are left out
 FLYWHEEL_PATTERNS = ("omega0", "flywheel", "engine_speed", "enginespeed", "eng_speed", "engspeed",
                      "n_eng", "neng", "n_mot", "crank_speed", "crankshaft_speed")
 #: the measured clutch hub (input shaft) speed, if the file has one
@@ -64,7 +64,10 @@ class Measurement:
 
 
 def normalise(name: str) -> str:
-    return re.sub(r"[^0-9a-z]+", "_", name.lower()).strip("_")
+    """``ClutchHubSpeed [rpm]`` -> ``clutch_hub_speed_rpm``: camel case split, lower case,
+    every run of other characters one ``_``."""
+    split = re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", name)
+    return re.sub(r"[^0-9a-z]+", "_", split.lower()).strip("_")
 
 
 def _listing(names: Sequence[str]) -> str:

@@ -72,7 +72,7 @@ def _event_columns(rows: list[dict[str, float]]) -> list[Column]:
         if k.endswith("_rpm"):
             k, v = k[:-4] + "_rad_s", v * RPM
         name, unit = split_label(k)
-        cols.append(Column(name, unit if unit else "1" if k.startswith("loss") else "", v))
+        cols.append(Column(name, unit, v))  # loss fractions and counts: no unit
     return cols
 
 
