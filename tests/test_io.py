@@ -9,14 +9,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosbags.typesys import Stores, get_typestore
 
 from powertrain_sim import cli
-from powertrain_sim.bag import open_bag, read_flywheel
+from powertrain_sim.bag import BagWriter, Topic, bag_summary, open_bag, read_flywheel
+from powertrain_sim.bag.cdr import JointStateLayout
 from powertrain_sim.io import ChannelError, ImportOptions, export_bag, import_measurement
 from powertrain_sim.io import csv as iocsv
 from powertrain_sim.io import mdf as iomdf
 from powertrain_sim.io import parquet as iopq
-from powertrain_sim.io.export import bag_tables
+from powertrain_sim.io.export import EVENT_KEYS, bag_tables
 from powertrain_sim.io.importer import HUB_JOINT, HUB_TOPIC
 from powertrain_sim.offline import SYNTH_EPOCH_NS, estimate_bag, synth_bag
 from powertrain_sim.params import DrivelineParams
@@ -309,3 +311,47 @@ def test_export_labels_and_choices(tmp_path: Path, short_bags: tuple[Path, Path]
     assert "exists" in line and "--force" in line
     with pytest.raises(ChannelError):
         export_bag(est, tmp_path / "w.csv", ["/driveline/events"], as_wide=True)
+
+
+def test_export_recorded_events_and_hub(tmp_path: Path, short_bags: tuple[Path, Path]) -> None:
+    """A recording with the node's events topic (DiagnosticStatus, values as text, rpm) and a
+    measured hub: events as recorded, in SI; the hub in the wide table."""
+    _, est = short_bags
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    status, kv = ts.types["diagnostic_msgs/msg/DiagnosticStatus"], ts.types["diagnostic_msgs/msg/KeyValue"]
+    values = dict.fromkeys(EVENT_KEYS, "1") | {"theta01_dot_pp_rpm": "284.5", "t_end_s": "1.5"}
+    ev = status(level=0, name="n: start-up", message="start-up event", hardware_id="driveline",
+                values=[kv(key=k, value=v) for k, v in values.items()])
+    raw = bytes(ts.serialize_cdr(ev, "diagnostic_msgs/msg/DiagnosticStatus"))
+    msgs = _output_messages(est)
+    with open_bag(est) as r:
+        conns = {c.topic: c.msgtype for c in r.connections}
+        logs: dict[str, list[int]] = {}
+        for c, log, _ in r.messages():
+            logs.setdefault(c.topic, []).append(log)
+    custom = bag_summary(est)["custom_data"]
+    hub_ns = np.array(logs["/flywheel/joint_states"][::2], dtype=np.int64)  # at half the rate
+    lay = JointStateLayout.build((HUB_JOINT,))
+    hub = lay.encode(hub_ns, np.zeros((hub_ns.size, 1)), np.full((hub_ns.size, 1), 42.0),
+                     np.zeros((hub_ns.size, 1)))
+    topics = [Topic(t, ty) for t, ty in conns.items()]
+    topics += [Topic("/driveline/events", "diagnostic_msgs/msg/DiagnosticStatus"),
+               Topic(HUB_TOPIC, "sensor_msgs/msg/JointState")]
+    rec = tmp_path / "rec"
+    with BagWriter(rec, topics, custom_data=custom) as w:
+        for t in conns:
+            w.write_many([t], np.array(logs[t], dtype=np.int64), msgs[t])
+        w.write_many(["/driveline/events"], np.array([logs[t][-1] + 1]), [raw])
+        w.write_many([HUB_TOPIC], hub_ns, hub)
+    s = export_bag(rec, tmp_path / "e.parquet")
+    assert s["events"] == "as recorded"
+    ev_tab, _ = iopq.read_table(tmp_path / "e.parquet" / "driveline_events.parquet")
+    pp = next(c for c in ev_tab.columns if c.name == "theta01_dot_pp")
+    assert pp.unit == "rad/s" and pp.values[0] == pytest.approx(284.5 * RPM)
+    export_bag(rec, tmp_path / "w.parquet", as_wide=True)
+    wide_tab, _ = iopq.read_table(tmp_path / "w.parquet")
+    h = next(c for c in wide_tab.columns if c.name == "omega1_measured")
+    assert h.unit == "rad/s"
+    inside = wide_tab.stamps_ns <= hub_ns[-1]
+    np.testing.assert_array_equal(h.values[inside], 42.0)  # interpolated between the samples
+    assert np.isnan(h.values[~inside]).all()  # never extrapolated

@@ -58,6 +58,7 @@ class Measurement:
     start_source: str
     load: Callable[[str], Channel]
     info: dict[str, object] = field(default_factory=dict)
+    close: Callable[[], None] = lambda: None  # the file, where the reader keeps it open
 
     def channel(self, name: str) -> Channel:
         return self.load(name)

@@ -38,6 +38,11 @@ from .table import Column, Table, split_label
 
 FORMATS = {".parquet": "parquet", ".csv": "csv", ".mf4": "mdf4"}
 EVENTS = "/driveline/events"
+#: the keys of ``StartupEvent.to_json`` (the node's event values): the columns of an events
+#: table with no rows
+EVENT_KEYS = ("t_start_s", "t_end_s", "theta01_dot_max_rpm", "theta01_dot_min_rpm",
+              "theta01_dot_pp_rpm", "t_max_s", "rattle_23_pct", "rattle_34_pct",
+              "loss_fraction_23", "loss_fraction_34", "n_samples")
 
 
 def _stamps(t0_ns: int, t: np.ndarray) -> np.ndarray:
@@ -65,7 +70,7 @@ def _driveline(fr: np.ndarray, stamps: np.ndarray, p: DrivelineParams) -> list[T
 
 def _event_columns(rows: list[dict[str, float]]) -> list[Column]:
     """Event rows as columns in SI: ``..._rpm`` keys become ``..._rad_s``."""
-    keys = list(dict.fromkeys(k for r in rows for k in r))
+    keys = list(dict.fromkeys(k for r in rows for k in r)) if rows else list(EVENT_KEYS)
     cols = []
     for k in keys:
         v = np.array([r.get(k, np.nan) for r in rows], dtype=np.float64)

@@ -125,6 +125,13 @@ def import_measurement(path: str | Path, out: str | Path,
                        options: ImportOptions = ImportOptions()) -> dict[str, Any]:
     """Write the bag ``out`` from the measurement ``path``; the import summary."""
     m = read_measurement(path, options.time_channel)
+    try:
+        return _import(m, path, out, options)
+    finally:
+        m.close()
+
+
+def _import(m: Measurement, path: str | Path, out: str | Path, options: ImportOptions) -> dict[str, Any]:
     fly_name = find_channel(m, options.flywheel, FLYWHEEL_PATTERNS, "flywheel speed",
                             "--channel-flywheel")
     assert fly_name is not None
@@ -143,7 +150,7 @@ def import_measurement(path: str | Path, out: str | Path,
     ns = start_ns + fly.t_ns[keep]
     omega = fly.values[keep] * SCALE[fly_unit]
     dt = np.diff(ns)
-    rate = float(np.median(1e9 / dt[dt > 0])) if (dt > 0).any() else float("nan")
+    rate = float(np.median(1e9 / dt[dt > 0])) if (dt > 0).any() else 0.0
     summary: dict[str, Any] = {
         "input": str(path), "format": m.format, "output_bag": str(out),
         "flywheel_channel": fly.name, "flywheel_unit": fly_unit,

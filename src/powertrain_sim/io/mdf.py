@@ -69,7 +69,8 @@ def read_mdf(path: str | Path) -> Measurement:
     info: dict[str, object] = {"groups": len(mdf.groups)}
     if duplicates:
         info["duplicate_names"] = sorted(set(duplicates))
-    return Measurement(str(path), "mdf4", units, start_ns, "MDF header start time", load, info)
+    return Measurement(str(path), "mdf4", units, start_ns, "MDF header start time", load, info,
+                       mdf.close)
 
 
 def header_text(mdf: Any) -> str:
@@ -95,6 +96,7 @@ def write_mdf(tables: Sequence[Table], out: Path, metadata: Mapping[str, str], s
         if sigs:
             mdf.append(sigs, comment=tab.topic)
     mdf.save(out, overwrite=True)
+    mdf.close()
 
 
 def read_tables(path: str | Path) -> tuple[dict[str, Table], dict[str, str], int]:
@@ -116,7 +118,9 @@ def read_tables(path: str | Path) -> tuple[dict[str, Table], dict[str, str], int
             cols.append(Column(ch.name, str(sig.unit), np.asarray(sig.samples, dtype=np.float64)))
         topic = str(group.channel_group.comment)
         out[topic] = Table(topic, stamps if stamps is not None else np.empty(0, np.int64), cols)
-    return out, json.loads(header_text(mdf)), start
+    meta = json.loads(header_text(mdf))
+    mdf.close()
+    return out, meta, start
 
 
 def _why(exc: BaseException) -> str:
