@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import asammdf
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
@@ -27,7 +28,6 @@ from powertrain_sim.signals.inputs import RPM
 
 from .conftest import ROOT
 
-asammdf = pytest.importorskip("asammdf")
 DEMO = ROOT / "bags" / "startup_demo"
 START_NS = 1_780_000_000_123_456_789  # a header start time with all nine digits used
 

@@ -15,6 +15,7 @@ import sys
 sys.modules['rclpy'] = None  # any 'import rclpy' now raises ImportError
 import powertrain_sim, powertrain_sim.estimator, powertrain_sim.cli, powertrain_sim.bench
 import powertrain_sim.bench.stepper, powertrain_sim.bench.estimate, powertrain_sim.bench.analyze
+import powertrain_sim.io, powertrain_sim.io.export, powertrain_sim.io.mdf, powertrain_sim.io.csv
 from powertrain_sim.params import load_params
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.signals import startup_trace

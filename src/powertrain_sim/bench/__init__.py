@@ -1,9 +1,9 @@
 """Benchmarks, one module per ``powertrain-sim bench`` subcommand.
 
 ``stepper`` (real-time factor, speed-up over solve_ivp), ``estimate`` (bag in, bag out),
-``analyze`` (the report of a recording) and ``node`` (the live node over DDS; the only one
-that imports rclpy). Each module has a ``run_*`` function returning JSON-ready figures and a
-``DURATION_S`` default; ``cli.bench`` lists them.
+``analyze`` (the report of a recording), ``io`` (import and export) and ``node`` (the live
+node over DDS; the only one that imports rclpy). Each module has a ``run_*`` function
+returning JSON-ready figures and a ``DURATION_S`` default; ``cli.bench`` lists them.
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ from typing import Any
 # Kept importable from here as before the split (tests, scripts); loaded on first use, so
 # that importing the package costs nothing and never imports rclpy.
 _MOVED = {"accuracy_errors": "stepper", "meets_bar": "stepper", "run_bench": "stepper",
-          "run_estimate_bench": "estimate", "run_analyze_bench": "analyze"}
+          "run_estimate_bench": "estimate", "run_analyze_bench": "analyze",
+          "run_io_bench": "io"}
 
 
 def machine() -> str:

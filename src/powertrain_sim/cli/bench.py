@@ -71,6 +71,8 @@ BENCHMARKS = (
               options=_node_options, extra=_node_kwargs),
     Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
               "run_analyze_bench"),
+    Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
+              "Parquet, CSV and MDF4", "run_io_bench"),
 )
 
 
@@ -86,7 +88,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze")
+    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, io")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)

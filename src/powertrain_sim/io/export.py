@@ -29,7 +29,7 @@ import numpy as np
 from .. import __version__
 from ..bag import BagError, bag_summary, open_bag, read_flywheel
 from ..models import frame as F
-from ..outputs import has_driveline, read_driveline
+from ..outputs import JOINT_TOPICS, read_driveline
 from ..params import DrivelineParams, load_params, params_from_mapping
 from ..signals.inputs import RPM
 from .channels import ChannelError
@@ -103,27 +103,26 @@ def bag_tables(bag: str | Path, config: str | Path | None = None) -> tuple[list[
     from ..signals.events import StartupDetector
 
     bag = Path(bag)
-    custom = {str(k): str(v) for k, v in bag_summary(bag)["custom_data"].items()}
+    with open_bag(bag) as reader:  # each opening parses metadata.yaml again: once here
+        names = {c.topic for c in reader.connections}
+    driveline = all(any(n.lstrip("/") == t or n.endswith("/" + t) for n in names)
+                    for t in JOINT_TOPICS)
     tables: list[Table] = []
     try:
         src = read_flywheel(bag)
         tables.append(Table(FLYWHEEL_TOPIC, src.stamps_ns, [Column("omega0_input", "rad/s", src.omega0)]))
     except BagError:
         src = None  # a bag of outputs only
-    with open_bag(bag) as reader:
-        has_hub = any(c.topic == HUB_TOPIC for c in reader.connections)
-    if has_hub:
+    if HUB_TOPIC in names:
         hub = read_flywheel(bag, HUB_TOPIC, HUB_JOINT)
         tables.append(Table(HUB_TOPIC, hub.stamps_ns, [Column("omega1_measured", "rad/s", hub.omega0)]))
-    meta = {**custom, "powertrain_sim.export.version": __version__,
-            "powertrain_sim.export.source_bag": bag.name}
-    if not has_driveline(bag):
+    if not driveline:
         if src is None:
             raise BagError(f"{bag}: neither a flywheel input nor driveline outputs to export")
         t0 = int(src.stamps_ns.min())
-        meta["powertrain_sim.export.t0_ns"] = str(t0)
-        return tables, meta, t0
+        return tables, _meta(bag_summary(bag)["custom_data"], bag, t0), t0
     rec = read_driveline(bag)
+    meta = _meta(rec.custom_data, bag, rec.t0_ns)
     p = (params_from_mapping(rec.params, f"{bag}: recorded parameters") if rec.params
          else load_params(config))
     stamps = _stamps(rec.t0_ns, rec.frames[:, F.T])
@@ -132,7 +131,7 @@ def bag_tables(bag: str | Path, config: str | Path | None = None) -> tuple[list[
     for name, (t, v) in rec.running.items():
         tables.append(Table(f"/driveline/metrics/{name}", _stamps(rec.t0_ns, t),
                             [Column(name, units.get(name, ""), v)]))
-    recorded = _recorded_events(bag)
+    recorded = _recorded_events(bag) if any(n.endswith("driveline/events") for n in names) else None
     if recorded is not None:
         ev_ns, rows = recorded
         meta["powertrain_sim.export.events"] = "as recorded"
@@ -142,8 +141,13 @@ def bag_tables(bag: str | Path, config: str | Path | None = None) -> tuple[list[
         ev_ns = np.array([_stamps(rec.t0_ns, np.array([e.t_end]))[0] for e in found], dtype=np.int64)
         meta["powertrain_sim.export.events"] = "detected on the recorded states (signals.events)"
     tables.append(Table(EVENTS, ev_ns, _event_columns(rows)))
-    meta["powertrain_sim.export.t0_ns"] = str(rec.t0_ns)
     return tables, meta, rec.t0_ns
+
+
+def _meta(custom: dict[str, Any], bag: Path, t0_ns: int) -> dict[str, str]:
+    return {**{str(k): str(v) for k, v in custom.items()},
+            "powertrain_sim.export.version": __version__,
+            "powertrain_sim.export.source_bag": bag.name, "powertrain_sim.export.t0_ns": str(t0_ns)}
 
 
 def select(tables: list[Table], topics: Sequence[str] | None) -> list[Table]:
