@@ -168,11 +168,9 @@ def write_csv(tab: Table, out: Path, metadata: Mapping[str, str], t0_ns: int) ->
     buf = _io.StringIO()
     buf.write(_meta_lines({**metadata, "topic": tab.topic}))
     buf.write(",".join(["stamp_ns", "t_s", *(c.label for c in tab.columns)]) + "\n")
-    t = tab.t_s(t0_ns)
-    cols = [c.values for c in tab.columns]
-    for i in range(tab.stamps_ns.size):
-        buf.write(",".join([str(int(tab.stamps_ns[i])), repr(float(t[i])),
-                            *(repr(float(v[i])) for v in cols)]) + "\n")
+    values = np.column_stack([tab.t_s(t0_ns), *(c.values for c in tab.columns)]).tolist()
+    for ns, row in zip(tab.stamps_ns.tolist(), values, strict=True):  # Python floats: repr is
+        buf.write(f"{ns},{','.join(map(repr, row))}\n")  # the shortest exact text
     out.write_text(buf.getvalue(), encoding="utf-8")
 
 
