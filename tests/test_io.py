@@ -166,7 +166,7 @@ def test_csv_semicolon_decimal_comma_units_row(tmp_path: Path, capsys: pytest.Ca
     f = tmp_path / "b.csv"
     f.write_text("Zeit;Motordrehzahl;Temp\ns;rad/s;degC\n0,000;10,5;20\n0,002;11,25;20\n0,004;12;20\n")
     line = one_error_line(capsys, ["import", str(f), "--out", str(tmp_path / "x")])
-    assert "no time column" in line and "Zeit, Motordrehzahl, Temp" in line
+    assert "no flywheel speed channel" in line and "channels: Motordrehzahl, Temp" in line
     s = import_measurement(f, tmp_path / "bag", ImportOptions(flywheel="Motordrehzahl", time_channel="Zeit"))
     assert s["flywheel_unit"] == "rad_s" and s["rate_hz"] == pytest.approx(500.0)
     ns, omega = bag_input(tmp_path / "bag")
@@ -189,8 +189,21 @@ def test_csv_absolute_times(tmp_path: Path) -> None:
     assert ns2[1] - ns2[0] == 500_000_000 and ns2[0] == 1_772_359_200 * 10**9
 
 
+def test_csv_latin1_and_hub_never_covered(tmp_path: Path) -> None:
+    f = tmp_path / "w.csv"
+    f.write_bytes("Zeit [s];Drehzahl Schwungrad [1/min];Temp [°C];n_in [1/min]\n0;800;20;\n0,01;810;20;\n"
+                  .encode("cp1252"))
+    s = import_measurement(f, tmp_path / "bag", ImportOptions(flywheel="Drehzahl Schwungrad [1/min]"))
+    assert s["flywheel_unit"] == "rpm" and s["hub_channel"] == "n_in [1/min]" and s["hub_samples"] == 0
+    with open_bag(tmp_path / "bag") as r:  # an all-NaN hub: no hub topic
+        assert [c.topic for c in r.connections] == ["/flywheel/joint_states"]
+
+
 def test_csv_bad_cells(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "e.csv"
+    f.write_text("when,omega0_rpm\n0,1\n0.1,2\n")
+    line = one_error_line(capsys, ["import", str(f), "--out", str(tmp_path / "x")])
+    assert "no time column" in line and "--time-channel" in line and "when, omega0_rpm" in line
     f.write_text("t_s,omega0_rpm\n0,1\n0.1,one\n0.2,3\n")
     assert "holds 'one', not a number" in one_error_line(capsys, ["import", str(f), "--out",
                                                                   str(tmp_path / "x")])

@@ -1,13 +1,14 @@
 """CSV measurements in, tables out.
 
-Reading: ``#`` lines are comments; the separator is the one of ``,``, ``;`` and tab that
-splits the header into the most fields (with ``;``, a decimal comma is read as a point);
-a second row with no number in it is a row of units. The time column is
-``--time-channel`` or the first of ``stamp_ns``, ``t_s``, ``t``, ``time``, ``timestamp`` (any
-name starting with time), in s unless its name or unit says ms, us or ns. Times that are ISO
-8601 date-times, or numbers from 1e9 s (2001-09-09) on, are absolute (since the epoch);
-smaller numbers are relative, and placed on the synthetic bags' epoch (2026-01-01T00:00Z +
-t). Empty cells, ``nan`` and ``NaN`` are NaN. Times are read exactly (decimal to int64 ns).
+Reading: UTF-8, else Latin-1 (a Windows logger's cp1252); ``#`` lines are comments; the
+separator is the one of ``,``, ``;`` and tab that splits the header into the most fields
+(with ``;``, a decimal comma is read as a point); a second row with no number in it is a
+row of units. The time column is ``--time-channel`` or the first of ``stamp_ns``, ``t_s``,
+``t``, ``time``, ``timestamp``, ``zeit`` (any name starting with time or zeit), in s unless its name or unit
+says ms, us or ns. Times that are ISO 8601 date-times, or numbers from 1e9 s (2001-09-09)
+on, are absolute (since the epoch); smaller numbers are relative, and placed on the
+synthetic bags' epoch (2026-01-01T00:00Z + t). Empty cells, ``nan`` and ``NaN`` are NaN.
+Times are read exactly (decimal to int64 ns).
 
 Writing: ``# key: value`` lines (the provenance), then a header of column labels with
 their units (``dtheta01_rad_s``), comma separated, values as the shortest text that reads
@@ -29,7 +30,8 @@ from .channels import Channel, ChannelError, Measurement, normalise
 from .table import Column, Table, split_label
 
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000  # offline.SYNTH_EPOCH_NS (no import upwards)
-TIME_NAMES = ("stamp_ns", "t_s", "t", "time", "time_s", "timestamp", "t_ms", "time_ms")
+TIME_NAMES = ("stamp_ns", "t_s", "t", "time", "time_s", "timestamp", "t_ms", "time_ms", "zeit",
+              "zeit_s")
 ABSOLUTE_FROM_S = 1_000_000_000  # numbers from here on (s) are times since the epoch
 _SCALE_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "ns": 1}
 
@@ -96,10 +98,13 @@ def read_csv(path: str | Path, time_channel: str | None = None) -> Measurement:
     """The columns of a CSV measurement (see the module doc); ChannelError on bad input."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        why = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
-        raise ChannelError(f"{path}: cannot read ({why})") from None
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ChannelError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:  # loggers on Windows write cp1252 (°C, µs): Latin-1 reads
+        text = data.decode("latin-1")  # every byte, and the names and numbers are ASCII
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if len(lines) < 3:
         raise ChannelError(f"{path}: need a header and at least two rows")
@@ -127,7 +132,7 @@ def read_csv(path: str | Path, time_channel: str | None = None) -> Measurement:
     else:
         norm = [normalise(n) for n in names]
         found = [norm.index(k) for k in TIME_NAMES if k in norm] or \
-            [i for i, n in enumerate(norm) if n.startswith("time")]
+            [i for i, n in enumerate(norm) if n.startswith(("time", "zeit"))]
         if not found:
             raise ChannelError(f"{path}: no time column (looked for {', '.join(TIME_NAMES)}); "
                                f"name it with --time-channel; columns: {', '.join(names)}")

@@ -166,13 +166,14 @@ def _import(m: Measurement, path: str | Path, out: str | Path, options: ImportOp
         hub, _ = _retimed(m, m.channel(hub_name), options.time_channel)
         hub_unit = unit_of(hub.name, hub.unit, options.units, "--units")
         ok, values, resampled = _hub_on(fly.t_ns[keep], hub, SCALE[hub_unit])
-        hub_rows = (ns[ok], values)
+        hub_rows = (ns[ok], values) if ok.any() else None  # no topic without a message
         summary.update({"hub_unit": hub_unit, "hub_samples": int(ok.sum()),
                         "hub_uncovered": int((~ok).sum()),
                         "hub_nan_samples": int((~np.isfinite(hub.values)).sum()),
                         "hub": ("resampled onto the flywheel's stamps (linear)" if resampled
                                 else "on the flywheel's time base already")})
-        topics.append(Topic(HUB_TOPIC, JOINT_STATE, SENSOR_DATA))
+        if hub_rows is not None:
+            topics.append(Topic(HUB_TOPIC, JOINT_STATE, SENSOR_DATA))
     if m.info.get("duplicate_names"):
         summary["duplicate_names"] = m.info["duplicate_names"]
     custom = {"powertrain_sim.version": __version__,
@@ -180,7 +181,7 @@ def _import(m: Measurement, path: str | Path, out: str | Path, options: ImportOp
                                                    if k != "output_bag"}, sort_keys=True)}
     with BagWriter(out, topics, custom_data=custom) as w:
         _write(w, FLYWHEEL_TOPIC, FLYWHEEL_JOINT, ns, omega)
-        if hub_rows is not None and hub_rows[0].size:
+        if hub_rows is not None:
             _write(w, HUB_TOPIC, HUB_JOINT, *hub_rows)
     if w.error:
         raise BagError(w.error)
