@@ -108,6 +108,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_export)
 
 
-__all__ = ["input_bag", "measurement_args", "register"]
-
-

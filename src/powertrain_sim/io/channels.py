@@ -89,8 +89,7 @@ def find_channel(m: Measurement, wanted: str | None, patterns: Sequence[str], wh
         if len(folded) == 1:
             return folded[0]
         raise ChannelError(f"{m.path}: no channel {wanted!r} ({flag}); channels: {_listing(names)}")
-    speedy = [n for n in names if not any(w in normalise(n).split("_") or w in normalise(n)
-                                          for w in NOT_SPEED)]
+    speedy = [n for n in names if not any(w in normalise(n) for w in NOT_SPEED)]
     for pat in patterns:
         hits = [n for n in speedy if pat in normalise(n)]
         if len(hits) > 1:

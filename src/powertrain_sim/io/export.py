@@ -19,7 +19,6 @@ metrics as last published at or before each stamp, the measured hub speed interp
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -233,7 +232,3 @@ def export_bag(bag: str | Path, out: str | Path, topics: Sequence[str] | None = 
                        for t in tables},
             "files": [str(f) for f in files], "events": meta.get("powertrain_sim.export.events"),
             "metadata_keys": sorted(meta)}
-
-
-def metadata_json(meta: dict[str, str]) -> str:
-    return json.dumps(meta, sort_keys=True)
