@@ -92,6 +92,15 @@ def test_mdf_two_rates_hub_resampled(tmp_path: Path) -> None:
     np.testing.assert_allclose(hv, (700.0 + 50.0 * tt) * RPM, rtol=1e-12)
 
 
+def test_mdf_name_in_two_groups_first_taken(tmp_path: Path) -> None:
+    t, w = speeds(100, 1000.0)
+    f = write_mf4(tmp_path / "dup.mf4", [[("EngineSpeed", "rpm", t, w)],
+                                         [("EngineSpeed", "rpm", t[::2], w[::2] + 1)]])
+    s = import_measurement(f, tmp_path / "bag")
+    assert s["duplicate_names"] == ["EngineSpeed"] and s["samples"] == 100
+    np.testing.assert_allclose(bag_input(tmp_path / "bag")[1], w * RPM)
+
+
 def test_mdf_nan_gap_counted_and_left_out(tmp_path: Path) -> None:
     t, w = speeds(400, 1000.0)
     w[100:110] = np.nan

@@ -3,7 +3,8 @@ one channel group per table.
 
 Reading: every channel but the masters (time channels) is listed; a channel's samples come
 on its own group's master (s from the header's start time, which MDF4 keeps in ns). A
-name that occurs in several groups is taken from the first and the choice noted.
+name that occurs in several groups is taken from the first group that has it (the import
+summary lists such names, ``duplicate_names``).
 Writing: one channel group per table (the group's comment names the topic), the master in
 s from the header's start time, each channel's unit in its unit field, the provenance
 lines in the header comment.
