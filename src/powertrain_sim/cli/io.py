@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..fsutil import replacing
-from ._common import claim_output, emit, json_arg, out_arg
+from ._common import UsageError, claim_output, emit, json_arg, out_arg
 
 MEASUREMENT_HELP = "a rosbag2 bag, or a measurement file (.mf4, .csv) imported on the way"
 
@@ -71,9 +71,10 @@ def cmd_export(args: argparse.Namespace) -> None:
     from ..io.export import FORMATS
 
     fmt = FORMATS.get(args.out.suffix.lower())
-    folder = fmt in ("parquet", "csv") and not args.wide
-    if fmt is not None:
-        claim_output(args.out, args.force, folder=folder, inputs=(args.bag,))
+    if fmt is None:  # before a measurement file is imported for nothing
+        raise UsageError(f"--out {args.out}: the suffix names the format: .parquet, .csv or .mf4")
+    claim_output(args.out, args.force, folder=fmt in ("parquet", "csv") and not args.wide,
+                 inputs=(args.bag,))
     with input_bag(args) as bag, replacing(args.out):
         s = export_bag(bag, args.out, args.topics, args.wide, args.config)
     s["bag"] = str(args.bag)
