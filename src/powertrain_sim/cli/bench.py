@@ -90,6 +90,8 @@ BENCHMARKS = (
     Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
               "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
               duration="cycles", duration_help="activate/deactivate cycles"),
+    Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
+              "Parquet, CSV and MDF4", "run_io_bench"),
 )
 
 
@@ -107,7 +109,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle")
+                           "lifecycle, io")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)
