@@ -361,8 +361,8 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
                  "-p", f"record_dir:={tmp_path / 'rec'}", "-p", f"batch_period_s:={batch}")
 
     def accounted() -> bool:  # samples the best-effort input lost in DDS are counted too
-        v = _diag_values(diags)
-        return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_repeated",
+        v = _diag_values(diags)  # (and a loaded machine's /clock may jump: a gap, held first)
+        return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_rejected", "input_held",
                                                    "skipped_lost_in_dds", "skipped_no_clock")) == 1000
 
     try:

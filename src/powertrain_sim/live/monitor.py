@@ -115,6 +115,8 @@ class Monitor:
             "rattle_34_pct": f"{v['rattle_34']:.2f}", "input_rate_hz": f"{self.input_rate_hz:.1f}",
             "real_time_margin": f"{margin:.1f}", "latency_ms": f"{self.latency_s * 1e3:.3f}",
             **{f"input_{k}": str(n) for k, n in c.as_dict().items()},
+            # held by the gate as a possible jump in time: neither accepted nor rejected yet
+            "input_held": str(self.estimator.gate.held),
         }
         if self._last_arrival is None or self._clock() - self._last_arrival > th.stale_after_s:
             return Status(STALE, "no flywheel input", values)
