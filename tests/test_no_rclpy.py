@@ -1,5 +1,5 @@
-"""The physics core imports and runs with rclpy unavailable; only ros/ and bench/node.py
-import rclpy."""
+"""The physics core imports and runs with rclpy unavailable; only ros/ and the DDS
+benchmarks (bench/node.py, bench/lifecycle.py) import rclpy."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import sys
 sys.modules['rclpy'] = None  # any 'import rclpy' now raises ImportError
 import powertrain_sim, powertrain_sim.estimator, powertrain_sim.cli, powertrain_sim.bench
 import powertrain_sim.bench.stepper, powertrain_sim.bench.estimate, powertrain_sim.bench.analyze
+import powertrain_sim.io, powertrain_sim.io.export, powertrain_sim.io.mdf, powertrain_sim.io.csv
 from powertrain_sim.params import load_params
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.signals import startup_trace
@@ -22,7 +23,7 @@ from powertrain_sim.study.vehicle import identify
 tr = startup_trace(duration_s=0.2)
 e = Estimator(load_params())
 e.push(tr.t, tr.omega0)
-assert e.window_metrics().n == tr.t.size
+assert e.window_metrics().n == 1 + 25 * (tr.t.size - 1)  # every substep end (40 us)
 import powertrain_sim.bench.stepper as stepper
 stepper.run_bench = lambda params, **kw: {"stubbed": 1}  # the CLI path of bench stepper only
 assert powertrain_sim.cli.main(["bench", "stepper", "--json"]) == 0
@@ -38,11 +39,11 @@ def _imports_rclpy(path: Path) -> bool:
     return any(m.split(".")[0] == "rclpy" for m in names)
 
 
-def test_only_ros_and_the_node_bench_import_rclpy() -> None:
+def test_only_ros_and_the_dds_benches_import_rclpy() -> None:
     pkg = Path(powertrain_sim.__file__).parent
     importers = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if _imports_rclpy(p)}
     assert importers, "the scan finds nothing: it is broken"
-    assert {p for p in importers if not p.startswith("ros/")} <= {"bench/node.py"}
+    assert {p for p in importers if not p.startswith("ros/")} <= {"bench/node.py", "bench/lifecycle.py"}
     assert "bench/node.py" in importers
 
 

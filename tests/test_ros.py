@@ -20,6 +20,7 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
@@ -294,6 +295,9 @@ def test_colcon_package_installs_a_working_node(tmp_path: Path, ros) -> None:
     assert build.returncode == 0, build.stdout + build.stderr
     exe = tmp_path / "install" / "powertrain_sim_ros" / "lib" / "powertrain_sim_ros" / "driveline_estimator"
     assert exe.exists()
+    assert exe.with_name("driveline_estimator_managed").exists()  # the lifecycle node
+    share = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros"
+    assert (share / "launch" / "driveline_estimator.launch.py").exists()
     params = tmp_path / "install" / "powertrain_sim_ros" / "share" / "powertrain_sim_ros" / "config"
     diags: list[DiagnosticArray] = []
     sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
@@ -357,8 +361,8 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
                  "-p", f"record_dir:={tmp_path / 'rec'}", "-p", f"batch_period_s:={batch}")
 
     def accounted() -> bool:  # samples the best-effort input lost in DDS are counted too
-        v = _diag_values(diags)
-        return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_repeated",
+        v = _diag_values(diags)  # (and a loaded machine's /clock may jump: a gap, held first)
+        return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_rejected", "input_held",
                                                    "skipped_lost_in_dds", "skipped_no_clock")) == 1000
 
     try:
@@ -461,41 +465,52 @@ def test_direct_subscription_takes_what_the_executor_leaves(ros) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize("moment", ["before_first", "mid_stream", "after_last"])
+@pytest.mark.parametrize("moment", ["compiling", "before_first", "mid_stream", "after_last"])
 def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: str) -> None:
-    """SIGINT or SIGTERM before the first sample, in the middle of a 1 kHz stream, or right
-    after its last sample: the node exits 0 with no native crash and its bag is finalised
-    (summary and footer: readable without recovery), holding every sample it took."""
+    """SIGINT or SIGTERM while the node compiles its kernels (an empty numba cache), before
+    the first sample, in the middle of a 1 kHz stream, or right after its last sample: the
+    node exits 0 with no native crash and its bag is finalised (summary and footer:
+    readable without recovery), holding every sample it took."""
     rec = tmp_path / "rec"
-    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
-    # reliable input: every sample published before the signal reaches the node
-    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable")
-    early = dds.wait_for_line(node, "ready", 90)
+    # reliable input, a history as deep as the stream: every sample published before the
+    # signal reaches the node
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 1000)
+    cold = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if moment == "compiling" else {}
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     **cold)
+    early = dds.wait_for_line(node, "configuring" if moment == "compiling" else "ready", 90)
     signalled = False
     try:
-        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
-        if moment != "before_first":
+        if moment != "compiling":
+            assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        if moment in ("mid_stream", "after_last"):
             for i in range(400):
                 pub.publish(_js(50.0 + i * 1e-3, ["flywheel"], [80.0 + 10 * math.sin(i / 20)]))
                 if moment == "mid_stream" and i == 200:
                     node.send_signal(sig)  # once: a second signal would end it the hard way
                     signalled = True
                 time.sleep(0.001)
-            if moment == "after_last":
-                ros.spin_for(0.3)
+            if moment == "after_last":  # delivered (acknowledged), taken or not
+                assert pub.wait_for_all_acked(Duration(seconds=30))
     finally:
         rest = node.communicate(timeout=60)[0] if signalled else stop(node, sig)
         log = "".join(early) + rest
         ros.node.destroy_publisher(pub)
     assert node.returncode == 0, log[-3000:]
-    assert "Traceback" not in log and "recording closed" in log, log[-3000:]
+    assert "Traceback" not in log, log[-3000:]
+    assert moment == "compiling" or "recording closed" in log, log[-3000:]
+    if moment == "compiling":  # stopped before it was up: no bag was opened yet
+        assert "ready" not in log and not (rec.exists() and any(rec.iterdir())), log[-3000:]
+        return
     info = bag_summary(next(rec.iterdir()))  # finalised: opens without `bag recover`
     counts = {t["topic"]: t["count"] for t in info["topics"]}
     n_in = counts["/flywheel/joint_states"]
-    if moment == "before_first":
-        assert info["messages"] == 0
+    if moment == "before_first":  # /diagnostics (recorded) may have reported once meanwhile
+        assert sum(n for t, n in counts.items() if t != "/diagnostics") == 0, counts
     else:
-        assert n_in >= 200 if moment == "mid_stream" else n_in == 400
+        # mid-stream: what the node had received when the signal came (it takes what DDS
+        # holds at the stop); after the last: all of it
+        assert n_in > 0 if moment == "mid_stream" else n_in == 400
         assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped
 
 
@@ -554,3 +569,89 @@ def test_time_that_jumps_is_recovered(tmp_path: Path, ros) -> None:
     assert "rejected" not in last.message  # the rejection warned once, not for good
     counts = {t["topic"]: t["count"] for t in bag_summary(next((tmp_path / "rec").iterdir()))["topics"]}
     assert counts["/driveline/clutch"] == 599
+
+
+def test_output_qos_sensor_data_and_a_split_zstd_recording(tmp_path: Path, ros, params) -> None:
+    """``output_qos:=sensor_data``: the high-rate outputs are offered best effort (REP-2003),
+    a sensor-data subscriber gets them and the recording says so. A split input bag replays
+    whole, and the node's recording, split every 0.5 s into zstd-chunked files (each
+    finalised), holds exactly what ``estimate`` writes."""
+    from mcap.reader import make_reader
+    from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
+
+    from .test_bag_split import _check_file, _meta, _split_copy
+
+    split = tmp_path / "demo_split"
+    _split_copy(DEMO, split, 1.0)
+    ref = tmp_path / "ref"
+    estimate_bag(DEMO, ref, params)
+    want = mcap_data(ref)
+    rec = tmp_path / "rec"
+    got: list[JointState] = []
+    sub = ros.node.create_subscription(JointState, "driveline/clutch", got.append,
+                                       qos_profile_sensor_data)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     "-p", "output_qos:=sensor_data", "-p", "max_bag_duration:=0.5",
+                     "-p", "record_compression:=zstd")
+    try:
+        assert ros.spin_until(lambda: sub.get_publisher_count() > 0, 90.0), "outputs never matched"
+        offered = ros.node.get_publishers_info_by_topic("/driveline/clutch")
+        assert [i.qos_profile.reliability for i in offered] == [ReliabilityPolicy.BEST_EFFORT]
+        replay = ros.run("replay", str(split), "--wait-for-subscribers", "60")
+        assert replay.returncode == 0, replay.stdout + replay.stderr
+        ros.spin_for(1.0)
+    finally:
+        log = stop(node)
+        ros.node.destroy_subscription(sub)
+    assert got, log[-3000:]  # a best-effort subscriber gets them
+    bag = next(rec.iterdir())
+    files = [bag / f for f in _meta(bag)["relative_file_paths"]]
+    assert len(files) >= 8, log[-3000:]
+    data: dict[str, list[bytes]] = {}
+    for f in files:
+        _check_file(f)
+        with f.open("rb") as fh:
+            reader = make_reader(fh)
+            assert {c.compression for c in reader.get_summary().chunk_indexes} <= {"zstd"}
+            for _, ch, m in reader.iter_messages():
+                data.setdefault(ch.topic, []).append(m.data)
+    for topic in want:
+        assert data[topic] == want[topic], (topic, len(data[topic]), len(want[topic]))
+    qos = {e["topic_metadata"]["name"]: e["topic_metadata"]["offered_qos_profiles"][0]
+           for e in _meta(bag)["topics_with_message_count"]}
+    assert qos["/driveline/clutch"]["reliability"] == "best_effort"
+    assert qos["/driveline/clutch"]["depth"] == 5
+    assert qos["/driveline/events"]["durability"] == "transient_local"
+
+
+def test_recording_stopped_for_a_low_disk_is_said_in_diagnostics(tmp_path: Path, ros) -> None:
+    """A disk with less free space than ``record_min_free_mb`` (here: any disk): the node
+    says so in /diagnostics (ERROR, the reason first in the message) and in its log, keeps
+    estimating, and leaves a finalised, empty bag."""
+    rec = tmp_path / "rec"
+    diags: list[DiagnosticArray] = []
+    sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     "-p", "record_min_free_mb:=1e9")
+    early = dds.wait_for_line(node, "ready", 90)
+
+    def values() -> dict[str, str]:
+        st = diags[-1].status[0]
+        return {kv.key: kv.value for kv in st.values}
+
+    try:
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        for i in range(200):
+            pub.publish(_js(50.0 + i * 1e-3, ["flywheel"], [80.0]))
+            time.sleep(0.001)
+        assert ros.spin_until(lambda: bool(diags) and values().get("input_accepted") == "200", 30)
+    finally:
+        log = "".join(early) + stop(node)
+        ros.node.destroy_subscription(sub)
+        ros.node.destroy_publisher(pub)
+    st = diags[-1].status[0]
+    assert st.level == DiagnosticStatus.ERROR and st.message.startswith("recording stopped: disk low")
+    assert values()["recording_state"].startswith("stopped: disk low")
+    assert "recording stopped, estimation goes on: disk low" in log and "Traceback" not in log
+    assert bag_summary(next(rec.iterdir()))["messages"] == 0

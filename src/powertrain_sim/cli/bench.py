@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
 from typing import Any
 
 from ..params import load_params
@@ -45,6 +47,15 @@ def _node_options(p: argparse.ArgumentParser) -> None:
                         "(foxglove_port) and one client subscribed to everything")
 
 
+def _accuracy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plot", type=Path, help="also write the curve's figure (PNG) here")
+
+
+def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
+    if args.plot is not None:
+        lib("bench.accuracy", "plot_curve")(result, str(args.plot))
+
+
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, batch_period_s="batch_period"), "record": args.record,
             "baseline": args.baseline, "foxglove": args.foxglove}
@@ -61,6 +72,7 @@ class Benchmark:
     duration_help: str = "simulated seconds"
     options: Callable[[argparse.ArgumentParser], None] = _no_options
     extra: Callable[[argparse.Namespace], dict[str, Any]] = lambda _args: {}
+    after: Callable[[dict[str, Any], argparse.Namespace], None] = lambda _r, _a: None
 
 
 BENCHMARKS = (
@@ -74,6 +86,15 @@ BENCHMARKS = (
               options=_node_options, extra=_node_kwargs),
     Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
               "run_analyze_bench"),
+    Benchmark("accuracy", "the accuracy/cost curve against the exact nonsmooth reference on "
+              "both inputs", "run_accuracy_bench", width=34, duration="rtf_duration_s",
+              duration_help="seconds of input behind the real-time factors",
+              options=_accuracy_options, after=_plot_curve),
+    Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
+              "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
+              duration="cycles", duration_help="activate/deactivate cycles"),
+    Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
+              "Parquet, CSV and MDF4", "run_io_bench"),
 )
 
 
@@ -82,6 +103,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
     run = lib(f"bench.{b.name}", b.function)  # bench.node imports rclpy: only when it runs
     first = (load_params(args.config),) if b.vehicle else ()
     result = run(*first, **given(args, **{b.duration: "duration"}), **b.extra(args))
+    b.after(result, args)
     if args.json:
         emit(result)
     else:
@@ -89,14 +111,15 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze")
+    bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
+                           "lifecycle, io")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)
         if b.vehicle:
             config_arg(p)
         p.add_argument("--duration", type=positive,
-                       default=LibDefault(lambda b=b: lib(f"bench.{b.name}", "DURATION_S")),
+                       default=LibDefault(partial(lib, f"bench.{b.name}", "DURATION_S")),
                        help=f"{b.duration_help} (default %(default)s)")
         b.options(p)
         json_arg(p)

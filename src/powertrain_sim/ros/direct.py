@@ -1,7 +1,7 @@
 """A subscription served straight from its own wait set, beside rclpy's executor.
 
 Why: rclpy's (Jazzy) executor rebuilds its wait set in Python and wraps every callback in a
-task for each message it dispatches. Measured here at 1 kHz (``bench --node --baseline``),
+task for each message it dispatches. Measured here at 1 kHz (``bench node --baseline``),
 a relay that does nothing else spends 54-61 % of a core that way, 19-23 % served like this.
 On a 2-core machine the CPU saved is latency saved: every process that handles the stream
 competes for the same cores.
@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.event_handler import EventHandler
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -60,7 +61,8 @@ class DirectSubscription:
                                             callback_group=_ServedHere(), **kwargs)
         self.callback = callback
         self._context = node.context
-        self._wake = GuardCondition(None, None, node.context)  # ``stop`` ends a wait at once
+        # ``stop`` ends a wait at once
+        self._wake: GuardCondition | None = GuardCondition(None, None, node.context)
         self._stop = threading.Event()
 
     @property
@@ -79,14 +81,18 @@ class DirectSubscription:
     def spin(self) -> None:
         """Deliver messages until ``stop``, a SIGINT/SIGTERM (``interrupt``) or the context's
         shutdown."""
-        events = list(self.sub.event_handlers)
+        # rclpy 7 annotates Subscription.event_handlers as one EventHandler; it is the list
+        # that QoSSubscriptionEventHandlers.create_event_handlers returns
+        events = list(cast("list[EventHandler]", self.sub.event_handlers))
         ws = _rclpy.WaitSet(1, 1, 0, 0, 0, len(events), self._context.handle)
         handle = self.sub.handle
+        wake = self._wake
+        assert wake is not None, "spin after destroy"
         timeout_ns = int(POLL_S * 1e9)
         while self.running():
             ws.clear_entities()
             ws.add_subscription(handle)
-            ws.add_guard_condition(self._wake.handle)
+            ws.add_guard_condition(wake.handle)
             for ev in events:
                 ev.add_to_wait_set(ws)
             ws.wait(timeout_ns)  # releases the GIL; Python's signal handler runs after it
@@ -98,10 +104,14 @@ class DirectSubscription:
 
     def stop(self) -> None:
         self._stop.set()
-        self._wake.trigger()
+        if self._wake is not None:
+            self._wake.trigger()
 
     def destroy(self) -> None:
-        self._wake.destroy()
+        """Destroy the wake-up guard condition (once; the subscription stays the node's)."""
+        if self._wake is not None:
+            self._wake.destroy()
+            self._wake = None
 
 
 def spin_beside(node: Node, direct: DirectSubscription) -> None:
