@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import FrameType
 
 # A plain list, not a threading.Event: the handler runs on the main thread between two
 # bytecodes, possibly inside the Event's own lock, which it would then wait for forever.
 _signum: list[int] = []
+_immediate: list[bool] = []  # inside ``immediate()``: the handler raises
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -39,6 +42,8 @@ def _handler(signum: int, _frame: FrameType | None) -> None:
         signal.raise_signal(signum)
         return
     _signum.append(signum)
+    if _immediate:
+        raise Interrupted(signum)
 
 
 def install() -> None:
@@ -69,6 +74,20 @@ def wait(timeout_s: float) -> bool:
     while not _signum and (left := end - time.monotonic()) > 0:
         time.sleep(min(left, 0.05))
     return bool(_signum)
+
+
+@contextmanager
+def immediate() -> Iterator[None]:
+    """Within the block a signal raises ``Interrupted`` at once, wherever the main thread is:
+    for pure computation (sweeps, figures) whose partial results are thrown away and
+    whose output folder ``fsutil.replacing`` restores, where waiting for a safe point would
+    take seconds. Compiled code (numba) runs on until it returns to Python."""
+    check()
+    _immediate.append(True)
+    try:
+        yield
+    finally:
+        _immediate.pop()
 
 
 def reset() -> None:

@@ -150,15 +150,28 @@ def json_arg(p: argparse.ArgumentParser) -> None:
 
 
 def progress(args: argparse.Namespace) -> Any:
-    """The progress bar on a terminal, unless the output is JSON."""
-    from ..offline import progress_bar
+    """A progress bar on a terminal (a ``(done, total)`` callback), unless the output is
+    JSON; None where there is none. ``end_progress`` closes it."""
+    from ..progress import Stages
 
-    return progress_bar if sys.stderr.isatty() and not args.json else None
+    if not sys.stderr.isatty() or getattr(args, "json", False):
+        return None
+    return Stages([(args.command, 1.0)], enabled=True)
+
+
+def stages(args: argparse.Namespace, names: Sequence[str] | Sequence[tuple[str, float]]) -> Any:
+    """A bar over the command's stages (names, or (name, weight)): drawn on a terminal
+    unless the output is JSON, else every call is a no-op."""
+    from ..progress import Stages
+
+    parts = [(n, 1.0) if isinstance(n, str) else n for n in names]
+    return Stages(parts, enabled=sys.stderr.isatty() and not getattr(args, "json", False),
+                  desc=args.command)
 
 
 def end_progress(bar: Any) -> None:
     if bar is not None:
-        sys.stderr.write("\n")
+        bar.close()
 
 
 # --- the flywheel input of simulate, sweep and compare --------------------------------------

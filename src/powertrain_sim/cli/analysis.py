@@ -25,6 +25,7 @@ from ._common import (
     positive,
     positive_int,
     progress,
+    stages,
     trace_window,
     window_pair,
 )
@@ -34,24 +35,54 @@ SWEEP_FACTORS = (0.0, 2.0)
 SWEEP_STEPS = 11
 
 
+def _clim(given_: list[list[str]] | None) -> dict[str, tuple[float, float]]:
+    """--clim LOW HIGH [UNIT], repeatable: UNIT one of the spectrograms' units, none: all."""
+    from ..report.analyze import SIGNALS
+
+    units = sorted({u for _, _, u in SIGNALS})
+    out: dict[str, tuple[float, float]] = {}
+    for item in given_ or ():
+        text = " ".join(item)
+        if len(item) not in (2, 3):
+            raise UsageError(f"--clim {text}: give LOW HIGH, or LOW HIGH UNIT")
+        try:
+            lo, hi = finite(item[0]), finite(item[1])
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--clim {text}: {exc}") from None
+        unit = item[2] if len(item) == 3 else ""
+        if unit and unit not in units:
+            raise UsageError(f"--clim {text}: unit '{unit}' is none of {', '.join(units)}")
+        if not lo < hi:
+            raise UsageError(f"--clim {text}: LOW must be below HIGH")
+        out[unit] = (lo, hi)
+    return out
+
+
 def cmd_analyze(args: argparse.Namespace) -> None:
     from ..report.analyze import analyze
-    from ..report.write import write_analysis
+    from ..report.views import SpectrumView
+    from ..report.write import Views, analysis_json, write_analysis
     from ..signals.spectra import StftSettings
 
     claim_output(args.out, args.force, folder=True, inputs=(args.bag,))
     stft = StftSettings(**given(args, window_s="stft_window", overlap="stft_overlap",
                                 zero_pad="stft_zero_pad"))  # its ValueError names the setting
+    view = SpectrumView(fmax=args.fmax, clim=_clim(args.clim), **given(args, db_range="db_range"))
     window = window_pair(args.window) if args.window else None
+    bar = stages(args, ("read and analyse", "figures", "report"))
     try:
         a = analyze(args.bag, load_params(args.config), window, stft)
     except ValueError as exc:  # an empty or too short window
         if window is None or isinstance(exc, ParamError):
             raise
         raise UsageError(f"--window {window[0]:g} {window[1]:g}: {exc}") from None
+    finally:
+        bar.advance()
+    v = Views(a, view)
     with replacing(args.out):
-        files = write_analysis(a, args.out)
-    out = {**a.to_json(), "files": [str(f) for f in files]}
+        files = write_analysis(a, args.out, view, progress=bar.advance)
+    bar.close()
+    out = {**analysis_json(a, v), "files": [str(f) for f in files]}
     if args.json:
         emit(out)
         return
@@ -162,6 +193,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="STFT overlap, fraction of the window in [0, 1) (default %(default)s)")
     p.add_argument("--stft-zero-pad", type=integer, default=param_default(*stft, "zero_pad"),
                    help="FFT length as a multiple of the window (default %(default)s)")
+    view = ("report.views", "SpectrumView")
+    p.add_argument("--fmax", type=positive, help="upper frequency of the spectrograms and the "
+                   "Campbell diagram (Hz, default: Nyquist); 0-200 Hz is shown beside it")
+    p.add_argument("--db-range", type=positive, default=param_default(*view, "db_range"),
+                   help="colour scale: dB below the largest value shown, per unit "
+                   "(default %(default)s)")
+    p.add_argument("--clim", nargs="+", action="append", metavar="LOW HIGH [UNIT]",
+                   help="fixed colour limits in dB (for every unit, or for UNIT: rad/s^2, "
+                   "rad/s, m/s), so that two reports compare; repeatable")
     json_arg(p)
     p.set_defaults(func=cmd_analyze)
 

@@ -27,7 +27,7 @@ from ..models.fourdof import modes
 from ..outputs import DrivelineRecording, has_driveline, read_driveline
 from ..paper import TABLE2
 from ..params import DrivelineParams, params_from_mapping
-from ..signals.envelope import Envelope, hilbert_envelope
+from ..signals.envelope import Envelope, hilbert_envelope, peak_hold_envelope
 from ..signals.events import StartupDetector
 from ..signals.inputs import RPM
 from ..signals.metrics import TransientMetrics, transient_metrics
@@ -60,6 +60,7 @@ class Analysis:
     natural_hz: dict[str, tuple[float, ...]]
     custom_data: dict[str, str]
     input_counts: dict[str, int] | None
+    hilbert: Envelope | None = None  # the Hilbert envelope, for reference (it overshoots)
 
     @property
     def view(self) -> np.ndarray:
@@ -77,6 +78,10 @@ class Analysis:
             "from_running_metric_topics": self.from_running,
             "dtheta01_envelope_max_rpm": self.envelope.peak / RPM,
             "dtheta01_envelope_t_max_s": self.envelope.t_peak,
+            "dtheta01_envelope_method": self.envelope.method,
+            "dtheta01_envelope_hold_s": self.envelope.hold_s,
+            "dtheta01_hilbert_envelope_max_rpm": (self.hilbert.peak / RPM if self.hilbert
+                                                  else None),
             "paper_table2": TABLE2,
             "natural_frequencies_hz": {k: list(v) for k, v in self.natural_hz.items()},
             "stft": next(iter(self.spectra.values())).describe(),
@@ -121,14 +126,14 @@ def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float
     fs = 1.0 / (t[1] - t[0])
     spectra = {k: spectrogram(sig[k], fs, stft, t0=t[0], unit=u) for k, _, u in SIGNALS}
     inside = (fr[:, F.T] >= window[0]) & (fr[:, F.T] <= window[1])
+    natural = {s: modes(params, s).frequencies_hz for s in ("I", "II_d")}
     return Analysis(
         str(bag), estimated, params, fr, (float(window[0]), float(window[1])), source, metrics,
         stage_transitions(fr[inside, F.THETA01], params.phi_I_c, params.phi_I_d),
         _from_running(rec, inside, params.b), spectra,
         order_tracks(spectra["dtheta01"], t, sig["omega0"], ORDERS),
-        _envelope(fr, window),
-        {s: modes(params, s).frequencies_hz for s in ("I", "II_d")},
-        custom, rec.input_counts,
+        _peak_hold(fr, window, 1.0 / min(natural["I"])),
+        natural, custom, rec.input_counts, _envelope(fr, window),
     )
 
 
@@ -153,6 +158,14 @@ def _uniform(fr: np.ndarray, window: tuple[float, float], pad: float,
         "ddelta23": np.interp(grid, t, d23),
         "ddelta34": np.interp(grid, t, d34),
     }
+
+
+def _peak_hold(fr: np.ndarray, window: tuple[float, float], hold_s: float) -> Envelope:
+    """Peak-hold envelope of dtheta01 over the window (``signals.envelope``: one period of
+    the slowest clutch mode)."""
+    t = fr[:, F.T]
+    sel = (t >= window[0]) & (t <= window[1])
+    return peak_hold_envelope(t[sel], F.dtheta01(fr[sel]), hold_s)
 
 
 def _envelope(fr: np.ndarray, window: tuple[float, float], pad: float = 0.25) -> Envelope:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -14,11 +16,14 @@ from ..paper import TABLE2
 from ..params import UNITS, DrivelineParams
 from ..signals import FlywheelTrace
 from ..signals.inputs import RPM
+from ..signals.runup import HYSTERESIS_RPM, MIN_SPAN_RPM, campbell, crossings, segments
 from ..signals.spectra import order_tracks, spectrogram
 from ..study.vehicle.sweep4dof import CompareResult, SweepResult
+from . import interactive as ia
 from . import plots
-from .analyze import SIGNALS, Analysis
+from .analyze import ORDERS, SIGNALS, Analysis
 from .html import esc, fmt, image, page, table
+from .views import SpectrumView, colour_limits
 
 METRIC_ROWS = (("theta01_dot_max_rpm", "max dtheta01 (rpm)"),
                ("theta01_dot_min_rpm", "min dtheta01 (rpm)"),
@@ -30,26 +35,82 @@ METRIC_ROWS = (("theta01_dot_max_rpm", "max dtheta01 (rpm)"),
                ("loss_fraction_34", "contact-loss fraction 3-4"))
 
 
-def figures(a: Analysis) -> dict[str, bytes]:
-    """PNG name -> bytes, in report order."""
+class Views:
+    """What the report draws, derived from an Analysis and a SpectrumView: monotonic
+    segments, mode crossings, Campbell matrices, colour limits (per unit)."""
+
+    def __init__(self, a: Analysis, view: SpectrumView | None = None) -> None:
+        self.view = view or SpectrumView()
+        self.speed = a.orders[0].speed_rpm
+        self.speed_t = a.orders[0].t
+        self.segments = segments(self.speed)
+        self.crossings = crossings(ORDERS, a.natural_hz, self.speed, self.segments)
+        dth = a.spectra["dtheta01"]
+        self.campbells = [c for d in ("up", "down")
+                          if (c := campbell(dth, self.speed, self.segments, d)) is not None]
+        self.clim = colour_limits(a.spectra.values(), self.view, a.window)
+        self.fmax = self.view.top_hz(dth)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "spectrogram_fmax_hz": self.fmax, "spectrogram_zoom_hz": self.view.zoom_hz,
+            "spectrogram_clim_db": {u: list(c) for u, c in self.clim.items()},
+            "spectrogram_clim_source": {
+                u: "given" if u in self.view.clim or "" in self.view.clim else
+                f"largest value shown, {self.view.db_range:g} dB below it" for u in self.clim},
+            "segments": [{"direction": s.direction, "rpm": list(s.span(self.speed)),
+                          "t_s": [float(self.speed_t[s.index[0]]), float(self.speed_t[s.index[-1]])]}
+                         for s in self.segments],
+            "mode_crossings": [{"order": c.order, "mode_hz": c.f_hz, "rpm": c.rpm,
+                                "direction": c.direction} for c in self.crossings],
+        }
+
+
+def figures(a: Analysis, v: Views | None = None) -> dict[str, bytes]:
+    """PNG name -> bytes, in report order (for slides)."""
+    from .. import interrupt
+
+    v = v or Views(a)
     view = a.view
-    out = {"time.png": plots.time_plots(view, a.params, a.window, a.metrics.t_max)}
-    for key, label, _ in SIGNALS:
+    out = {"time.png": plots.time_plots(view, a.params, a.window, a.metrics.t_max, a.envelope)}
+    for key, label, unit in SIGNALS:
+        interrupt.check()  # a few seconds of figures: stop between them on Ctrl-C
         out[f"spectrogram_{key}.png"] = plots.spectrogram_plot(
-            a.spectra[key], label, a.orders[0].speed_rpm, a.natural_hz, a.window)
-    out["orders.png"] = plots.order_plot(a.orders, a.natural_hz)
-    out["envelope.png"] = plots.envelope_plot(a.envelope, F.dtheta01(view))
+            a.spectra[key], label, v.speed, a.natural_hz, a.window, clim=v.clim[unit],
+            bands=v.view.bands(a.spectra[key]))
+    if v.campbells:
+        out["campbell.png"] = plots.campbell_plot(v.campbells, a.natural_hz, ORDERS,
+                                                  v.clim["rad/s"], v.fmax)
+    out["orders.png"] = plots.order_plot(a.orders, a.natural_hz, v.segments, v.crossings)
+    out["envelope.png"] = plots.envelope_plot(a.envelope, F.dtheta01(view), a.hilbert)
     return out
 
 
-def write_analysis(a: Analysis, out: str | Path) -> list[Path]:
-    """Write everything into ``out`` (created; files of the same names are replaced)."""
-    figs = figures(a)
-    return _write(Path(out), {**figs, "metrics.json": _json(a.to_json()),
-                              "report.html": report_html(a, figs)})
+def write_analysis(a: Analysis, out: str | Path, view: SpectrumView | None = None,
+                   progress: Callable[[], None] | None = None) -> list[Path]:
+    """Write everything into ``out`` (created; files of the same names are replaced);
+    ``progress()`` after the figures and after the page."""
+    v = Views(a, view)
+    figs = figures(a, v)
+    if progress is not None:
+        progress()
+    html = report_html(a, figs, v)
+    if progress is not None:
+        progress()
+    return _write(Path(out), {**figs, "metrics.json": _json(analysis_json(a, v)),
+                              "report.html": html})
 
 
-def report_html(a: Analysis, figs: dict[str, bytes]) -> str:
+def analysis_json(a: Analysis, v: Views) -> dict[str, Any]:
+    """metrics.json: the analysis and what the report drew (colour limits, segments)."""
+    return {**a.to_json(), "report": v.to_json()}
+
+
+def report_html(a: Analysis, figs: dict[str, bytes], v: Views | None = None) -> str:
+    v = v or Views(a)
+    embed = ia.Embedder()  # plotly.js goes with the first figure: embed in page order
+    env = a.envelope
+    time_html = embed(ia.time_figure(a.view, a.params, a.metrics.t_max, env))
     j = a.to_json()
     m, run = j["metrics"], j["from_running_metric_topics"]
     exp, mod = TABLE2["experiment"], TABLE2["paper_model"]
@@ -69,7 +130,10 @@ def report_html(a: Analysis, figs: dict[str, bytes]) -> str:
         f"<p>Bag <code>{esc(a.bag)}</code>: {esc(origin)}.</p>"
         f"<p>Window {a.window[0]:.3f} - {a.window[1]:.3f} s ({esc(a.window_source)}), "
         f"{m['n_samples']} samples. Time axis: seconds from the whole second of the first "
-        "output stamp (the model time of <code>estimate</code>).</p>")
+        "output stamp (the model time of <code>estimate</code>).</p>"
+        "<p class=\"note\">Figures: drag to zoom, double-click to reset, hover for values; "
+        "the time histories share one time axis. The same figures as PNG (for slides) lie "
+        "beside this file: " + ", ".join(f"<code>{esc(n)}</code>" for n in figs) + ".</p>")
     metrics = (table(("quantity", "this recording", "running-metric topics", "paper, experiment",
                       "paper, model"), rows)
                + "<p class=\"note\">Eqs. (8)-(9) over the window on the recorded states. The "
@@ -77,18 +141,30 @@ def report_html(a: Analysis, figs: dict[str, bytes]) -> str:
                "with a mean output filter the recorded states are averaged over each output "
                "interval and the peaks differ from them. The paper's input is not available, "
                "so its Table 2 values are for scale, not for matching.</p>")
+    clim = "; ".join(f"dB re 1 {esc(u)}: {c[0]:.1f} to {c[1]:.1f}" for u, c in v.clim.items())
     specs = (f"<p class=\"note\">Hann window {stft['window_s'] * 1e3:.0f} ms ({stft['nperseg']} "
              f"samples), hop {stft['hop']} ({stft['overlap'] * 100:.1f} % overlap), FFT "
              f"{stft['nfft']} (bin {stft['bin_hz']:.2f} Hz, resolution {stft['resolution_hz']:.2f}"
-             " Hz). Amplitude of a sinusoid, dB re 1 of the signal's unit; colour scale: the top "
-             f"{plots.DB_RANGE:g} dB. Engine orders 2, 4, 6 from the flywheel speed; natural "
-             "frequencies of the linearised 4DOF model (Table 1) for stages I and II_d below "
-             "the Nyquist frequency. Override with --stft-window, --stft-overlap, "
+             " Hz). Amplitude of a sinusoid, dB re 1 of the signal's unit. Colour scale, one per "
+             f"unit over the whole report ({esc(j_clim_source(v))}): {clim}. Left: 0-"
+             f"{v.view.zoom_hz:g} Hz (the clutch modes and orders 2-6), right: the band to "
+             f"{v.fmax:g} Hz. Engine orders 2, 4, 6 from the flywheel speed; natural "
+             "frequencies of the linearised 4DOF model (Table 1) for stages I and II_d. "
+             "Options: --fmax, --db-range, --clim, --stft-window, --stft-overlap, "
              "--stft-zero-pad.</p>"
-             + "".join(image(figs[f"spectrogram_{k}.png"], label) for k, label, _ in SIGNALS))
+             + "".join(embed(ia.spectrogram_figure(
+                 a.spectra[k], label, v.speed, a.natural_hz, a.window, ORDERS, v.clim[u],
+                 v.view.bands(a.spectra[k]))) for k, label, u in SIGNALS))
+    segs = ", ".join(f"run-{s.direction} {lo:.0f}-{hi:.0f} rpm" for s in v.segments
+                     for lo, hi in [s.span(v.speed)]) or "none"
+    campbell_html = (embed(ia.campbell_figure(v.campbells, a.natural_hz, ORDERS, v.clim["rad/s"],
+                                              v.fmax)) if v.campbells else
+                     f"<p>No run-up or run-down spanning {MIN_SPAN_RPM:g} rpm in the window.</p>")
+    marks = "".join(f"<li>order {c.order:g} meets {c.f_hz:.1f} Hz at {c.rpm:.0f} rpm "
+                    f"(run-{c.direction})</li>" for c in v.crossings)
     counts = a.input_counts or {}
     params = a.params.to_dict()
-    other = {k: v for k, v in a.custom_data.items()
+    other = {k: val for k, val in a.custom_data.items()
              if k not in ("powertrain_sim.params", "powertrain_sim.input_counts")}
     prov = (f"<p>Software version {esc(a.custom_data.get('powertrain_sim.version', 'not recorded'))}"
             f" (this report: {esc(__version__)}).</p>"
@@ -97,28 +173,44 @@ def report_html(a: Analysis, figs: dict[str, bytes]) -> str:
                "<p>The bag records no input counts.</p>")
             + "<h3>Bag metadata (custom_data)</h3>" + table(("key", "value"), sorted(other.items()))
             + f"<details><summary>Parameter set ({len(params)} values, SI)</summary>"
-            + table(("parameter", "value", "unit"), ((k, v, UNITS[k]) for k, v in params.items()))
+            + table(("parameter", "value", "unit"), ((k, val, UNITS[k]) for k, val in params.items()))
             + "</details>")
     sections = [
         ("Recording", summary),
         ("Transient metrics and the paper's Table 2", metrics),
-        ("Time histories", image(figs["time.png"], "time histories")
-         + "<p class=\"note\">Dashed: stage I/II boundaries; dotted: the stopper (stage II/III); "
-         "shaded: the backlash band; purple: t_max.</p>"),
+        ("Time histories", time_html),
         ("Spectrograms", specs),
-        ("Order tracks of dtheta01", image(figs["orders.png"], "order tracks")
-         + "<p class=\"note\">Largest STFT amplitude within one resolution bin of each order's "
-         "frequency, per slice; empty where the order lies below two resolution bins or above "
-         "Nyquist. Neighbouring orders are apart by 2 x the rotation frequency, so below about "
-         f"{60 * stft['resolution_hz']:.0f} rpm their lines share a main lobe.</p>"),
-        ("Envelope of dtheta01", image(figs["envelope.png"], "envelope")
-         + "<p class=\"note\">Magnitude of the analytic signal (scipy.signal.hilbert) of "
-         "dtheta01 over the window. dtheta01 is not narrow-band here (stage impacts), so the "
-         "envelope can lie above the largest sample.</p>"),
+        ("Campbell diagram of dtheta01", campbell_html
+         + f"<p class=\"note\">Monotonic segments of the engine speed (trend reversals with "
+         f"{HYSTERESIS_RPM:g} rpm hysteresis, segments under {MIN_SPAN_RPM:g} rpm left out): "
+         f"{esc(segs)}. Each column is one STFT slice of dtheta01 at its window-mean engine "
+         "speed (the slices where a segment's speed reaches a new extreme), sorted by speed; "
+         "run-ups and run-downs apart. Same colour scale as the dtheta01 spectrogram.</p>"),
+        ("Order tracks of dtheta01", embed(ia.order_figure(a.orders, v.segments, v.crossings))
+         + "<p class=\"note\">One line per monotonic segment, so a run-up and the run-down "
+         "after it are apart and cranking makes no loop. Largest STFT amplitude within one "
+         "resolution bin of each order's frequency, per slice; empty where the order lies "
+         "below two resolution bins or above Nyquist. Neighbouring orders are apart by 2 x "
+         f"the rotation frequency, so below about {60 * stft['resolution_hz']:.0f} rpm their "
+         "lines share a main lobe. Mode crossings:</p>"
+         + (f"<ul class=\"note\">{marks}</ul>" if marks else "<p>none</p>")),
+        ("Envelope of dtheta01", embed(ia.envelope_figure(env, F.dtheta01(a.view), a.hilbert))
+         + f"<p class=\"note\">Peak-hold envelope: the largest |dtheta01| within "
+         f"{env.hold_s * 1e3:.0f} ms (one period of the slowest clutch mode) centred on each "
+         "sample, so it never exceeds the largest sample. The Hilbert envelope (dotted, for "
+         "reference) assumes a narrow-band signal; dtheta01 is broadband here (stage impacts) "
+         + (f"and its Hilbert envelope peaks at {a.hilbert.peak / RPM:.0f} rpm against a "
+            f"largest sample of {env.peak / RPM:.0f} rpm.</p>" if a.hilbert else ".</p>")),
         ("Provenance", prov),
     ]
     return page("Start-up analysis: " + Path(a.bag).name, sections, __version__)
 
+
+def j_clim_source(v: Views) -> str:
+    auto = f"the largest value shown, {v.view.db_range:g} dB below it"
+    if not v.view.clim:
+        return auto
+    return "given by --clim" + ("" if "" in v.view.clim else f" where named, else {auto}")
 
 
 def _write(out: Path, files: dict[str, bytes | str]) -> list[Path]:
