@@ -9,6 +9,7 @@ Disabled (every call a no-op) where stderr is not a terminal: logs and pipes sta
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -18,6 +19,14 @@ Progress = Callable[[float, float], None]
 
 def on_terminal() -> bool:
     return sys.stderr.isatty()
+
+
+def _size() -> tuple[int, int]:
+    try:
+        size = os.get_terminal_size(sys.stderr.fileno())
+    except (OSError, ValueError):
+        return 0, 0
+    return size.columns, size.lines
 
 
 class Stages:
@@ -36,9 +45,12 @@ class Stages:
         if on_terminal() if enabled is None else enabled:
             from tqdm import tqdm
 
+            # a terminal that reports no size (a bare pty): 80 x 24, else tqdm hides the bar
+            cols, rows = _size()
             self.bar = tqdm(total=100.0, file=sys.stderr, desc=desc or self.names[0],
                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}",
-                            leave=False, dynamic_ncols=True)
+                            leave=False, dynamic_ncols=cols > 0, ncols=cols or 80,
+                            nrows=rows or 24)
 
     @property
     def enabled(self) -> bool:

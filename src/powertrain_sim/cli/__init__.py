@@ -8,6 +8,7 @@ identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``.
 from __future__ import annotations
 
 import errno
+import gc
 import os
 import sys
 from collections.abc import Sequence
@@ -60,6 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # a closed pipe shows here, not at exit
     except (KeyboardInterrupt, interrupt.Interrupted) as exc:
         print(f"{PROG}: interrupted; files closed", file=sys.stderr)
+        # The process ends next: spare it the interpreter's final collection of everything
+        # numba and the pool left (measured at 2-5 s, longer than the stop itself).
+        gc.freeze()
         return exc.exit_code if isinstance(exc, interrupt.Interrupted) else 130
     except BrokenPipeError:  # `powertrain-sim ... | head`: the reader has all it wanted
         _silence_stdout()

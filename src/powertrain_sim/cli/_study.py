@@ -19,7 +19,7 @@ WHERE: dict[str, str] = {
     "run_sweep": "sdof.sweep", "OMEGA_LOW": "sdof.sweep", "OMEGA_HIGH": "sdof.sweep",
     "formulas_json": "sdof.formulas", "bridge": "sdof.bridge", "to_sdof": "sdof.bridge",
     "plot_envelopes": "sdof.sweep_plots", "plot_spectrograms": "sdof.sweep_plots",
-    "reproduce": "sdof.reproduce",
+    "reproduce": "sdof.reproduce", "STAGES": "sdof.reproduce",
     "HbmOptions": "sdof.hbm", "harmonic_balance": "sdof.hbm",
     "fig12": "sdof.hbm_plots", "compare_cases": "sdof.hbm_sweep",
 }

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from ._common import (
     progress,
     resolve,
     show_default,
+    stages,
 )
 
 # option (argparse dest) -> SdofParams field
@@ -117,10 +117,12 @@ def _sdof_bridge(args: argparse.Namespace) -> None:
 
 def cmd_paper(args: argparse.Namespace) -> None:
     claim_output(args.out, args.force, folder=True)
-    bar = progress(args)
-    with replacing(args.out):
-        summary = _study.reproduce(args.out, bar)
-    end_progress(bar)
+    bar = stages(args, _study.STAGES)
+    try:
+        with replacing(args.out):
+            summary = _study.reproduce(args.out, bar)
+    finally:
+        bar.close()
     if args.json:
         emit(summary)
         return
@@ -169,7 +171,11 @@ def _hbm_fig12(args: argparse.Namespace) -> None:
             is_given(getattr(args, k)) for k in _SDOF_FLAGS):
         raise UsageError("--fig12 runs Cases 6-9 as Table 3 has them: drop the other options")
     claim_output(args.fig12, args.force, folder=True, flag="--fig12")
-    runs = _study.compare_cases(progress=sys.stderr.isatty() and not args.json)
+    bar = progress(args)
+    try:
+        runs = _study.compare_cases(progress=bar)
+    finally:
+        end_progress(bar)
     with replacing(args.fig12):
         path = _study.fig12(args.fig12, runs)
     if args.json:

@@ -44,5 +44,5 @@ def plot_fig12(runs: Sequence[SweepAgreement], path: Path, cols: int = 3) -> Pat
 
 def fig12(out_dir: Path | str, runs: Sequence[SweepAgreement] | None = None) -> Path:
     """Writes OUT_DIR/fig12.png for Cases 6-9 (computed in parallel unless runs are given)."""
-    runs = compare_cases(progress=True) if runs is None else runs
+    runs = compare_cases() if runs is None else runs
     return plot_fig12(runs, Path(out_dir) / "fig12.png")

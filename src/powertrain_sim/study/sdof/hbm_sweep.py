@@ -18,7 +18,7 @@ peaks Emax, Omega_p of each. The sweep rate can be overridden to show that the g
 
 from __future__ import annotations
 
-import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -122,12 +122,7 @@ def fig12_runs(cases: tuple[int, ...] = FIG12_CASES) -> list[tuple[int, SweepCas
 
 
 def compare_cases(cases: tuple[int, ...] = FIG12_CASES, workers: int | None = None,
-                  progress: bool = False) -> list[SweepAgreement]:
-    """``compare`` for every run of the cases, in parallel over the local cores."""
-    from ...offline import progress_bar
-
-    out = run_parallel(_compare_job, fig12_runs(cases), workers=workers,
-                       progress=progress_bar if progress else None)
-    if progress:
-        print(file=sys.stderr)
-    return out
+                  progress: Callable[[float, float], None] | None = None) -> list[SweepAgreement]:
+    """``compare`` for every run of the cases, in parallel over the local cores;
+    ``progress(done, total)`` as runs finish."""
+    return run_parallel(_compare_job, fig12_runs(cases), workers=workers, progress=progress)

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from ... import interrupt
+from ...progress import Stages
 from .cases import ALPHA_GRID, CASES, case
 from .grid import GridRow, run_grid
 from .hbm_sweep import SweepAgreement, compare_cases
@@ -35,6 +37,9 @@ from .sweep import SweepResult, run_sweep
 UNCHANGED = 0.05
 #: A formula "matches reasonably well" when its largest relative error is below this.
 REASONABLE = 0.10
+#: The parts of ``reproduce`` and their rough shares of its run time (measured on 2 cores:
+#: grid 73 s, spectra 4 s, figures 24 s, harmonic balance 430 s), for one progress bar.
+STAGES = (("sweeps", 15.0), ("spectra", 1.0), ("figures", 5.0), ("harmonic balance", 79.0))
 
 
 @dataclass(frozen=True)
@@ -198,15 +203,20 @@ def spectral_claims(runs: dict[str, Labelled]) -> list[Claim]:
     ]
 
 
-def _figures(rows: Sequence[GridRow], runs: dict[str, Labelled], out: Path) -> list[Path]:
+def _figures(rows: Sequence[GridRow], runs: dict[str, Labelled], out: Path,
+             progress: Callable[[float, float], None] | None = None) -> list[Path]:
     from . import sweep_plots as sp
 
     c1, c2 = runs["1"], runs["2"]
+    total = 9
     paths = [sp.plot_envelopes([("run-up", [c1[0], c2[0]]), ("run-down", [c1[1], c2[1]])],
-                               out / "fig08.png"),
-             sp.plot_spectrograms([c1[0], c2[0], c1[1], c2[1]], out / "fig09.png"),
-             sp.plot_spectrograms(runs["1 fast"] + runs["1 damped"], out / "fig10.png"),
-             sp.plot_spectrograms(runs["3"] + runs["4"] + runs["5"], out / "fig11.png")]
+                               out / "fig08.png")]
+    for panels, name in (([c1[0], c2[0], c1[1], c2[1]], "fig09.png"),
+                         (runs["1 fast"] + runs["1 damped"], "fig10.png"),
+                         (runs["3"] + runs["4"] + runs["5"], "fig11.png")):
+        if progress is not None:
+            progress(len(paths), total)
+        paths.append(sp.plot_spectrograms(panels, out / name))
     # figure: (cases, varied member, metrics, formula column or None)
     figs = {13: ((10,), "Th", ("Emax", "Omega_p"), None),
             14: ((11,), "Tp", ("Emax", "Omega_p"), None),
@@ -220,6 +230,8 @@ def _figures(rows: Sequence[GridRow], runs: dict[str, Labelled], out: Path) -> l
                 for metric in metrics:
                     panels.append((f"Case {n}, run-{direction}: {metric}", metric,
                                    _series(rows, n, direction, member, metric, formula)))
+        if progress is not None:
+            progress(len(paths), total)
         paths.append(sp.plot_metric_vs_alpha(panels, out / f"fig{fig}.png"))
     return paths
 
@@ -235,19 +247,30 @@ def hbm_claim(runs: Sequence[SweepAgreement]) -> Claim:
                  "tests/test_hbm.py)")
 
 
-def reproduce(out: Path, progress: Callable[[float, float], None] | None = None) -> dict[str, Any]:
-    """Run everything, write the files (see module doc); returns the summary."""
+def reproduce(out: Path, progress: Stages | None = None) -> dict[str, Any]:
+    """Run everything, write the files (see module doc); returns the summary.
+
+    ``progress``: one bar over ``STAGES``. The pools stop on a signal at their next poll;
+    the serial parts (spectra, figures) run under ``interrupt.immediate``, so that Ctrl-C
+    ends them at once too (the caller's ``fsutil.replacing`` restores the folder)."""
+    bar = progress or Stages(STAGES, enabled=False)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(n, c) for n in CASES for c in case(n, "both")]
-    rows = run_grid(jobs, progress)
+    rows = run_grid(jobs, bar.part("sweeps"))
+    bar.advance()
     write_tables(rows, out)
-    runs = spectrum_runs()
-    claims = spectral_claims(runs) + evaluate_claims(rows)
-    figures = _figures(rows, runs, out)
+    with interrupt.immediate():
+        runs = spectrum_runs()
+        bar.advance()
+        claims = spectral_claims(runs) + evaluate_claims(rows)
+        figures = _figures(rows, runs, out, bar.part("figures"))
+        bar.advance()
     from .hbm_plots import fig12
 
-    hbm_runs = compare_cases(progress=progress is not None)
-    figures.append(fig12(out, hbm_runs))
+    hbm_runs = compare_cases(progress=bar.part("harmonic balance"))
+    with interrupt.immediate():
+        figures.append(fig12(out, hbm_runs))
+    bar.advance()
     claims.append(hbm_claim(hbm_runs))
     lines = ["# The paper's SDOF claims against our sweeps", "",
              f"'Unchanged': spread below {UNCHANGED:.0%}; 'reasonably well': |error| below "
