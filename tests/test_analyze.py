@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 import json
 import re
 import subprocess
@@ -153,10 +152,9 @@ def test_report_files_self_contained(bags, params) -> None:
         if f.suffix == ".png":
             assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     html = (out / "report.html").read_text()
-    srcs = re.findall(r'src="([^"]*)"', html)
-    assert len(srcs) == 7 and all(s.startswith("data:image/png;base64,") for s in srcs)
-    assert base64.b64decode(srcs[0].split(",", 1)[1]) == (out / "time.png").read_bytes()
-    assert "http" not in html.replace("http://www.w3.org", "")  # nothing fetched
+    # interactive figures, plotly.js inline (tests/test_report.py checks them in a browser)
+    assert not re.findall(r'<script[^>]*src=', html) and "<img" not in html
+    assert html.count('class="plotly-graph-div"') == 8
     m = json.loads((out / "metrics.json").read_text())
     assert m["metrics"]["theta01_dot_pp_rpm"] == pytest.approx(a.metrics.theta01_dot_pp * 60 / (2 * np.pi))
     assert m["input_counts"]["rejected"] == 0 and m["paper_table2"]["experiment"]["t_max_s"] == 0.44
