@@ -164,7 +164,12 @@ def cmd_identify(args: argparse.Namespace) -> None:
         if bad:
             raise UsageError(f"--free: unknown parameter '{bad[0]}'")
         targets = targets.with_free(tuple(args.free))
-    result = _study.identify(base, targets, **given(args, starts="starts", seed="seed"))
+    bar = progress(args)
+    try:
+        result = _study.identify(base, targets, progress=bar,
+                                 **given(args, starts="starts", seed="seed"))
+    finally:
+        end_progress(bar)
     if args.out is not None:
         _study.write_identified(args.config, result, args.out)  # atomic: a rename
     if args.json:

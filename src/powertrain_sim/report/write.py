@@ -253,12 +253,14 @@ def write_compare(res: CompareResult, params: DrivelineParams, trace: FlywheelTr
     }
     natural = {s: modes(params, s).frequencies_hz for s in ("I", "II_d")}
     fs = 1.0 / float(np.median(np.diff(res.t)))
-    for model, x in res.dtheta01.items():
-        spec = spectrogram(x, fs, t0=float(res.t[0]), unit="rad/s")
+    specs = {m: spectrogram(x, fs, t0=float(res.t[0]), unit="rad/s") for m, x in res.dtheta01.items()}
+    view = SpectrumView()
+    clim = colour_limits(specs.values(), view, res.window)["rad/s"]  # both models on one scale
+    for model, spec in specs.items():
         speed = order_tracks(spec, trace.t, trace.omega0, (2.0,))[0].speed_rpm
         files[f"spectrogram_dtheta01_{model}.png"] = plots.spectrogram_plot(
             spec, f"dtheta01, {model} model (natural frequencies: the 4DOF's)", speed, natural,
-            res.window)
+            res.window, clim=clim, bands=view.bands(spec))
     j = res.to_json()
     rows = [(k, j["4dof"][k], j["2dof"][k], d) for k, d in j["difference_2dof_minus_4dof"].items()]
     body = (table(("quantity", "4DOF", "2DOF", "2DOF - 4DOF"), rows)

@@ -16,7 +16,7 @@ and r apart) and keeps the result near plausible engineering values. Several sta
 from __future__ import annotations
 
 import io
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ... import interrupt
 from ...fsutil import atomic_write_text
 from ...models.fourdof import STAGES, modes
 from ...params import FIELDS, DrivelineParams, ParamError, yaml_load
@@ -156,8 +157,10 @@ def identify(
     freq_scale: float = 2e-3,
     shape_scale: float = 0.02,
     prior_scale: float = 2.0,
+    progress: Callable[[float, float], None] | None = None,
 ) -> IdentificationResult:
-    """Fit ``targets.free`` of ``base`` (see module doc); deterministic for a given seed."""
+    """Fit ``targets.free`` of ``base`` (see module doc); deterministic for a given seed.
+    ``progress(done, starts)`` after each start; a signal (``interrupt``) stops between them."""
     names = targets.free
     lo = np.log([targets.bounds[k][0] for k in names])
     hi = np.log([targets.bounds[k][1] for k in names])
@@ -185,6 +188,9 @@ def identify(
                             ftol=1e-12, max_nfev=4000)
         if best is None or sol.cost < best.cost:
             best = sol
+        if progress is not None:
+            progress(s + 1, starts)
+        interrupt.check()
     assert best is not None
     p = base.replace(**dict(zip(names, np.exp(best.x), strict=True)))
     fe, se = _errors(p, targets)
