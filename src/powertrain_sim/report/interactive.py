@@ -7,7 +7,7 @@ report.html stays one file that opens offline. Nothing here computes physics.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import plotly.graph_objects as go
@@ -82,7 +82,7 @@ def time_figure(frames: np.ndarray, p: DrivelineParams, t_max: float,
                    "stage II/III, shaded: +-b/2, dotted purple: t_max)", 1000)
 
 
-def _modes(fig: go.Figure, natural_hz: dict[str, Sequence[float]], top: float, row: int,
+def _modes(fig: go.Figure, natural_hz: Mapping[str, Sequence[float]], top: float, row: int,
            col: int) -> None:
     for stage, dash in zip(natural_hz, ("solid", "dot"), strict=False):
         for f in natural_hz[stage]:
@@ -94,7 +94,7 @@ def _modes(fig: go.Figure, natural_hz: dict[str, Sequence[float]], top: float, r
 
 
 def spectrogram_figure(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
-                       natural_hz: dict[str, Sequence[float]], window: tuple[float, float],
+                       natural_hz: Mapping[str, Sequence[float]], window: tuple[float, float],
                        orders: Sequence[float], clim: tuple[float, float],
                        bands: Sequence[tuple[str, float]]) -> go.Figure:
     """Heatmaps of the STFT in dB, one per band (zoom beside full band), one colour scale."""
@@ -124,7 +124,7 @@ def spectrogram_figure(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
     return fig
 
 
-def campbell_figure(cbs: Sequence[Campbell], natural_hz: dict[str, Sequence[float]],
+def campbell_figure(cbs: Sequence[Campbell], natural_hz: Mapping[str, Sequence[float]],
                     orders: Sequence[float], clim: tuple[float, float], fmax: float) -> go.Figure:
     fig = make_subplots(rows=1, cols=len(cbs), subplot_titles=[f"run-{c.direction}" for c in cbs],
                         horizontal_spacing=0.07)

@@ -6,7 +6,7 @@ Every function takes result records and returns PNG bytes; nothing here computes
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import matplotlib
 
@@ -78,7 +78,7 @@ def time_plots(frames: np.ndarray, p: DrivelineParams, window: tuple[float, floa
 
 
 def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
-                     natural_hz: dict[str, Sequence[float]], window: tuple[float, float],
+                     natural_hz: Mapping[str, Sequence[float]], window: tuple[float, float],
                      orders: Sequence[float] = (2.0, 4.0, 6.0),
                      clim: tuple[float, float] | None = None,
                      bands: Sequence[tuple[str, float]] | None = None) -> bytes:
@@ -104,11 +104,12 @@ def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
                 ax.annotate(f"order {k:g}", (spec.t[last], f[last]), color="w", fontsize=9,
                             ha="right", va="bottom")
         for stage, style, x in zip(natural_hz, ("-", ":"), (0.01, 0.35), strict=False):
-            for f in natural_hz[stage]:
-                if f < top:
-                    ax.axhline(f, color="c", lw=1.0, ls=style, alpha=0.9)
-                    ax.annotate(f"{f:.0f} Hz ({stage})", (x, f), xycoords=("axes fraction", "data"),
-                                color="c", fontsize=8, ha="left", va="bottom")
+            for fn in natural_hz[stage]:
+                if fn < top:
+                    ax.axhline(fn, color="c", lw=1.0, ls=style, alpha=0.9)
+                    ax.annotate(f"{fn:.0f} Hz ({stage})", (x, fn),
+                                xycoords=("axes fraction", "data"), color="c", fontsize=8,
+                                ha="left", va="bottom")
         ax.set_xlim(*window)
         ax.set_ylim(0, top)
         ax.set_xlabel("time (s)")
@@ -123,7 +124,7 @@ def spectrogram_plot(spec: Spectrogram, title: str, speed_rpm: np.ndarray,
     return png(fig)
 
 
-def campbell_plot(cbs: Sequence[Campbell], natural_hz: dict[str, Sequence[float]],
+def campbell_plot(cbs: Sequence[Campbell], natural_hz: Mapping[str, Sequence[float]],
                   orders: Sequence[float], clim: tuple[float, float], fmax: float) -> bytes:
     """Campbell diagrams (one panel per direction): amplitude over engine speed and
     frequency, engine orders as lines f = k n / 60, the clutch modes as horizontal lines."""
@@ -157,7 +158,7 @@ def campbell_plot(cbs: Sequence[Campbell], natural_hz: dict[str, Sequence[float]
     return png(fig)
 
 
-def order_plot(tracks: Sequence[OrderTrack], natural_hz: dict[str, Sequence[float]],
+def order_plot(tracks: Sequence[OrderTrack], natural_hz: Mapping[str, Sequence[float]],
                segs: Sequence[Segment] = (), marks: Sequence[Crossing] = ()) -> bytes:
     """Order tracks of dtheta01 against engine speed, one line per monotonic segment (solid
     run-up, dashed run-down); mode crossings (order k meets a clutch mode at 60 f / k rpm)

@@ -11,7 +11,7 @@ than ``min_span_rpm`` (a steady idle or cranking) are left out.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,7 +135,7 @@ class Crossing:
     label: str
 
 
-def crossings(orders: Sequence[float], modes_hz: dict[str, Sequence[float]],
+def crossings(orders: Sequence[float], modes_hz: Mapping[str, Sequence[float]],
               speed_rpm: np.ndarray, segs: Sequence[Segment]) -> list[Crossing]:
     """Every (order, mode, segment) whose speed range holds 60 f / k."""
     out = []

@@ -211,12 +211,12 @@ def _figures(rows: Sequence[GridRow], runs: dict[str, Labelled], out: Path,
     total = 9
     paths = [sp.plot_envelopes([("run-up", [c1[0], c2[0]]), ("run-down", [c1[1], c2[1]])],
                                out / "fig08.png")]
-    for panels, name in (([c1[0], c2[0], c1[1], c2[1]], "fig09.png"),
-                         (runs["1 fast"] + runs["1 damped"], "fig10.png"),
-                         (runs["3"] + runs["4"] + runs["5"], "fig11.png")):
+    for shown, name in (([c1[0], c2[0], c1[1], c2[1]], "fig09.png"),
+                        (runs["1 fast"] + runs["1 damped"], "fig10.png"),
+                        (runs["3"] + runs["4"] + runs["5"], "fig11.png")):
         if progress is not None:
             progress(len(paths), total)
-        paths.append(sp.plot_spectrograms(panels, out / name))
+        paths.append(sp.plot_spectrograms(shown, out / name))
     # figure: (cases, varied member, metrics, formula column or None)
     figs = {13: ((10,), "Th", ("Emax", "Omega_p"), None),
             14: ((11,), "Tp", ("Emax", "Omega_p"), None),
