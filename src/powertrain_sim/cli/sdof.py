@@ -152,7 +152,15 @@ def cmd_hbm(args: argparse.Namespace) -> None:
                                 **given(args, n_points="points"))  # its ValueError names it
     # each (parameters, direction) once: the sweep rate alpha plays no part in the balance
     runs = dict.fromkeys((p, "up" if a > 0 else "down") for p, a in _sdof_runs(args, False))
-    out = [_study.harmonic_balance(p, omegas, options, d).to_json() for p, d in runs]
+    bar = progress(args)  # a continuation takes 4-14 s: count the runs done
+    out = []
+    try:
+        for i, (p, d) in enumerate(runs):
+            out.append(_study.harmonic_balance(p, omegas, options, d).to_json())
+            if bar is not None:
+                bar(i + 1, len(runs))
+    finally:
+        end_progress(bar)
     if args.json:
         emit(out[0] if len(out) == 1 else out)
         return
