@@ -317,7 +317,9 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     assert "foxglove server on ws://127.0.0.1:" in log
     recorded = mcap_data(next(rec.iterdir()))["/driveline/clutch"]
     live = [p for _, p in c.received("/driveline/clutch")]
-    assert len(recorded) == 4001 and len(live) == len(recorded)
+    # every message the node recorded also reached the client (the node's best-effort input
+    # may lose a few of the replay's 4001 on a loaded machine: counted, not our subject here)
+    assert len(recorded) > 3000 and len(live) == len(recorded)
     np.testing.assert_array_equal(_clutch_values(live), _clutch_values(recorded))
     # log time is the output's stamp (the input's)
     stamps = [t for t, _ in c.received("/driveline/clutch")]

@@ -85,6 +85,7 @@ class Stages:
 
     def close(self) -> None:
         if self.bar is not None:
+            self.bar.refresh()  # the last state drawn, even inside tqdm's mininterval
             self.bar.close()
             self.bar = None
 
