@@ -18,6 +18,8 @@ from ._common import (
     given,
     json_arg,
     lib,
+    metrics_window_arg,
+    non_negative,
     out_arg,
     param_default,
     positive,
@@ -48,7 +50,8 @@ def cmd_estimate(args: argparse.Namespace) -> None:
         res = estimate_bag(args.bag, args.out, params, input_topic=args.input_topic,
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
-                           progress=bar)
+                           progress=bar, metrics_window_s=args.metrics_window,
+                           orders_rate_hz=args.orders_rate_hz)
         end_progress(bar)
         s = res.summary
         if args.json:
@@ -57,8 +60,9 @@ def cmd_estimate(args: argparse.Namespace) -> None:
             print(f"{s['output_bag']}: {s['messages_written']} messages, {s['duration_s']:.3f} s "
                   f"of input in {s['wall_s']:.2f} s ({s['real_time_factor']:.0f}x real time)")
             print(f"input: {s['input_counts']}")
-            for k, v in s["metrics"].items():
-                print(f"  {k:22s} {v:.6g}")
+            print(f"{'metric':22s} {'since start':>12s} {'last window':>12s}")
+            for k, v in s["metrics_since_start"].items():
+                print(f"  {k:20s} {v:12.6g} {s['metrics_last_window'].get(k, float('nan')):12.6g}")
         if res.error:
             raise UsageError(res.error)
 
@@ -133,5 +137,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
                    help="mean: average over the substeps of each output interval (anti-alias)")
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    metrics_window_arg(p)
+    p.add_argument("--orders-rate-hz", type=non_negative, default=15.0,
+                   help="order tracks on driveline/orders about this often (Hz; 0: none; "
+                        "default %(default)s)")
     json_arg(p)
     p.set_defaults(func=cmd_estimate)

@@ -27,6 +27,11 @@ from .spectra import TWO_PI, StftSettings
 
 ORDERS = (2.0, 4.0, 6.0)
 NAMES = ("order_2", "order_4", "order_6", "clutch_band")
+#: the topic (relative name) and its message: sensor_msgs/JointState, one "joint" per
+#: NAMES entry, position = amplitude of dtheta01 (rpm, NaN: out of range), velocity = the
+#: frequency it was read at (Hz), effort = the engine speed (rpm, the same in each);
+#: stamped with the window's centre time
+ORDERS_TOPIC = "driveline/orders"
 PROBE = 16  # intervals that set the grid step
 
 # state: t0, dt, next grid index, previous row (t, x, w), has previous
@@ -182,6 +187,23 @@ class OrderTracker:
             amp[-1], freq[-1] = mag[b], b * self.df
         t = float(self._state[_T0] + self._state[_DT] * (g - self.half))
         return OrderColumn(t, speed / TWO_PI * 60.0, amp, freq)
+
+
+def encode_columns(cols: list[OrderColumn], origin_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (ns: origin + centre time) and JointState CDR rows of ``ORDERS_TOPIC``."""
+    from ..bag.cdr import JointStateLayout
+
+    if not _LAYOUT:
+        _LAYOUT.append(JointStateLayout.build(NAMES))
+    ns = np.array([origin_ns + round(c.t * 1e9) for c in cols], dtype=np.int64)
+    rpm = 60.0 / TWO_PI
+    pos = np.array([c.amplitude * rpm for c in cols])
+    vel = np.array([c.frequency for c in cols])
+    eff = np.array([np.full(len(NAMES), c.speed_rpm) for c in cols])
+    return ns, _LAYOUT[0].encode_rows(ns, pos, vel, eff)
+
+
+_LAYOUT: list = []
 
 
 def _hann(n: int) -> np.ndarray:
