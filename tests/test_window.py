@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -42,7 +44,7 @@ def test_block_splits_give_the_same_bits(params, run) -> None:
     rng = np.random.default_rng(3)
     cuts = np.unique(np.concatenate([[0], rng.integers(0, frames.shape[0], 60), [frames.shape[0]]]))
     acc = WindowedMetrics(params.b, 0.5, capacity=16)
-    parts = [acc.update(frames[a:b], sub[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    parts = [acc.update(frames[a:b], sub[a:b]) for a, b in itertools.pairwise(cuts)]
     singles = WindowedMetrics(params.b, 0.5, capacity=16)
     rows = [singles.update(frames[i:i + 1], sub[i:i + 1]) for i in range(0, 800)]
     assert np.array_equal(np.concatenate(parts), one, equal_nan=True)

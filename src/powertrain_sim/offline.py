@@ -27,9 +27,9 @@ from .bag.cdr import JointStateLayout
 from .estimator import Estimator
 from .models import frame as F
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
-from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
+from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
 
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000

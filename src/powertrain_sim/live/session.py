@@ -22,8 +22,8 @@ import numpy as np
 from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Qos, Topic, WriteBatch
 from ..bag.cdr import decode_joint_velocity
 from ..outputs import FLOAT64, JOINT_STATE, OUTPUT_TOPICS, OutputMessages, encode_block
-from ..signals.events import StartupEvent
-from .monitor import Monitor
+from ..signals.orders import ORDERS_TOPIC, encode_columns
+from .monitor import Event, Monitor
 
 #: samples behind the stamp -> publish p50/p99 in /diagnostics
 LATENCY_WINDOW = 10_000
@@ -44,6 +44,7 @@ Log = Callable[[str, bool], None]  # (text, is_error)
 Tap = Callable[[str, str, int, bytes], None]
 DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 EVENTS = ("driveline/events", "diagnostic_msgs/msg/DiagnosticStatus")
+ORDERS = (ORDERS_TOPIC, JOINT_STATE)  # the order tracks (signals/orders.py), ~15 Hz
 #: the events' QoS, as the node offers it: reliable, latched (transient local, last 10)
 EVENTS_QOS = Qos(durability="transient_local", depth=10)
 
@@ -73,6 +74,7 @@ class RecordingSpec:
     output_topics: dict[str, str]  # relative output topic -> resolved name
     custom_data: dict[str, str]
     events_topic: str = "/driveline/events"  # resolved
+    orders_topic: str = "/driveline/orders"  # resolved
 
 
 class LiveSession:
@@ -99,6 +101,8 @@ class LiveSession:
         self._input_name = ""
         self._other: dict[str, str] = {}  # emitted topic (relative) -> resolved name
         self.taps: list[Tap] = []
+        #: order-track messages (CDR) of the last drain, for the node to publish
+        self.order_messages: list[bytes] = []
         if recording is not None:
             self._open(recording)
 
@@ -125,7 +129,7 @@ class LiveSession:
         self.pending_ns.append(now_ns)
         self.last_input_wall = self._wall()
 
-    def drain(self, publish: Publish, step: bool = True) -> list[StartupEvent]:
+    def drain(self, publish: Publish, step: bool = True) -> list[Event]:
         """Record, decode and (``step``) step every pending message, in arrival order;
         without ``step`` (fixed-rate mode) only the latest speed is kept. The events found."""
         if not self.pending:
@@ -145,7 +149,7 @@ class LiveSession:
         return self._step(ns, w, publish)
 
     def tick(self, publish: Publish, period_s: float, stale_after_s: float,
-             last_tick: float | None) -> list[StartupEvent]:
+             last_tick: float | None) -> list[Event]:
         """Fixed-rate mode: one step to the clock's now with the latest speed held."""
         now = self._wall()
         if last_tick is not None and now - last_tick > 1.5 * period_s:
@@ -179,12 +183,18 @@ class LiveSession:
         return t[keep], w[keep]
 
     # --- stepping ---------------------------------------------------------------------------
-    def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[StartupEvent]:
+    def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[Event]:
         if ns.size == 0:
             return []
         counts = self.monitor.estimator.counts
         jumps = counts.time_resets
         block, events = self.monitor.push_ns(ns, w)
+        if self.monitor.order_columns:  # a few a second: recorded and tapped here, published by the node
+            ons, rows = encode_columns(self.monitor.order_columns, self.estimator.origin_ns or 0)
+            for t_ns, row in zip(ons.tolist(), rows, strict=True):
+                data = row.tobytes()
+                self.order_messages.append(data)
+                self.emit(ORDERS[0], t_ns, data)
         if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
             self._log(f"input time jumped back: the model was re-initialised "
                       f"({counts.time_resets} time resets so far)", False)
@@ -208,12 +218,12 @@ class LiveSession:
         return events
 
     def emit(self, topic: str, stamp_ns: int, data: bytes) -> None:
-        """A message the node published besides the outputs (``DIAGNOSTICS``, ``EVENTS``):
-        recorded, and shown to the taps."""
+        """A message the node published besides the outputs (``DIAGNOSTICS``, ``EVENTS``,
+        ``ORDERS``): recorded, and shown to the taps."""
         name = self._other.get(topic, topic)
         if self.record is not None and topic in self._other:
             self.record.add([name], np.array([stamp_ns], dtype=np.int64), [data])
-        typ = dict((DIAGNOSTICS, EVENTS))[topic]
+        typ = dict((DIAGNOSTICS, EVENTS, ORDERS))[topic]
         for tap in self.taps:
             tap(name, typ, stamp_ns, data)
 
@@ -260,8 +270,10 @@ class LiveSession:
         self._names = {n: rec.output_topics[n] for n, _ in OUTPUT_TOPICS}
         # everything the node says is recorded: a recording opened in Foxglove shows the
         # Diagnostics panel and the events too
-        self._other = {DIAGNOSTICS[0]: DIAGNOSTICS[0], EVENTS[0]: rec.events_topic}
-        topics += [Topic(DIAGNOSTICS[0], DIAGNOSTICS[1]), Topic(rec.events_topic, EVENTS[1], EVENTS_QOS)]
+        self._other = {DIAGNOSTICS[0]: DIAGNOSTICS[0], EVENTS[0]: rec.events_topic,
+                       ORDERS[0]: rec.orders_topic}
+        topics += [Topic(DIAGNOSTICS[0], DIAGNOSTICS[1]), Topic(rec.events_topic, EVENTS[1], EVENTS_QOS),
+                   Topic(rec.orders_topic, ORDERS[1])]
         self.writer = BagWriter(path, topics, custom_data=rec.custom_data,
                                 chunk_period_s=LIVE_CHUNK_S)
         # a writer call costs the same for one sample as for many: gathered, ~70 per call

@@ -1,9 +1,10 @@
 """driveline_estimator: the live node. Wiring only; the logic is ``live.LiveSession``.
 
 Subscribes ``flywheel/joint_states`` (or a Float64), hands each message to the session,
-publishes the topics of ``outputs`` (CDR bytes from the shared encoder), ``/diagnostics``
-and ``driveline/events``. The input is served on the main thread (``direct``), timers,
-services and /clock by rclpy's executor on another: every callback holds one lock.
+publishes the topics of ``outputs`` (CDR bytes from the shared encoder), ``/diagnostics``,
+``driveline/events`` and ``driveline/orders``; serves ``~/reset_metrics`` (std_srvs/Trigger).
+The input is served on the main thread (``direct``), timers, services and /clock by
+rclpy's executor on another: every callback holds one lock.
 """
 
 from __future__ import annotations
@@ -26,16 +27,17 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from ..bag.cdr import decode_joint_velocity
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
-from ..live.session import DIAGNOSTICS, EVENTS
+from ..live.monitor import Event
+from ..live.session import DIAGNOSTICS, EVENTS, ORDERS
 from ..offline import provenance
 from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
-from ..signals.events import StartupEvent
 from ..signals.inputs import RPM
 from . import parameters as P
 from . import runtime
@@ -69,6 +71,7 @@ class DrivelineEstimator(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
         self.event_pub = self.create_publisher(DiagnosticStatus, "driveline/events", EVENTS_QOS,
                                                event_callbacks=quiet)
+        self.orders_pub = self.create_publisher(JointState, ORDERS[0], 10, event_callbacks=quiet)
         # sensor-data QoS (best effort, volatile) with a deeper queue than its 5, so that a
         # burst (a chunk written to disk, a GC pause) does not drop samples on our side
         qos = QoSProfile(depth=1000)
@@ -84,7 +87,9 @@ class DrivelineEstimator(Node):
             use_default_callbacks=False)
         monitor = Monitor(self.params, self._thresholds({}), model=str(g("model")), average=average,
                           gate=GateConfig(max_speed=g("max_speed_rpm") * RPM, max_gap=g("max_gap_s")),
-                          event_window_s=g("event_window_s"))
+                          event_window_s=g("event_window_s"),
+                          metrics_window_s=g("metrics_window_s"), episode_min_s=g("episode_min_s"),
+                          orders_rate_hz=g("orders_rate_hz"))
         self.session = LiveSession(monitor, spec, lambda: self.get_clock().now().nanoseconds,
                                    time.monotonic, self._log, self._recording(input_topic, qos))
         self.sub = DirectSubscription(self, TYPES[spec.msgtype], input_topic,
@@ -94,6 +99,7 @@ class DrivelineEstimator(Node):
         # diagnostics are wall-clock duties. Stamps still come from the node's clock.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(g("diagnostics_period_s"), self._guarded(self._on_diagnostics), clock=steady)
+        self.create_service(Trigger, "~/reset_metrics", self._on_reset)
         self.input_driven = g("mode") == "input-driven"
         self.batch_period = float(g("batch_period_s"))  # read per message: kept
         self.period = 1.0 / float(g("rate_hz"))
@@ -153,12 +159,20 @@ class DrivelineEstimator(Node):
 
     def _drain(self) -> None:
         self._publish_events(self.session.drain(self._publish, step=self.input_driven))
+        self._publish_orders()
+
+    def _publish_orders(self) -> None:
+        msgs, self.session.order_messages = self.session.order_messages, []
+        if msgs and self.orders_pub.get_subscription_count():
+            for data in msgs:
+                self.orders_pub.publish(data)
 
     def _on_tick(self) -> None:
         events = self.session.tick(self._publish, self.period, float(self._p("stale_after_s")),
                                    self.last_tick)
         self.last_tick = time.monotonic()
         self._publish_events(events)
+        self._publish_orders()
 
     def _publish(self, msgs: OutputMessages) -> None:
         for name, pub in self.pubs.items():
@@ -168,15 +182,25 @@ class DrivelineEstimator(Node):
                 for data in msgs.messages(name):
                     pub.publish(data)
 
-    def _publish_events(self, events: list[StartupEvent]) -> None:
+    def _publish_events(self, events: list[Event]) -> None:
         for ev in events:
             data = ev.to_json()
-            st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: start-up",
-                                  message="start-up event", hardware_id="driveline")
-            st.values = [KeyValue(key=k, value=f"{v:.6g}") for k, v in data.items()]
+            st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: {ev.kind}",
+                                  message=ev.message, hardware_id="driveline")
+            st.values = [KeyValue(key=k, value=_fmt(v, ".6g")) for k, v in data.items()]
             self.event_pub.publish(st)
             self.session.emit(EVENTS[0], self.get_clock().now().nanoseconds, serialize_message(st))
-            self.get_logger().info("start-up event: " + ", ".join(f"{k}={v:.4g}" for k, v in data.items()))
+            self.get_logger().info(f"{ev.kind}: " + ", ".join(f"{k}={_fmt(v, '.4g')}"
+                                                              for k, v in data.items()))
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """~/reset_metrics: windows, since-start values, episodes and levels cleared."""
+        with self._lock:
+            self.session.monitor.reset_metrics()
+        response.success = True
+        response.message = "metrics windows and episode state cleared"
+        self.get_logger().info("metrics reset (~/reset_metrics)")
+        return response
 
     def _on_diagnostics(self) -> None:
         self._check_input_type()
@@ -228,8 +252,10 @@ class DrivelineEstimator(Node):
         names = {n: self.resolve_topic_name(n) for n, _ in OUTPUT_TOPICS}
         custom = provenance(self.params, {"node": self.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
+        custom["powertrain_sim.metrics_window_s"] = str(self._p("metrics_window_s"))
         return RecordingSpec(Path(folder), self.resolve_topic_name(input_topic), best_effort, names,
-                             custom, self.resolve_topic_name(EVENTS[0]))
+                             custom, self.resolve_topic_name(EVENTS[0]),
+                             self.resolve_topic_name(ORDERS[0]))
 
     def close(self) -> None:
         """Step what is pending, then finalise the recording (input counts included)."""
@@ -237,6 +263,10 @@ class DrivelineEstimator(Node):
             self.params, {"input_counts": self.session.input_counts}))
         if closed is not None:
             self.get_logger().info(f"recording closed: {closed}")
+
+
+def _fmt(value: float | int | str, spec: str) -> str:
+    return value if isinstance(value, str) else format(value, spec)
 
 
 def _resolve(path: str) -> Path:

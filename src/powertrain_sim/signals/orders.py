@@ -85,12 +85,13 @@ def _fill(t: np.ndarray, x: np.ndarray, w: np.ndarray, start: int, state: np.nda
 class OrderColumn:
     """One tracked STFT column: window centre t (s, model time), engine speed (window mean,
     rpm), and per ``NAMES`` the amplitude of dtheta01 (rad/s; NaN: out of range) and the
-    frequency it was read at (Hz)."""
+    frequency it was read at (Hz); ``t_ready``: the row that completed it (s)."""
 
     t: float
     speed_rpm: float
     amplitude: np.ndarray
     frequency: np.ndarray
+    t_ready: float = np.nan
 
     def dominant(self) -> str | None:
         """The name with the largest amplitude, or None if none is valid."""
@@ -163,10 +164,10 @@ class OrderTracker:
         while i < tt.shape[0]:
             i = _fill(tt, xx, ww, i, self._state, self._rx, self._rw, self.half, step)
             if i < tt.shape[0]:
-                out.append(self._column(int(self._state[_NEXT]) - 1))
+                out.append(self._column(int(self._state[_NEXT]) - 1, float(tt[i])))
         return out
 
-    def _column(self, g: int) -> OrderColumn:
+    def _column(self, g: int, t_ready: float) -> OrderColumn:
         """The column centred at grid sample g - nperseg/2 (g the newest in the ring)."""
         n, size = self.nperseg, self.nperseg + 1
         idx = (np.arange(g - n, g + 1)) % size
@@ -186,7 +187,7 @@ class OrderTracker:
             b = self._band[int(np.argmax(mag[self._band]))]
             amp[-1], freq[-1] = mag[b], b * self.df
         t = float(self._state[_T0] + self._state[_DT] * (g - self.half))
-        return OrderColumn(t, speed / TWO_PI * 60.0, amp, freq)
+        return OrderColumn(t, speed / TWO_PI * 60.0, amp, freq, t_ready)
 
 
 def encode_columns(cols: list[OrderColumn], origin_ns: int) -> tuple[np.ndarray, np.ndarray]:
