@@ -168,3 +168,13 @@ class EpisodeDetector:
                for p, run in self._runs.items() if run is not None and run.confirmed]
         self.reset()
         return out
+
+
+def detect_episodes(t: np.ndarray, r23: np.ndarray, r34: np.ndarray, omega0: np.ndarray,
+                    cols: list[OrderColumn], threshold_pct: float = 30.0,
+                    min_s: float = 0.5) -> list[EpisodeEvent]:
+    """The episodes of a whole recording (windowed rattle per row, the order columns):
+    their end events, an episode still open at the last row ended there."""
+    det = EpisodeDetector(threshold_pct, min_s)
+    events = [e for e in det.update(t, r23, r34, omega0, cols) if e.phase == "end"]
+    return events + (det.close(float(t[-1])) if t.size else [])
