@@ -96,11 +96,12 @@ def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
         got = mcap_data(bag)
         # the node also records what it says besides the outputs
         assert set(got) == {*want, "/diagnostics", "/driveline/events"}, log
-        assert len(got["/driveline/events"]) == 1 and got["/diagnostics"]
+        assert len(got["/driveline/events"]) == len(events) and got["/diagnostics"]
         for topic in want:
             assert got[topic] == want[topic], (rate, topic, len(got[topic]), len(want[topic]), log[-3000:])
-        assert len(events) == 1
-        vals = {kv.key: float(kv.value) for kv in events[0].values}
+        ups = [e for e in events if e.name.endswith(": start-up")]
+        assert len(ups) == 1
+        vals = {kv.key: float(kv.value) for kv in ups[0].values}
         assert 0.3 < vals["t_max_s"] < 0.6 and vals["theta01_dot_pp_rpm"] > 200
         assert bag_summary(bag)["custom_data"]["powertrain_sim.version"]
 
