@@ -42,6 +42,9 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--baseline", action="store_true",
                    help="then measure a bare rclpy relay the same way, on the node's input "
                         "path (the floor) and on rclpy's executor")
+    p.add_argument("--orders", choices=("on", "off", "both"), default="on",
+                   help="the node's order tracking (orders_rate_hz default, or 0); both: "
+                        "measure the node with it, then without it, in one run (default on)")
 
 
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
@@ -55,7 +58,7 @@ def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
 
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, batch_period_s="batch_period"), "record": args.record,
-            "baseline": args.baseline}
+            "baseline": args.baseline, "orders": args.orders}
 
 
 @dataclass(frozen=True)

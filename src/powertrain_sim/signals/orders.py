@@ -144,8 +144,8 @@ class OrderTracker:
 
     def update(self, t: np.ndarray, dtheta01: np.ndarray, omega0: np.ndarray) -> list[OrderColumn]:
         """Take rows (s, rad/s, rad/s); the columns that finished with them."""
-        rows = np.column_stack([t, dtheta01, omega0]).astype(np.float64)
         if not self._ready:
+            rows = np.column_stack([t, dtheta01, omega0]).astype(np.float64)
             self._held.append(rows)
             held = np.concatenate(self._held)
             if held.shape[0] <= PROBE or np.any(np.diff(held[:PROBE + 1, 0]) <= 0):
@@ -154,10 +154,9 @@ class OrderTracker:
                 return []
             self._held = []
             self._start(held[:PROBE + 1, 0])
-            rows = held
-        tt = np.ascontiguousarray(rows[:, 0])
-        xx = np.ascontiguousarray(rows[:, 1])
-        ww = np.ascontiguousarray(rows[:, 2])
+            t, dtheta01, omega0 = held[:, 0], held[:, 1], held[:, 2]
+        c = np.ascontiguousarray  # no copy for the usual contiguous float64 rows
+        tt, xx, ww = c(t, dtype=np.float64), c(dtheta01, dtype=np.float64), c(omega0, dtype=np.float64)
         out: list[OrderColumn] = []
         i = 0
         step = self.hop * self.every
