@@ -39,6 +39,7 @@ from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
 from ..signals.inputs import RPM
+from ..signals.orders import OrderTracker, clutch_band_hz, encode_columns
 from . import parameters as P
 from . import runtime
 from .direct import DirectSubscription, spin_beside
@@ -287,6 +288,11 @@ def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool 
         block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
         msgs = encode_block(block, params)
         decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
+    # the order tracker's grid filling, its first columns (FFT, scipy's window) and their
+    # encoding: else paid at the first column of the stream
+    tracker = OrderTracker(clutch_band_hz(params))
+    t = np.arange(300) * 1e-3
+    encode_columns(tracker.update(t, np.sin(t), np.full(300, 80.0)), 0)
 
 
 def main(args: list[str] | None = None) -> int:
