@@ -74,7 +74,8 @@ def test_bench_prints_its_figures() -> None:
 
 def test_bench_estimate_prints_its_figures() -> None:
     out = json.loads(run("bench", "estimate", "--duration", "3", "--json").stdout)
-    assert out["estimate_real_time_factor"] > 0 and out["messages_written"] == 7 * 3001
+    # seven topics per sample, and the order tracks at 15.6 Hz (45 columns in 3 s)
+    assert out["estimate_real_time_factor"] > 0 and out["messages_written"] == 7 * 3001 + 45
 
 
 def test_bench_analyze_prints_its_figures() -> None:

@@ -80,3 +80,28 @@ def test_time_going_back_starts_a_new_window(params) -> None:
 def test_window_length_validated(params, bad: float) -> None:
     with pytest.raises(ValueError, match="metrics window"):
         Estimator(params, metrics_window_s=bad)
+
+
+@pytest.mark.parametrize("argv", [["simulate", "--metrics-window", "0"],
+                                  ["estimate", "bags/startup_demo", "--out", "x",
+                                   "--metrics-window", "-1"],
+                                  ["estimate", "bags/startup_demo", "--out", "x",
+                                   "--orders-rate-hz", "-2"]])
+def test_cli_window_options_checked(capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
+    from powertrain_sim import cli
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("powertrain-sim: error: ") and "--" in err[0]
+
+
+def test_simulate_reports_the_last_window(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from powertrain_sim import cli
+
+    assert cli.main(["simulate", "--json", "--metrics-window", "0.5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["metrics_window_s"] == 0.5
+    last = out["metrics_last_window"]
+    assert last["n_samples"] == 25 * 500 and last["theta01_dot_pp_rpm"] < out["theta01_dot_pp_rpm"]
