@@ -141,10 +141,11 @@ def test_bench_node_options(monkeypatch: pytest.MonkeyPatch,
         return lambda *a, **k: got.append((a, k)) or {"latency_p99_ms_at_1kHz": 1.0}
 
     monkeypatch.setattr(bench, "lib", lib)
-    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2"]
+    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2",
+            "--orders", "both"]
     assert in_process(argv) == 0
     assert got == [((), {"seconds": 2.0, "batch_period_s": 0.01, "record": True,
-                         "baseline": False})]
+                         "baseline": False, "orders": "both"})]
     assert capsys.readouterr().out.split() == ["latency_p99_ms_at_1kHz", "1.0"]
 
 
