@@ -73,7 +73,8 @@ def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
         late: list[DiagnosticStatus] = []
         late_sub = ros.node.create_subscription(DiagnosticStatus, "driveline/events", late.append,
                                            EVENTS_QOS)
-        ros.spin_until(lambda: bool(events) and bool(late), 10.0)
+        # (start-up, rattle episodes: fewer than the 10 the topic keeps)
+        ros.spin_until(lambda: bool(events) and len(late) >= len(events), 10.0)
         time.sleep(1.0)
     finally:
         log = stop(node)
