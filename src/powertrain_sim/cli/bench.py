@@ -86,6 +86,8 @@ BENCHMARKS = (
               options=_node_options, extra=_node_kwargs),
     Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
               "run_analyze_bench"),
+    Benchmark("window", "sliding-window metrics per row for three window lengths, order "
+              "tracker per row and per column", "run_window_bench", width=40),
     Benchmark("accuracy", "the accuracy/cost curve against the exact nonsmooth reference on "
               "both inputs", "run_accuracy_bench", width=34, duration="rtf_duration_s",
               duration_help="seconds of input behind the real-time factors",

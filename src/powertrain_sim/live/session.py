@@ -33,6 +33,8 @@ MAX_UNCLOCKED = 1000
 #: costs ~0.7 ms at 0.1 s of 1 kHz samples (~2 ms at the writer's default 0.5 s); a crash
 #: loses at most that much
 LIVE_CHUNK_S = 0.1
+#: order-track messages kept for the node to publish (it takes them after every drain)
+MAX_ORDER_MESSAGES = 100
 #: what the session counts besides the estimator's input gate
 SKIPS = ("wrong_joint", "empty_velocity", "undecodable", "wrong_type", "lost_in_dds",
          "no_clock", "late_ticks", "stale_ticks", "internal_errors")
@@ -195,6 +197,7 @@ class LiveSession:
                 data = row.tobytes()
                 self.order_messages.append(data)
                 self.emit(ORDERS[0], t_ns, data)
+            del self.order_messages[:-MAX_ORDER_MESSAGES]  # a driver that never takes them
         if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
             self._log(f"input time jumped back: the model was re-initialised "
                       f"({counts.time_resets} time resets so far)", False)
