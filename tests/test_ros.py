@@ -494,8 +494,8 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     info = bag_summary(next(rec.iterdir()))  # finalised: opens without `bag recover`
     counts = {t["topic"]: t["count"] for t in info["topics"]}
     n_in = counts["/flywheel/joint_states"]
-    if moment == "before_first":
-        assert info["messages"] == 0
+    if moment == "before_first":  # no input, no output (a /diagnostics message may be there)
+        assert n_in == 0 and counts["/driveline/clutch"] == 0
     else:
         assert n_in >= 200 if moment == "mid_stream" else n_in == 400
         assert counts["/driveline/clutch"] == n_in  # every sample taken was also stepped
