@@ -96,7 +96,8 @@ def test_paper_stops_in_its_serial_part(tmp_path: Path) -> None:
 
 
 def test_sweep_stops(tmp_path: Path) -> None:
-    proc = _start("sweep", "--param", "K_I", "--steps", "11", "--out", str(tmp_path / "s"))
+    # enough cases that it cannot finish before the signal, however quiet the machine
+    proc = _start("sweep", "--param", "K_I", "--steps", "81", "--out", str(tmp_path / "s"))
     _wait_for(proc, _has_workers(proc))
     time.sleep(0.5)
     _check_stopped(proc, *_ctrl_c(proc))
