@@ -102,6 +102,8 @@ def _counts(bag: Path) -> dict[str, int]:
     return {t["topic"]: t["count"] for t in bag_summary(bag)["topics"]}  # finalised, or it raises
 
 
+@pytest.mark.xfail(reason="known flake, not yet found: in 1 of 5 fresh-clone runs the managed "
+                   "node's get_state got no reply within 120 s (issue 11 note)", strict=False)
 def test_lifecycle_transitions_record_one_bag_per_activation(tmp_path: Path, ros) -> None:
     """configure -> activate -> stream -> deactivate (bag finalised, holding the stream)
     -> activate (a second bag) -> deactivate -> cleanup -> shutdown (the process exits 0);
