@@ -94,6 +94,23 @@ class Dds:
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
 
+    def call(self, client: Any, request: Any, timeout: float = 120, resend_s: float = 5.0) -> Any:
+        """The reply to an idempotent service request, sent again while none comes.
+
+        Why again: the server sends its reply only to a client whose response reader it has
+        matched; rmw_fastrtps waits 100 ms for that match and then drops the reply
+        ("client will not receive response", a RuntimeWarning in the server). Discovery
+        is not symmetric, so ``wait_for_service`` (the client's view) can be true while
+        the server has not matched the client yet: under load the first calls of a new
+        client lose their replies. Only for requests that may be served twice."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            fut = client.call_async(request)
+            if self.spin_until(fut.done, min(resend_s, max(0.0, end - time.monotonic()))):
+                return fut.result()
+            client.remove_pending_request(fut)
+        raise AssertionError(f"no reply from {client.srv_name} within {timeout} s")
+
 
 @contextmanager
 def session(name: str = "powertrain_test") -> Iterator[Dds]:

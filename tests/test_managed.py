@@ -57,6 +57,12 @@ class Lifecycle:
             assert cli.wait_for_service(timeout_sec=60), cli.srv_name
         # transition events are not latched: matched before the first transition
         assert ros.spin_until(lambda: self.sub.get_publisher_count() > 0, 30)
+        # Each client's first reply can be lost while the server has not matched the
+        # client's response reader (tests/dds.py, Dds.call): a request that may be served
+        # twice goes first on each, resent until answered, before any that must not be.
+        ros.call(self.get, GetState.Request())
+        ros.call(self.set, SetParameters.Request(parameters=[]))
+        ros.call(self.change, ChangeState.Request(transition=Transition(id=T.TRANSITION_DESTROY)))
 
     def _call(self, cli, req):
         fut = cli.call_async(req)
@@ -67,7 +73,7 @@ class Lifecycle:
         return self._call(self.change, ChangeState.Request(transition=Transition(id=tid))).success
 
     def state(self) -> str:
-        return self._call(self.get, GetState.Request()).current_state.label
+        return self.ros.call(self.get, GetState.Request()).current_state.label
 
     def set_param(self, name: str, value: str):
         pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
@@ -102,8 +108,6 @@ def _counts(bag: Path) -> dict[str, int]:
     return {t["topic"]: t["count"] for t in bag_summary(bag)["topics"]}  # finalised, or it raises
 
 
-@pytest.mark.xfail(reason="known flake, not yet found: in 1 of 5 fresh-clone runs the managed "
-                   "node's get_state got no reply within 120 s (issue 11 note)", strict=False)
 def test_lifecycle_transitions_record_one_bag_per_activation(tmp_path: Path, ros) -> None:
     """configure -> activate -> stream -> deactivate (bag finalised, holding the stream)
     -> activate (a second bag) -> deactivate -> cleanup -> shutdown (the process exits 0);

@@ -189,10 +189,9 @@ def _set(ros, name: str, value: object):
         pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
     else:
         pv.type, pv.string_value = ParameterType.PARAMETER_STRING, str(value)
-    fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
-    ros.spin_until(fut.done, 10)
+    reply = ros.call(cli, SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
     ros.node.destroy_client(cli)
-    return fut.result().results[0]
+    return reply.results[0]
 
 
 def test_runtime_parameters_validated(ros) -> None:

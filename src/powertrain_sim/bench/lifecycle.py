@@ -46,6 +46,15 @@ def run_lifecycle_bench(cycles: int = DURATION_S) -> dict[str, Any]:
         try:
             if not client.wait_for_service(timeout_sec=120):
                 raise RuntimeError("the managed node never offered change_state")
+            # a new client's first reply can be lost (docs/node.md): a refused transition
+            # first, sent again until answered, then the timed ones
+            refused = ChangeState.Request(transition=Transition(id=Transition.TRANSITION_DESTROY))
+            for _ in range(60):
+                fut = client.call_async(refused)
+                executor.spin_until_future_complete(fut, timeout_sec=5)
+                if fut.done():
+                    break
+                client.remove_pending_request(fut)
 
             def call(transition: int) -> float:
                 t0 = time.perf_counter()
