@@ -163,4 +163,4 @@ def _write_block(writer: BagWriter, src: Any, a: int, b: int, msgs: Any,
     """Input messages a:b, then each output topic of the block (one batch per topic)."""
     writer.write_many([src.topic], src.log_ns[a:b], src.raw[a:b])
     for name in out_names:
-        writer.write_many([name], msgs.stamps_ns, msgs.rows[name.lstrip("/")])
+        writer.write_many([name], msgs.stamps_ns, msgs.topic_rows(name.lstrip("/")))

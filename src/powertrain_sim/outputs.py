@@ -66,6 +66,8 @@ _FLOAT64 = ENCAPSULATION + bytes(8)
 _TEMPLATES = (_JOINTS.template, _CLUTCH.template, _MESH.template, _FLOAT64, _FLOAT64, _FLOAT64)
 _STARTS = np.cumsum([0, *(len(t) for t in _TEMPLATES)])
 _ROW = np.frombuffer(b"".join(_TEMPLATES), dtype=np.uint8)
+_SPANS = {name: (int(a), int(b)) for (name, _), a, b in zip(OUTPUT_TOPICS, _STARTS[:-1], _STARTS[1:],
+                                                              strict=True)}
 _STAMPS = _STARTS[:3] + 4
 _DEST = np.array([a + int(start) + 8 * k
                   for lay, start in zip((_JOINTS, _CLUTCH, _MESH), _STARTS[:3], strict=True)
@@ -79,11 +81,24 @@ class OutputMessages:
     of each (m, size) uint8 array (``messages(topic)`` gives them as bytes)."""
 
     stamps_ns: np.ndarray
-    rows: dict[str, np.ndarray]
+    out: np.ndarray  # (m, all six messages side by side) uint8
+
+    @property
+    def rows(self) -> dict[str, np.ndarray]:
+        """Each topic's (m, size) uint8 array."""
+        return {name: self.topic_rows(name) for name, _ in OUTPUT_TOPICS}
+
+    def topic_rows(self, topic: str) -> np.ndarray:
+        a, b = _SPANS[topic]
+        return self.out[:, a:b]
 
     def messages(self, topic: str) -> list[bytes]:
         """The CDR payloads of ``topic``, one bytes object per frame."""
-        return [row.tobytes() for row in self.rows[topic]]
+        a, b = _SPANS[topic]
+        out = self.out
+        if out.shape[0] == 1:  # the live node's usual block: no view to make
+            return [out[0, a:b].tobytes()]
+        return [row.tobytes() for row in out[:, a:b]]
 
 
 def stamps_ns(t: np.ndarray) -> np.ndarray:
@@ -109,9 +124,7 @@ def encode_outputs(published: np.ndarray, pp: np.ndarray, r23: np.ndarray, r34: 
     c = np.ascontiguousarray
     _encode_rows(fr, c(pp, dtype=np.float64), c(r23, dtype=np.float64), c(r34, dtype=np.float64),
                  params.r_hi, params.r_ho, params.r_ui, params.r_uo, _ROW, _STAMPS, _DEST, out, ns)
-    rows = {name: out[:, a:b] for (name, _), a, b in zip(OUTPUT_TOPICS, _STARTS[:-1], _STARTS[1:],
-                                                          strict=True)}
-    return OutputMessages(ns, rows)
+    return OutputMessages(ns, out)
 
 
 @njit(cache=True, error_model="numpy")

@@ -56,10 +56,14 @@ class DirectSubscription:
     """
 
     def __init__(self, node: Node, msg_type: type, topic: str, callback: Callable[[bytes], None],
-                 qos: Any, **kwargs: Any) -> None:
+                 qos: Any, on_batch: Callable[[list[bytes]], None] | None = None,
+                 **kwargs: Any) -> None:
         self.sub = node.create_subscription(msg_type, topic, callback, qos, raw=True,
                                             callback_group=_ServedHere(), **kwargs)
         self.callback = callback
+        # with ``on_batch``, each wake-up's messages in one call instead (one take fewer
+        # per wake-up than a callback that takes the rest itself, and one Python call)
+        self.on_batch = on_batch
         self._context = node.context
         # ``stop`` ends a wait at once
         self._wake: GuardCondition | None = GuardCondition(None, None, node.context)
@@ -96,8 +100,15 @@ class DirectSubscription:
             for ev in events:
                 ev.add_to_wait_set(ws)
             ws.wait(timeout_ns)  # releases the GIL; Python's signal handler runs after it
-            while (raw := self.take()) is not None:
-                self.callback(raw)
+            if self.on_batch is not None:
+                batch = []
+                while (raw := self.take()) is not None:
+                    batch.append(raw)
+                if batch:
+                    self.on_batch(batch)
+            else:
+                while (raw := self.take()) is not None:
+                    self.callback(raw)
             for ev in events:
                 if ev.is_ready(ws) and (status := ev.take_data()) is not None:
                     ev.callback(status)

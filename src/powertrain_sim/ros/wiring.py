@@ -192,8 +192,10 @@ class Wiring:
             incompatible_type=self.guarded(lambda _s: self._count("wrong_type", 1)),
             message_lost=self.guarded(lambda st: self._count("lost_in_dds", st.total_count_change)),
             use_default_callbacks=False)
+        on_input = self.guarded(self._on_input)
         self.direct = DirectSubscription(node, TYPES[spec.msgtype], INPUT_TOPIC,
-                                         self.guarded(self._on_input), qos, event_callbacks=events)
+                                         lambda raw: on_input([raw]), qos, on_batch=on_input,
+                                         event_callbacks=events)
         if self.threaded_input:
             self._thread = threading.Thread(target=self.direct.spin, name="flywheel-input", daemon=True)
             self._thread.start()
@@ -277,16 +279,15 @@ class Wiring:
         else:
             self.node.get_logger().warning(text)
 
-    def _on_input(self, raw: bytes) -> None:
-        session, s, direct = self.session, self.settings, self.direct
-        if session is None or s is None or direct is None:
+    def _on_input(self, raws: list[bytes]) -> None:
+        """What one wake-up of the input found: single samples while the node keeps up,
+        more when it has fallen behind; one step serves them all."""
+        session, s = self.session, self.settings
+        if session is None or s is None:
             return  # deactivated between the take and the lock: nobody wants it
-        session.receive(raw)
+        for raw in raws:
+            session.receive(raw)
         if s.input_driven and s.batch_period_s == 0:
-            # take what else is queued already, so that one step serves them all: single
-            # samples while the node keeps up, larger batches when it has fallen behind
-            while (more := direct.take()) is not None:
-                session.receive(more)
             self._drain()
 
     def _drain(self) -> None:

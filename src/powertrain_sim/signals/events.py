@@ -53,11 +53,14 @@ class StartupDetector:
 
         ``sub``: the rows' metric records (``Block.sub``: the metrics at the integrator's
         resolution); without them each frame is one sample."""
+        n = frames.shape[0]
+        if (n == 1 and self._start is None and self._last_rest is None
+                and frames[0, F.OMEGA0] >= self.rest_speed):
+            return []  # the live node's usual call: one frame, running, nothing to find
         if sub is not None:
             frames = np.hstack([frames, sub])  # rows travel with their records
         done: list[StartupEvent] = []
         i = 0
-        n = frames.shape[0]
         while i < n:
             if self._start is None:
                 i = self._seek(frames, i)
