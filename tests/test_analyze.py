@@ -18,8 +18,9 @@ from powertrain_sim.models import frame as F
 from powertrain_sim.offline import estimate_bag, synth_bag
 from powertrain_sim.outputs import read_driveline
 from powertrain_sim.report.analyze import analyze, stage_transitions
-from powertrain_sim.report.write import write_analysis
+from powertrain_sim.report.write import figures, report_html, write_analysis
 from powertrain_sim.signals import startup_trace, transient_metrics
+from powertrain_sim.signals.inputs import RPM
 
 DURATION = 2.0
 
@@ -100,16 +101,22 @@ def test_analyze_metrics_equal_estimates(bags, direct, params) -> None:
               "loss_fraction_23", "loss_fraction_34", "n"):
         assert getattr(a.metrics, k) == getattr(ref, k), k
     assert a.metrics.t_max == pytest.approx(ref.t_max, abs=1e-9)
-    # the running-metric topics give the estimator's window rattle (at every substep end)
+    # the metric topics at the window's last row: the estimator's sliding window (1.5 s,
+    # at every substep end) ending there
     est, frames, sub = _estimator(bags, params)
-    ref_sub = transient_metrics(frames, params.b, window, sub=sub)
-    assert a.from_running["rattle_23_pct"] == pytest.approx(ref_sub.rattle_23, rel=1e-9)
-    assert a.from_running["rattle_34_pct"] == pytest.approx(ref_sub.rattle_34, rel=1e-9)
+    run = a.from_running
+    t = frames[:, F.T]
+    assert run["window_end_s"] == pytest.approx(1.499) and run["window_start_s"] == pytest.approx(-0.001)
+    keep = (t > t[1499] - 1.5) & (t <= t[1499])
+    ref_sub = transient_metrics(frames[keep], params.b, sub=sub[keep])
+    assert run["rattle_23_pct"] == pytest.approx(ref_sub.rattle_23, rel=1e-9)
+    assert run["rattle_34_pct"] == pytest.approx(ref_sub.rattle_34, rel=1e-9)
+    assert run["theta01_dot_pp_rpm"] == pytest.approx(ref_sub.theta01_dot_pp / RPM, rel=1e-12)
     whole = analyze(bags["none"], params, window=(0.0, DURATION))
     # the recorded 1 kHz frames are a subset of the substep ends: never a wider pp
-    assert whole.metrics.theta01_dot_pp <= est.window_metrics().theta01_dot_pp
+    assert whole.metrics.theta01_dot_pp <= est.since_start_metrics().theta01_dot_pp
     assert whole.from_running["theta01_dot_pp_rpm"] == pytest.approx(
-        est.window_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
+        est.windowed_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
 
 
 def test_mean_filtered_bag_and_bare_bag(bags, params) -> None:
@@ -181,3 +188,39 @@ def test_cli_not_a_bag(tmp_path: Path) -> None:
     proc = run("analyze", str(tmp_path), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2 and "not a rosbag2 bag" in proc.stderr
 
+
+
+def test_order_topic_equals_analyze_order_tracks(bags, params) -> None:
+    """estimate's driveline/orders (the live tracker, as the node runs it) holds, at its
+    column times, analyze's order tracks and clutch band of the same bag (whole-recording
+    window: the same grid), to rounding."""
+    from powertrain_sim.bag import open_bag
+    from powertrain_sim.signals.orders import NAMES
+
+    rec = read_driveline(bags["mean"])
+    a = analyze(bags["mean"], params, window=(float(rec.frames[0, F.T]), float(rec.frames[-1, F.T])))
+    with open_bag(bags["mean"]) as r:
+        raws = [bytes(d) for c, _, d in r.messages() if c.topic == "/driveline/orders"]
+    js = decode_joint_states(raws, NAMES)
+    assert js.ok.all() and len(raws) > 20
+    t = (js.stamps_ns - rec.t0_ns) * 1e-9
+    spec_t = a.orders[0].t
+    j = np.searchsorted(spec_t, t - 1e-7)
+    assert np.all(np.abs(spec_t[j] - t) < 1e-6)  # every live column is one of analyze's
+    assert np.all(np.diff(j) == 4)  # every 4th slice: 15.6 Hz at 1 kHz, hop 16
+    for k, track in enumerate(a.orders):
+        np.testing.assert_allclose(js.position[:, k], track.amplitude[j] / RPM, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(js.effort[:, k], track.speed_rpm[j], rtol=1e-9)
+    assert a.clutch_band is not None and np.isfinite(a.clutch_band[j]).all()
+    np.testing.assert_allclose(js.position[:, 3], a.clutch_band[j] / RPM, rtol=1e-9, atol=1e-9)
+    assert np.nanmax(js.position[:, 0]) > 10.0  # order 2 excites the clutch: not all zeros
+
+
+def test_report_lists_events_and_episodes(bags, params) -> None:
+    a = analyze(bags["bare"], params)
+    kinds = [e["kind"] for e in a.events]
+    assert kinds.count("start-up") == 1 and "rattle episode" in kinds
+    ep = next(e for e in a.events if e["kind"] == "rattle episode")
+    assert ep["duration_s"] >= 0.5 and ep["peak_rattle_pct"] > 30.0
+    html = report_html(a, figures(a))
+    assert "Events and rattle episodes" in html and "rattle episode, pair" in html

@@ -140,8 +140,11 @@ def test_estimate_outputs_stamps_and_determinism(tmp_path: Path, params) -> None
         counts = {c.topic: c.msgcount for c in r.connections}
         assert set(counts) == {"/flywheel/joint_states", "/driveline/joint_states", "/driveline/clutch",
                                "/driveline/gear_mesh", "/driveline/metrics/theta01_dot_pp",
-                               "/driveline/metrics/rattle_23", "/driveline/metrics/rattle_34"}
+                               "/driveline/metrics/rattle_23", "/driveline/metrics/rattle_34",
+                               "/driveline/orders"}
+        orders = counts.pop("/driveline/orders")
         assert set(counts.values()) == {src.stamps_ns.size}
+        assert abs(orders - 15.625 * src.stamps_ns.size / 1000) < 5  # the order tracks, 15.6 Hz
         clutch = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages()
                   if c.topic == "/driveline/clutch"]
         pp = [r.deserialize(raw, c.msgtype).data for c, _, raw in r.messages()
@@ -151,12 +154,14 @@ def test_estimate_outputs_stamps_and_determinism(tmp_path: Path, params) -> None
     assert list(js.name) == ["flywheel", "clutch_hub", "input_shaft", "countershaft", "output_gear"]
     stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in clutch])
     np.testing.assert_array_equal(stamps, src.stamps_ns)  # output stamped with the sample's stamp
-    # the running pp at the end equals the estimator's window metric (rad/s)
+    # the pp topic at the end is the estimator's sliding window; the summary's since-start
     est = Estimator(params, average=True)
     est.push_ns(src.stamps_ns, src.omega0)
-    assert pp[-1] == pytest.approx(est.window_metrics().theta01_dot_pp, rel=1e-12)
-    assert ra.summary["metrics"]["theta01_dot_pp_rpm"] == pytest.approx(
-        est.window_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
+    assert pp[-1] == est.windowed_metrics().theta01_dot_pp
+    assert ra.summary["metrics_since_start"]["theta01_dot_pp_rpm"] == pytest.approx(
+        est.since_start_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
+    assert ra.summary["metrics_last_window"]["theta01_dot_pp_rpm"] == pytest.approx(
+        est.windowed_metrics().to_json()["theta01_dot_pp_rpm"], rel=1e-12)
     # two runs, same message data
     from mcap.reader import make_reader
 

@@ -74,7 +74,8 @@ def test_bench_prints_its_figures() -> None:
 
 def test_bench_estimate_prints_its_figures() -> None:
     out = json.loads(run("bench", "estimate", "--duration", "3", "--json").stdout)
-    assert out["estimate_real_time_factor"] > 0 and out["messages_written"] == 7 * 3001
+    # seven topics per sample, and the order tracks at 15.6 Hz (45 columns in 3 s)
+    assert out["estimate_real_time_factor"] > 0 and out["messages_written"] == 7 * 3001 + 45
 
 
 def test_bench_analyze_prints_its_figures() -> None:
@@ -140,10 +141,11 @@ def test_bench_node_options(monkeypatch: pytest.MonkeyPatch,
         return lambda *a, **k: got.append((a, k)) or {"latency_p99_ms_at_1kHz": 1.0}
 
     monkeypatch.setattr(bench, "lib", lib)
-    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2", "--foxglove"]
+    argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2", "--foxglove",
+            "--orders", "both"]
     assert in_process(argv) == 0
     assert got == [((), {"seconds": 2.0, "batch_period_s": 0.01, "record": True,
-                         "baseline": False, "foxglove": True})]
+                         "baseline": False, "foxglove": True, "orders": "both"})]
     assert capsys.readouterr().out.split() == ["latency_p99_ms_at_1kHz", "1.0"]
 
 

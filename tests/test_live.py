@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
+import pytest
 
 from powertrain_sim.live import OK, STALE, WARN, Monitor
+from powertrain_sim.models import frame as F
 
 
 class FakeClock:
@@ -110,3 +114,99 @@ def test_session_recovers_when_the_clock_jumps_back(params) -> None:
     assert (c.time_resets, c.backwards, c.accepted) == (1, 0, 400)
     assert sum(m.stamps_ns.size for m in out) == 400
     assert sum("jumped back" in t for t in logged) == 1
+
+
+def _burst(seconds: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
+    """Idle at 800 rpm, steady but for 2 s of a strong order-2 ripple (2-4 s): gear rattle."""
+    from powertrain_sim.signals.inputs import RPM
+
+    t = np.arange(int(seconds * 1000)) * 1e-3
+    on = (t >= 2.0) & (t < 4.0)
+    return t, (800.0 + 60.0 * np.sin(2 * np.pi * 2 * 800 / 60 * t) * on) * RPM
+
+
+def test_levels_follow_the_window_with_hysteresis(params) -> None:
+    """WARN (or ERROR) during a rattle burst, OK within one metrics window after the gears
+    stop rattling; each level entered and left once (no flicker at a threshold)."""
+    from powertrain_sim.live import ERROR
+
+    t, w = _burst()
+    s = Monitor(params, clock=FakeClock())
+    levels, quiet = [], 0.0
+    for i in range(0, t.size, 50):
+        block, _ = s.push(t[i:i + 50], w[i:i + 50])
+        lost = block.sub[:, [F.SUB_LOSS23, F.SUB_LOSS34]].sum(axis=1) > 0
+        if lost.any():
+            quiet = float(block.frames[lost, F.T][-1])  # the last substep off a flank so far
+        levels.append((float(t[i + 49]), s.status().level))
+    assert quiet > 4.0  # the gears rattle a little past the ripple
+    assert [lv for tt, lv in levels if 2.6 < tt < 4.0] and all(
+        lv >= WARN for tt, lv in levels if 2.6 < tt < 4.0)
+    assert any(lv == ERROR for _, lv in levels)
+    assert all(lv == OK for tt, lv in levels if tt >= quiet + s.estimator.window.window_s + 0.05)
+    changes = [b for a, b in itertools.pairwise(levels) if a[1] != b[1]]
+    assert [lv for _, lv in changes] == [WARN, ERROR, WARN, OK]
+
+
+def test_hysteresis_rule() -> None:
+    from powertrain_sim.live import ERROR
+    from powertrain_sim.live.monitor import hysteresis
+
+    assert hysteresis(OK, 30.0, 30.0, 60.0) == OK  # entered only above
+    assert hysteresis(OK, 30.1, 30.0, 60.0) == WARN
+    assert hysteresis(WARN, 27.1, 30.0, 60.0) == WARN  # left only below 90 %
+    assert hysteresis(WARN, 26.9, 30.0, 60.0) == OK
+    assert hysteresis(ERROR, 54.5, 30.0, 60.0) == ERROR
+    assert hysteresis(ERROR, 53.9, 30.0, 60.0) == WARN
+    assert hysteresis(ERROR, 1.0, 30.0, 60.0) == OK
+
+
+def test_rattle_episodes_and_reset(params) -> None:
+    """The burst makes one episode per pair: a start once the windowed rattle has been above
+    rattle_warn_pct for episode_min_s, an end below 90 % of it, with its summary; split
+    into blocks or not, the same events. reset_metrics clears windows and episodes."""
+    t, w = _burst()
+    whole = Monitor(params, clock=FakeClock())
+    events = whole.push(t, w)[1]
+    eps = [e for e in events if e.kind.startswith("rattle episode")]
+    assert sorted((e.pair, e.phase) for e in eps) == [("23", "end"), ("23", "start"),
+                                                      ("34", "end"), ("34", "start")]
+    live = Monitor(params, clock=FakeClock())
+    split = [e for i in range(0, t.size, 7) for e in live.push(t[i:i + 7], w[i:i + 7])[1]]
+    assert [e.to_json() for e in split if e.kind.startswith("rattle")] == [e.to_json() for e in eps]
+    for e in eps:
+        j = e.to_json()
+        assert 2.0 < j["t_start_s"] < 3.0
+        if e.phase == "start":
+            assert j["duration_s"] == pytest.approx(0.5, abs=1e-3)
+        else:
+            assert j["duration_s"] > 2.0 and j["peak_rattle_pct"] > j["mean_rattle_pct"] > 30.0
+            assert 730 < j["speed_min_rpm"] < 750 and 850 < j["speed_max_rpm"] < 870
+            assert j["dominant_order"] == "order_2"
+    # reset in the middle of the burst: the episode in progress and the window are gone
+    m = Monitor(params, clock=FakeClock())
+    m.push(t[:3000], w[:3000])
+    assert m.episodes.active == {"23": True, "34": True} and m.status().level >= WARN
+    m.reset_metrics()
+    assert m.estimator.window.rows == 0 and m.episodes.active == {"23": False, "34": False}
+    assert m.status().level == OK
+    rest = m.push(t[3000:], w[3000:])[1]
+    assert [e.phase for e in rest if e.kind.startswith("rattle")].count("end") == 2  # new ones
+
+
+def test_shutdown_event(params) -> None:
+    from powertrain_sim.signals import shutdown_trace
+    from powertrain_sim.signals.inputs import RPM
+
+    tr = shutdown_trace()
+    m = Monitor(params, clock=FakeClock())
+    events = [e for i in range(0, tr.t.size, 13) for e in m.push(tr.t[i:i + 13], tr.omega0[i:i + 13])[1]]
+    downs = [e for e in events if e.kind == "shut-down"]
+    assert len(downs) == 1
+    ev = downs[0]
+    above = np.flatnonzero(tr.omega0 >= 600 * RPM)
+    rest = np.flatnonzero(tr.omega0 < 50 * RPM)
+    assert ev.t_start == pytest.approx(tr.t[above[-1]]) and ev.t_end == pytest.approx(tr.t[rest[0]])
+    whole = Monitor(params, clock=FakeClock()).push(tr.t, tr.omega0)[1]
+    assert [e.to_json() for e in whole if e.kind == "shut-down"] == [ev.to_json()]
+    assert ev.to_json()["theta01_dot_pp_rpm"] > 0

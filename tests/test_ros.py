@@ -74,7 +74,8 @@ def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
         late: list[DiagnosticStatus] = []
         late_sub = ros.node.create_subscription(DiagnosticStatus, "driveline/events", late.append,
                                            EVENTS_QOS)
-        ros.spin_until(lambda: bool(events) and bool(late), 10.0)
+        # (start-up, rattle episodes: fewer than the 10 the topic keeps)
+        ros.spin_until(lambda: bool(events) and len(late) >= len(events), 10.0)
         time.sleep(1.0)
     finally:
         log = stop(node)
@@ -97,11 +98,12 @@ def test_node_over_dds_equals_estimate(tmp_path: Path, ros, params) -> None:
         got = mcap_data(bag)
         # the node also records what it says besides the outputs
         assert set(got) == {*want, "/diagnostics", "/driveline/events"}, log
-        assert len(got["/driveline/events"]) == 1 and got["/diagnostics"]
+        assert len(got["/driveline/events"]) == len(events) and got["/diagnostics"]
         for topic in want:
             assert got[topic] == want[topic], (rate, topic, len(got[topic]), len(want[topic]), log[-3000:])
-        assert len(events) == 1
-        vals = {kv.key: float(kv.value) for kv in events[0].values}
+        ups = [e for e in events if e.name.endswith(": start-up")]
+        assert len(ups) == 1
+        vals = {kv.key: float(kv.value) for kv in ups[0].values}
         assert 0.3 < vals["t_max_s"] < 0.6 and vals["theta01_dot_pp_rpm"] > 200
         assert bag_summary(bag)["custom_data"]["powertrain_sim.version"]
 

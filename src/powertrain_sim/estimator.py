@@ -1,4 +1,4 @@
-"""The estimator pipeline: input gate -> stepper -> frames -> streaming metrics.
+"""The estimator pipeline: input gate -> stepper -> frames -> windowed and since-start metrics.
 
 One object serves every driver: the live ROS node, bag-in/bag-out estimation, ``simulate``
 and the tests feed it flywheel samples and take its blocks; none of them repeats its logic.
@@ -13,7 +13,13 @@ days) after the origin.
 
 The input gate (``gate.py``) rejects and counts bad samples and decides on gaps and time
 that jumps; a segment that restarts re-initialises the model at its first sample (drag
-equilibrium at its speed). Metrics keep accumulating across it.
+equilibrium at its speed). Metrics keep accumulating across it (a segment whose time goes
+back starts a new sliding window).
+
+Metrics. ``Block.theta01_dot_pp``, ``rattle_23``, ``rattle_34`` are the sliding-window
+values over the last ``metrics_window_s`` (``signals.window``), after every row: what the
+node publishes and ``estimate`` records. ``since_start_metrics`` (``window_metrics``, its
+older name) are the cumulative ones since the start or the last ``reset_metrics``.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
+from .signals.window import WindowedMetrics
 
 __all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "model_origin_ns"]
 
@@ -41,7 +48,7 @@ def model_origin_ns(first_stamp_ns: int) -> int:
 
 @dataclass
 class Block:
-    """Output of one ``push``: frames and the running metrics after each frame.
+    """Output of one ``push``: frames and the windowed metrics after each frame.
 
     ``frames`` are instantaneous states at the output instants; ``published`` are the
     frames to publish: with ``average`` the mean over the substeps since the previous
@@ -57,6 +64,8 @@ class Block:
     resets: list[Divergence] = field(default_factory=list)
     sub: np.ndarray | None = None  # the rows' metric records (models/frame.py SUB_COLUMNS)
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
+    #: every windowed value after each row, (m, 9): ``WindowedMetrics.update``'s columns
+    window: np.ndarray = field(default_factory=lambda: np.empty((0, 9)))
 
 
 class Estimator:
@@ -70,11 +79,13 @@ class Estimator:
         n_out: int = 1,
         gate: GateConfig | None = None,
         average: bool = False,
+        metrics_window_s: float = 1.5,
     ) -> None:
         self.params = params
         self.gate = InputGate(gate)
         self.stepper = Stepper(params, model=model, h_max=h_max, n_out=n_out, average=average)
-        self.metrics = RunningMetrics(params.b)
+        self.window = WindowedMetrics(params.b, metrics_window_s)  # validates the length
+        self.metrics = RunningMetrics(params.b)  # since the start (or the last reset)
         self.origin_ns: int | None = None  # set by the first push_ns
 
     @property
@@ -119,18 +130,27 @@ class Estimator:
         frames = F.joined(pieces)
         published = F.joined(means) if means else frames
         sub = joined_records(subs)
-        run = self.metrics.update(frames, sub)
+        self.metrics.update(frames, sub)
+        win = self.window.update(frames, sub)
         stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
-        return Block(frames, published, run["theta01_dot_pp"], run["rattle_23"],
-                     run["rattle_34"], resets, sub, stamps)
+        return Block(frames, published, win[:, 0], win[:, 1], win[:, 2], resets, sub, stamps,
+                     win)
 
     def finish(self) -> None:
         """The input has ended: samples held by the gate as a possible jump are rejected."""
         self.gate.finish()
 
-    def window_metrics(self) -> TransientMetrics:
-        """Metrics over everything pushed since the last ``reset_metrics``."""
+    def since_start_metrics(self) -> TransientMetrics:
+        """Metrics over everything pushed since the start or the last ``reset_metrics``."""
         return self.metrics.value()
 
+    window_metrics = since_start_metrics  # the older name
+
+    def windowed_metrics(self) -> TransientMetrics:
+        """Metrics over the sliding window after the last row."""
+        return self.window.value()
+
     def reset_metrics(self) -> None:
+        """Clear the since-start accumulator and the sliding window."""
         self.metrics.reset()
+        self.window.reset()

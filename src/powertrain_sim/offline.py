@@ -3,7 +3,9 @@
 ``estimate_bag`` reads flywheel samples from a bag, drives the same ``Estimator`` the node
 uses, block by block, and writes a rosbag2 bag with the input topic (raw bytes, original
 log times) and every output topic of ``messages`` stamped with the model time of the
-sample. Deterministic: two runs on one bag give the same message data.
+sample (the metric topics: the sliding window of ``metrics_window_s``), and the order
+tracks on ``driveline/orders`` (``signals.orders``, as the node publishes them; off with
+``orders_rate_hz`` 0). Deterministic: two runs on one bag give the same message data.
 """
 
 from __future__ import annotations
@@ -23,9 +25,11 @@ from . import __version__, interrupt
 from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel
 from .bag.cdr import JointStateLayout
 from .estimator import Estimator
+from .models import frame as F
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
+from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
 
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
@@ -81,6 +85,8 @@ def estimate_bag(
     block_s: float = 0.5,
     compression: str = "",
     progress: Callable[[float, float], None] | None = None,
+    metrics_window_s: float = 1.5,
+    orders_rate_hz: float = 15.0,
 ) -> EstimateResult:
     """Run the estimator over a bag and record input and outputs; see the module doc."""
     t_wall = time.perf_counter()
@@ -97,13 +103,17 @@ def estimate_bag(
         if n_out < 1 or abs(ratio - n_out) > 0.01 * ratio:
             raise BagError(f"--output-rate-hz {output_rate_hz:g}: must be a whole multiple of the "
                            f"input rate ({rate_in:.6g} Hz)")
-    est = Estimator(params, n_out=n_out, average=average)
+    est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s)
+    tracker = OrderTracker(clutch_band_hz(params), rate_hz=orders_rate_hz) if orders_rate_hz else None
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]
     topics += [Topic("/" + name, typ) for name, typ in OUTPUT_TOPICS]
+    if tracker is not None:
+        topics.append(Topic("/" + ORDERS_TOPIC, JOINT_STATE))
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
-                                 "mean over substeps" if average else "none"})
+                                 "mean over substeps" if average else "none",
+                                 "metrics_window_s": est.window.window_s})
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
     # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
     edges = np.unique(np.concatenate([[0], np.flatnonzero(
@@ -122,6 +132,12 @@ def estimate_bag(
             if b == ns.size:
                 raw_end = len(src.raw)
             _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
+            if tracker is not None and block.frames.shape[0]:
+                cols = tracker.update(block.frames[:, 0], block.published[:, F.OMEGA0]
+                                      - block.published[:, F.OMEGA1], block.published[:, F.OMEGA0])
+                if cols:
+                    ons, rows = encode_columns(cols, est.origin_ns or 0)
+                    writer.write_many(["/" + ORDERS_TOPIC], ons, rows)
             writer.flush()  # one chunk per block
             raw_cut = raw_end
             if progress is not None:
@@ -133,15 +149,16 @@ def estimate_bag(
     wall = time.perf_counter() - t_wall
     duration = float(ns.max() - ns.min()) * 1e-9
     try:
-        metrics = est.window_metrics().to_json()
+        metrics, last = est.since_start_metrics().to_json(), est.windowed_metrics().to_json()
     except ValueError:
-        metrics = {}
+        metrics, last = {}, {}
     summary = {
         "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic,
         "samples": int(ns.size), "duration_s": duration,
         "input_counts": {**est.counts.as_dict(), **src.skipped},
         "resets": est.counts.resets, "messages_written": sum(writer.counts.values()),
-        "messages_dropped": writer.dropped, "metrics": metrics,
+        "messages_dropped": writer.dropped, "metrics_since_start": metrics,
+        "metrics_last_window": last, "metrics_window_s": est.window.window_s,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
     return EstimateResult(summary, writer.error)

@@ -179,22 +179,33 @@ def spin_for(node: Any, seconds: float) -> None:
 
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
                    seconds: float = DURATION_S, batch_period_s: float = 0.0, record: bool = False,
-                   baseline: bool = False, foxglove: bool = False) -> dict[str, Any]:
+                   baseline: bool = False, foxglove: bool = False,
+                   orders: str = "on") -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
     the same way right after: served as the node serves its input (the floor that rclpy and
-    this machine set), and dispatched by rclpy's executor (what that costs). With
-    ``foxglove``, then the node again with its Foxglove server on and one client
+    this machine set), and dispatched by rclpy's executor (what that costs). ``orders``:
+    "on" (the node's default order tracking), "off" (orders_rate_hz 0), or "both": on, then
+    the same rates again with it off (``without_orders``) and the p99 difference at 1 kHz.
+    With ``foxglove``, then the node again with its Foxglove server on and one client
     (``FOXGLOVE_CLIENT``, another process) subscribed to everything."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    def node(tmp: str, *extra: str) -> list[str]:
+
+    def node(tmp: str, *extra: str, with_orders: bool = orders != "off") -> list[str]:
         return [sys.executable, "-m", "powertrain_sim", "node", "--ros-args",
                 "-p", f"record_dir:={tmp if record else NO_RECORDING}",
-                "-p", f"batch_period_s:={batch_period_s}", "-p", "diagnostics_period_s:=1.0", *extra]
+                "-p", f"batch_period_s:={batch_period_s}", "-p", "diagnostics_period_s:=1.0",
+                *(() if with_orders else ("-p", "orders_rate_hz:=0.0")), *extra]
 
     with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
         result = _measure(node(tmp), rates, seconds)
-    result.update(batch_period_s=batch_period_s, recording=record)
+        if orders == "both":
+            off = _measure(node(tmp, with_orders=False), rates, seconds)
+            result["without_orders"] = {k: v for k, v in off.items() if k != "note"}
+            on99, off99 = (r.get("stamp_to_publish_p99_ms_at_1kHz") for r in (result, off))
+            if on99 is not None and off99 is not None:
+                result["orders_cost_stamp_to_publish_p99_ms"] = on99 - off99
+    result.update(batch_period_s=batch_period_s, recording=record, order_tracking=orders)
     if foxglove:
         port = _free_port()
         client = subprocess.Popen([sys.executable, "-c", FOXGLOVE_CLIENT, str(port)],

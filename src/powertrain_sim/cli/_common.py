@@ -134,6 +134,12 @@ positive_int = _checked(integer, lambda v: v > 0, ">= 1")
 non_negative_int = _checked(integer, lambda v: v >= 0, ">= 0")
 
 
+def metrics_window_arg(p: argparse.ArgumentParser) -> None:
+    """``--metrics-window S``: the sliding window of the metric topics (s)."""
+    p.add_argument("--metrics-window", type=positive, default=1.5, metavar="S",
+                   help="sliding window of the running metrics (s, default %(default)s)")
+
+
 def window_pair(w: Sequence[float], flag: str = "--window") -> tuple[float, float]:
     if not w[0] < w[1]:
         raise UsageError(f"{flag} {w[0]:g} {w[1]:g}: T0 must be below T1")

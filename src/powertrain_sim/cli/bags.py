@@ -18,6 +18,8 @@ from ._common import (
     given,
     json_arg,
     lib,
+    metrics_window_arg,
+    non_negative,
     out_arg,
     param_default,
     positive,
@@ -51,7 +53,8 @@ def cmd_estimate(args: argparse.Namespace) -> None:
         res = estimate_bag(bag, args.out, params, input_topic=args.input_topic,
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
-                           progress=bar)
+                           progress=bar, metrics_window_s=args.metrics_window,
+                           orders_rate_hz=args.orders_rate_hz)
         end_progress(bar)
         s = {**res.summary, "input_bag": str(args.bag)}
         if args.json:
@@ -60,8 +63,9 @@ def cmd_estimate(args: argparse.Namespace) -> None:
             print(f"{s['output_bag']}: {s['messages_written']} messages, {s['duration_s']:.3f} s "
                   f"of input in {s['wall_s']:.2f} s ({s['real_time_factor']:.0f}x real time)")
             print(f"input: {s['input_counts']}")
-            for k, v in s["metrics"].items():
-                print(f"  {k:22s} {v:.6g}")
+            print(f"{'metric':22s} {'since start':>12s} {'last window':>12s}")
+            for k, v in s["metrics_since_start"].items():
+                print(f"  {k:20s} {v:12.6g} {s['metrics_last_window'].get(k, float('nan')):12.6g}")
         if res.error:
             raise UsageError(res.error)
 
@@ -146,5 +150,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="mean: average over the substeps of each output interval (anti-alias)")
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
     measurement_args(p)
+    metrics_window_arg(p)
+    p.add_argument("--orders-rate-hz", type=non_negative, default=15.0,
+                   help="order tracks on driveline/orders about this often (Hz; 0: none; "
+                        "default %(default)s)")
     json_arg(p)
     p.set_defaults(func=cmd_estimate)

@@ -45,6 +45,9 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--foxglove", action="store_true",
                    help="then measure the node again with its Foxglove server on "
                         "(foxglove_port) and one client subscribed to everything")
+    p.add_argument("--orders", choices=("on", "off", "both"), default="on",
+                   help="the node's order tracking (orders_rate_hz default, or 0); both: "
+                        "measure the node with it, then without it, in one run (default on)")
 
 
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
@@ -58,7 +61,7 @@ def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
 
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, batch_period_s="batch_period"), "record": args.record,
-            "baseline": args.baseline, "foxglove": args.foxglove}
+            "baseline": args.baseline, "foxglove": args.foxglove, "orders": args.orders}
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,8 @@ BENCHMARKS = (
               options=_node_options, extra=_node_kwargs),
     Benchmark("analyze", "analyze on a 60 s 1 kHz estimate bag (made first, outside the timing)",
               "run_analyze_bench"),
+    Benchmark("window", "sliding-window metrics per row for three window lengths, order "
+              "tracker per row and per column", "run_window_bench", width=40),
     Benchmark("accuracy", "the accuracy/cost curve against the exact nonsmooth reference on "
               "both inputs", "run_accuracy_bench", width=34, duration="rtf_duration_s",
               duration_help="seconds of input behind the real-time factors",

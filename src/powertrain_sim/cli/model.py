@@ -14,6 +14,7 @@ from ._common import (
     given,
     input_args,
     json_arg,
+    metrics_window_arg,
     param_default,
     positive,
     trace_window,
@@ -53,7 +54,8 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     params = load_params(args.config)
     trace, window = trace_window(args)
     Estimator(params, model=args.model).push(trace.t[:3], trace.omega0[:3])  # load the kernel
-    est = Estimator(params, model=args.model, **given(args, h_max="h_max"))
+    est = Estimator(params, model=args.model, metrics_window_s=args.metrics_window,
+                    **given(args, h_max="h_max"))
     t0 = time.perf_counter()
     block = est.push(trace.t, trace.omega0)
     wall = time.perf_counter() - t0
@@ -63,7 +65,9 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         source = "--window" if args.window else "the metrics window (from --input)"
         raise UsageError(f"{source} {window[0]:g} {window[1]:g}: {exc}") from None
     out = {**metrics.to_json(), "wall_s": wall, "model": args.model, "input": trace.name,
-           "window_s": list(window), "input_counts": est.counts.as_dict()}
+           "window_s": list(window), "input_counts": est.counts.as_dict(),
+           "metrics_window_s": args.metrics_window,
+           "metrics_last_window": est.windowed_metrics().to_json() if block.frames.size else {}}
     if args.json:
         emit(out)
         return
@@ -95,5 +99,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--h-max", type=positive,
                    default=param_default("estimator", "Estimator", "h_max"),
                    help="largest substep (s, default %(default)s)")
+    metrics_window_arg(p)
     json_arg(p)
     p.set_defaults(func=cmd_simulate)

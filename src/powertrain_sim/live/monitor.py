@@ -1,8 +1,16 @@
-"""The live monitor around the estimator: rates, margins, thresholds and start-up events.
+"""The live monitor around the estimator: rates, margins, levels, orders and events.
 
 The session (``session.py``) hands in samples; the monitor steps the estimator and keeps
 what /diagnostics reports about it. Tested without DDS. Levels follow diagnostic_msgs:
 OK 0, WARN 1, ERROR 2, STALE 3.
+
+Levels come from the windowed metrics (``signals.window``) after every block, with
+hysteresis: a quantity enters WARN above its warn threshold and leaves it only below
+``RELEASE`` (90 %) of it; the same for ERROR (back to WARN or OK by the same rule). pp
+and rattle (the larger pair) each have their own level; the status is the higher.
+Events: start-ups and shut-downs (``signals.events``), rattle episodes
+(``signals.episodes``, threshold ``rattle_warn_pct``), with the order tracker's
+(``signals.orders``) columns for their dominant order.
 """
 
 from __future__ import annotations
@@ -15,11 +23,26 @@ from typing import Any
 import numpy as np
 
 from ..estimator import Block, Estimator, GateConfig
+from ..models import frame as F
 from ..params import DrivelineParams
-from ..signals.events import StartupDetector, StartupEvent
+from ..signals.episodes import RELEASE, EpisodeDetector, EpisodeEvent
+from ..signals.events import ShutdownDetector, ShutdownEvent, StartupDetector, StartupEvent
 from ..signals.inputs import RPM
+from ..signals.orders import NAMES, OrderColumn, OrderTracker, clutch_band_hz
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+#: what ``push`` reports besides the block: start-ups, shut-downs, rattle episodes
+Event = StartupEvent | ShutdownEvent | EpisodeEvent
+
+
+def hysteresis(level: int, value: float, warn: float, error: float) -> int:
+    """The next OK/WARN/ERROR level of one quantity: entered above a threshold, left only
+    below ``RELEASE`` of it."""
+    if value > error or (level == ERROR and value >= RELEASE * error):
+        return ERROR
+    if value > warn or (level >= WARN and value >= RELEASE * warn):
+        return WARN
+    return OK
 
 
 @dataclass(frozen=True)
@@ -52,10 +75,20 @@ class Monitor:
 
     def __init__(self, params: DrivelineParams, thresholds: Thresholds | None = None,
                  gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
-                 event_window_s: float = 1.5, clock=time.monotonic) -> None:
-        self.estimator = Estimator(params, model=model, gate=gate, average=average)
+                 event_window_s: float = 1.5, clock=time.monotonic, metrics_window_s: float = 1.5,
+                 episode_min_s: float = 0.5, orders_rate_hz: float = 15.0) -> None:
+        self.estimator = Estimator(params, model=model, gate=gate, average=average,
+                                   metrics_window_s=metrics_window_s)
         self.events = StartupDetector(params.b, window=event_window_s)
-        self.thresholds = thresholds or Thresholds()
+        self.shutdowns = ShutdownDetector(params.b)
+        self._thresholds = thresholds or Thresholds()
+        self.episodes = EpisodeDetector(self._thresholds.rattle_warn_pct, episode_min_s)
+        #: the order tracker (None: off); its columns of the last push, the latest one
+        self.orders = (OrderTracker(clutch_band_hz(params), rate_hz=orders_rate_hz)
+                       if orders_rate_hz > 0 else None)
+        self.order_columns: list[OrderColumn] = []
+        self.last_orders: OrderColumn | None = None
+        self._levels = {"pp": OK, "rattle": OK}  # metric levels, with hysteresis
         self._clock = clock
         self._arrivals: deque[tuple[float, int]] = deque()  # (wall time, samples) per push
         self._recent = 0  # samples within the last second
@@ -63,19 +96,36 @@ class Monitor:
         self.busy_s = 0.0  # wall time spent stepping
         self.model_s = 0.0  # model time advanced
         self.latency_s = 0.0  # wall time of the last push
-        self.last_event: StartupEvent | None = None
+        self.last_event: Event | None = None
         self._seen_bad = 0  # rejected + resets at the previous status
         self.last_values = {"theta01_dot_pp": 0.0, "rattle_23": 0.0, "rattle_34": 0.0}
 
-    def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[Block, list[StartupEvent]]:
+    @property
+    def thresholds(self) -> Thresholds:
+        """The level thresholds (the rattle warn one is the episodes' too)."""
+        return self._thresholds
+
+    @thresholds.setter
+    def thresholds(self, th: Thresholds) -> None:
+        self._thresholds = th
+        self.episodes.threshold = th.rattle_warn_pct
+
+    def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[Block, list[Event]]:
         """Samples in model time (s)."""
         return self._push(self.estimator.push, t, omega0)
 
-    def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray) -> tuple[Block, list[StartupEvent]]:
+    def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray) -> tuple[Block, list[Event]]:
         """Samples stamped in int64 ns."""
         return self._push(self.estimator.push_ns, stamps_ns, omega0)
 
-    def _push(self, push: Any, t: Any, omega0: Any) -> tuple[Block, list[StartupEvent]]:
+    def reset_metrics(self) -> None:
+        """Clear the windows (and since-start values), episodes in progress and the levels."""
+        self.estimator.reset_metrics()
+        self.episodes.reset()
+        self._levels = dict.fromkeys(self._levels, OK)
+        self.last_values = dict.fromkeys(self.last_values, 0.0)
+
+    def _push(self, push: Any, t: Any, omega0: Any) -> tuple[Block, list[Event]]:
         now = self._clock()
         n = int(np.size(t))
         self._arrivals.append((now, n))
@@ -85,13 +135,31 @@ class Monitor:
             self._recent -= self._arrivals.popleft()[1]
         t_before = self.estimator.stepper.t
         block = push(t, omega0)
-        events = self.events.update(block.frames, block.sub)
-        if events:
-            self.last_event = events[-1]
-        if block.frames.shape[0]:
+        events: list[Event] = [*self.events.update(block.frames, block.sub),
+                               *self.shutdowns.update(block.frames, block.sub)]
+        fr = block.frames
+        if fr.shape[0]:
+            pub = block.published
+            if self.orders is not None:
+                self.order_columns = self.orders.update(fr[:, F.T], pub[:, F.OMEGA0] - pub[:, F.OMEGA1],
+                                                        pub[:, F.OMEGA0])
+                if self.order_columns:
+                    self.last_orders = self.order_columns[-1]
+            events += self.episodes.update(fr[:, F.T], block.rattle_23, block.rattle_34,
+                                           fr[:, F.OMEGA0], self.order_columns)
             self.last_values = {"theta01_dot_pp": float(block.theta01_dot_pp[-1]),
                                 "rattle_23": float(block.rattle_23[-1]),
                                 "rattle_34": float(block.rattle_34[-1])}
+            th, v = self._thresholds, self.last_values
+            self._levels["pp"] = hysteresis(self._levels["pp"], v["theta01_dot_pp"] / RPM,
+                                            th.pp_warn_rpm, th.pp_error_rpm)
+            self._levels["rattle"] = hysteresis(self._levels["rattle"],
+                                                max(v["rattle_23"], v["rattle_34"]),
+                                                th.rattle_warn_pct, th.rattle_error_pct)
+        elif self.orders is not None:
+            self.order_columns = []
+        if events:
+            self.last_event = events[-1]
         if t_before is not None and self.estimator.stepper.t is not None:
             self.model_s += self.estimator.stepper.t - t_before
         self.latency_s = self._clock() - now
@@ -112,7 +180,12 @@ class Monitor:
         margin = self.model_s / self.busy_s if self.busy_s > 0 else float("inf")
         values = {
             "theta01_dot_pp_rpm": f"{pp_rpm:.2f}", "rattle_23_pct": f"{v['rattle_23']:.2f}",
-            "rattle_34_pct": f"{v['rattle_34']:.2f}", "input_rate_hz": f"{self.input_rate_hz:.1f}",
+            "rattle_34_pct": f"{v['rattle_34']:.2f}",
+            "metrics_window_s": f"{self.estimator.window.window_s:g}",
+            **self._since_start(), **self._order_values(),
+            **{f"rattle_episode_{p}": "active" if on else "none"
+               for p, on in self.episodes.active.items()},
+            "input_rate_hz": f"{self.input_rate_hz:.1f}",
             "real_time_margin": f"{margin:.1f}", "latency_ms": f"{self.latency_s * 1e3:.3f}",
             **{f"input_{k}": str(n) for k, n in c.as_dict().items()},
             # held by the gate as a possible jump in time: neither accepted nor rejected yet
@@ -120,10 +193,11 @@ class Monitor:
         }
         if self._last_arrival is None or self._clock() - self._last_arrival > th.stale_after_s:
             return Status(STALE, "no flywheel input", values)
-        if pp_rpm > th.pp_error_rpm or rattle > th.rattle_error_pct:
+        level = max(self._levels.values())
+        if level == ERROR:
             return Status(ERROR, f"severe clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
                                  f"rattle {rattle:.1f} %)", values)
-        if pp_rpm > th.pp_warn_rpm or rattle > th.rattle_warn_pct:
+        if level == WARN:
             return Status(WARN, f"clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
                                 f"rattle {rattle:.1f} %)", values)
         bad = c.rejected + c.resets
@@ -132,3 +206,22 @@ class Monitor:
             return Status(WARN, f"{new} input samples rejected or model resets since the last "
                                 f"report ({c.rejected} rejected, {c.resets} resets in all)", values)
         return Status(OK, "running", values)
+
+    def _since_start(self) -> dict[str, str]:
+        """The cumulative values since the start or the last reset (keys say so)."""
+        try:
+            m = self.estimator.since_start_metrics()
+        except ValueError:
+            return {}
+        return {"theta01_dot_pp_since_start_rpm": f"{m.theta01_dot_pp / RPM:.2f}",
+                "rattle_23_since_start_pct": f"{m.rattle_23:.2f}",
+                "rattle_34_since_start_pct": f"{m.rattle_34:.2f}"}
+
+    def _order_values(self) -> dict[str, str]:
+        """The latest order column: amplitudes of dtheta01 (rpm) and the dominant one."""
+        c = self.last_orders
+        if c is None:
+            return {}
+        out = {f"{n}_rpm": f"{a / RPM:.2f}" for n, a in zip(NAMES, c.amplitude, strict=True)}
+        out["dominant_order"] = c.dominant() or "none"
+        return out

@@ -23,8 +23,8 @@ import numpy as np
 from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Qos, Topic, WriteBatch
 from ..bag.cdr import decode_joint_velocity
 from ..outputs import FLOAT64, JOINT_STATE, OUTPUT_TOPICS, OutputMessages, encode_block
-from ..signals.events import StartupEvent
-from .monitor import Monitor
+from ..signals.orders import ORDERS_TOPIC, encode_columns
+from .monitor import Event, Monitor
 
 #: samples behind the stamp -> publish p50/p99 in /diagnostics
 LATENCY_WINDOW = 10_000
@@ -34,6 +34,8 @@ MAX_UNCLOCKED = 1000
 #: costs ~0.7 ms at 0.1 s of 1 kHz samples (~2 ms at the writer's default 0.5 s); a crash
 #: loses at most that much
 LIVE_CHUNK_S = 0.1
+#: order-track messages kept for the node to publish (it takes them after every drain)
+MAX_ORDER_MESSAGES = 100
 #: what the session counts besides the estimator's input gate
 SKIPS = ("wrong_joint", "empty_velocity", "undecodable", "wrong_type", "lost_in_dds",
          "no_clock", "late_ticks", "stale_ticks", "internal_errors")
@@ -45,6 +47,7 @@ Log = Callable[[str, bool], None]  # (text, is_error)
 Tap = Callable[[str, str, int, bytes], None]
 DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 EVENTS = ("driveline/events", "diagnostic_msgs/msg/DiagnosticStatus")
+ORDERS = (ORDERS_TOPIC, JOINT_STATE)  # the order tracks (signals/orders.py), ~15 Hz
 #: the events' QoS, as the node offers it: reliable, latched (transient local, last 10)
 EVENTS_QOS = Qos(durability="transient_local", depth=10)
 #: how often (s) the recording's free disk space is checked (a statvfs call, not per sample)
@@ -64,6 +67,7 @@ class Emitted:
 EMITTED = (
     Emitted(*DIAGNOSTICS),
     Emitted(*EVENTS, EVENTS_QOS),
+    Emitted(*ORDERS),
 )
 
 
@@ -133,6 +137,8 @@ class LiveSession:
         self.recording_stopped: str | None = None
         self.disk_free: int | None = None  # bytes, at the last check
         self.taps: list[Tap] = []
+        #: order-track messages (CDR) of the last drain, for the node to publish
+        self.order_messages: list[bytes] = []
         if recording is not None:
             self._open(recording)
 
@@ -159,7 +165,7 @@ class LiveSession:
         self.pending_ns.append(now_ns)
         self.last_input_wall = self._wall()
 
-    def drain(self, publish: Publish, step: bool = True) -> list[StartupEvent]:
+    def drain(self, publish: Publish, step: bool = True) -> list[Event]:
         """Record, decode and (``step``) step every pending message, in arrival order;
         without ``step`` (fixed-rate mode) only the latest speed is kept. The events found."""
         if not self.pending:
@@ -179,7 +185,7 @@ class LiveSession:
         return self._step(ns, w, publish)
 
     def tick(self, publish: Publish, period_s: float, stale_after_s: float,
-             last_tick: float | None) -> list[StartupEvent]:
+             last_tick: float | None) -> list[Event]:
         """Fixed-rate mode: one step to the clock's now with the latest speed held."""
         now = self._wall()
         if last_tick is not None and now - last_tick > 1.5 * period_s:
@@ -213,12 +219,19 @@ class LiveSession:
         return t[keep], w[keep]
 
     # --- stepping ---------------------------------------------------------------------------
-    def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[StartupEvent]:
+    def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[Event]:
         if ns.size == 0:
             return []
         counts = self.monitor.estimator.counts
         jumps = counts.time_resets
         block, events = self.monitor.push_ns(ns, w)
+        if self.monitor.order_columns:  # a few a second: recorded and tapped here, published by the node
+            ons, rows = encode_columns(self.monitor.order_columns, self.estimator.origin_ns or 0)
+            for t_ns, row in zip(ons.tolist(), rows, strict=True):
+                data = row.tobytes()
+                self.order_messages.append(data)
+                self.emit(ORDERS[0], t_ns, data)
+            del self.order_messages[:-MAX_ORDER_MESSAGES]  # a driver that never takes them
         if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
             self._log(f"input time jumped back: the model was re-initialised "
                       f"({counts.time_resets} time resets so far)", False)
@@ -242,8 +255,8 @@ class LiveSession:
         return events
 
     def emit(self, topic: str, stamp_ns: int, data: bytes) -> None:
-        """A message the node published besides the outputs (``DIAGNOSTICS``, ``EVENTS``):
-        recorded, and shown to the taps."""
+        """A message the node published besides the outputs (``DIAGNOSTICS``, ``EVENTS``,
+        ``ORDERS``): recorded, and shown to the taps."""
         name = self._other.get(topic, topic)
         if self.record is not None and topic in self._other:
             self.record.add([name], np.array([stamp_ns], dtype=np.int64), [data])

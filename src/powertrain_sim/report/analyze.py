@@ -28,10 +28,20 @@ from ..outputs import DrivelineRecording, has_driveline, read_driveline
 from ..paper import TABLE2
 from ..params import DrivelineParams, params_from_mapping
 from ..signals.envelope import Envelope, hilbert_envelope, peak_hold_envelope
-from ..signals.events import StartupDetector
+from ..signals.episodes import detect_episodes
+from ..signals.events import ShutdownDetector, StartupDetector
 from ..signals.inputs import RPM
-from ..signals.metrics import TransientMetrics, transient_metrics
-from ..signals.spectra import OrderTrack, Spectrogram, StftSettings, order_tracks, spectrogram
+from ..signals.metrics import TransientMetrics, records_of, transient_metrics
+from ..signals.orders import OrderTracker, clutch_band_hz
+from ..signals.spectra import (
+    OrderTrack,
+    Spectrogram,
+    StftSettings,
+    band_track,
+    order_tracks,
+    spectrogram,
+)
+from ..signals.window import WindowedMetrics
 
 ORDERS = (2.0, 4.0, 6.0)
 #: The spectrogram signals: key, label, unit (dB re 1 of the unit).
@@ -61,6 +71,12 @@ class Analysis:
     custom_data: dict[str, str]
     input_counts: dict[str, int] | None
     hilbert: Envelope | None = None  # the Hilbert envelope, for reference (it overshoots)
+    #: the clutch-mode band (Hz) and its track over the spectrogram's slices (rad/s)
+    clutch_band_hz: float = float("nan")
+    clutch_band: np.ndarray | None = None
+    #: every event of the whole recording: start-ups, shut-downs, rattle episodes (to_json
+    #: with "kind"), in time order
+    events: tuple[dict[str, Any], ...] = ()
 
     @property
     def view(self) -> np.ndarray:
@@ -88,6 +104,7 @@ class Analysis:
             "software_version": self.custom_data.get("powertrain_sim.version"),
             "output_filter": self.custom_data.get("powertrain_sim.output_filter", "unknown"),
             "input_counts": self.input_counts,
+            "events": list(self.events),
         }
 
 
@@ -105,7 +122,8 @@ def load_recording(bag: str | Path, params: DrivelineParams) -> tuple[DrivelineR
 
 
 def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float] | None = None,
-            stft: StftSettings | None = None) -> Analysis:
+            stft: StftSettings | None = None, rattle_warn_pct: float = 30.0,
+            episode_min_s: float = 0.5) -> Analysis:
     """Analyse a recording; ``params`` are used where the bag does not record its own."""
     rec, estimated = load_recording(bag, params)
     custom = dict(rec.custom_data)
@@ -127,6 +145,7 @@ def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float
     spectra = {k: spectrogram(sig[k], fs, stft, t0=t[0], unit=u) for k, _, u in SIGNALS}
     inside = (fr[:, F.T] >= window[0]) & (fr[:, F.T] <= window[1])
     natural = {s: modes(params, s).frequencies_hz for s in ("I", "II_d")}
+    f_band = clutch_band_hz(params)
     return Analysis(
         str(bag), estimated, params, fr, (float(window[0]), float(window[1])), source, metrics,
         stage_transitions(fr[inside, F.THETA01], params.phi_I_c, params.phi_I_d),
@@ -134,7 +153,39 @@ def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float
         order_tracks(spectra["dtheta01"], t, sig["omega0"], ORDERS),
         _peak_hold(fr, window, 1.0 / min(natural["I"])),
         natural, custom, rec.input_counts, _envelope(fr, window),
+        f_band, band_track(spectra["dtheta01"], f_band),
+        recording_events(rec, params, stft, rattle_warn_pct, episode_min_s),
     )
+
+
+def recording_events(rec: DrivelineRecording, params: DrivelineParams,
+                     stft: StftSettings | None = None, rattle_warn_pct: float = 30.0,
+                     episode_min_s: float = 0.5) -> tuple[dict[str, Any], ...]:
+    """Start-ups, shut-downs and rattle episodes over the whole recording, as the node
+    reports them: the windowed rattle from the recorded metric topics where they match the
+    frames (else over the frames, each one sample, with the recording's window), the
+    dominant order from the live tracker over the recorded dtheta01."""
+    fr = rec.frames
+    events: list[dict[str, Any]] = []
+    for det in (StartupDetector(params.b), ShutdownDetector(params.b)):
+        events += [{"kind": e.kind, **e.to_json()} for e in det.update(fr)]
+    n = fr.shape[0]
+    r23, r34 = rec.running.get("rattle_23"), rec.running.get("rattle_34")
+    if r23 is not None and r34 is not None and r23[1].size == n == r34[1].size:
+        rattle = (r23[1], r34[1])
+    else:
+        w = float(rec.custom_data.get("powertrain_sim.metrics_window_s", 1.5))
+        out = WindowedMetrics(params.b, w).update(fr, records_of(fr, params.b))
+        rattle = (out[:, 1], out[:, 2])
+    cols = []
+    if n > 16:
+        cols = OrderTracker(clutch_band_hz(params), stft).update(
+            fr[:, F.T], F.dtheta01(fr), fr[:, F.OMEGA0])
+    episodes = detect_episodes(fr[:, F.T], *rattle, fr[:, F.OMEGA0], cols, rattle_warn_pct,
+                               episode_min_s)
+    events += [{"kind": "rattle episode", **e.to_json()} for e in episodes]
+    events.sort(key=lambda e: e.get("t_start_s", 0.0))
+    return tuple(events)
 
 
 def _uniform(fr: np.ndarray, window: tuple[float, float], pad: float,
@@ -187,8 +238,33 @@ def stage_transitions(theta01: np.ndarray, phi_I_c: float, phi_I_d: float) -> di
 
 
 def _from_running(rec: DrivelineRecording, inside: np.ndarray, b: float) -> dict[str, float]:
-    """Window metrics recovered from the running topics (the estimator's values, taken at
-    every integrator substep end, docs/model.md).
+    """The metric topics' values for the window. A recording that names its
+    ``metrics_window_s`` holds sliding-window values: those of the window's last row, over
+    (its time - metrics_window_s, its time] (``window_start_s``, ``window_end_s``), the
+    estimator's values at every integrator substep end (docs/model.md). Older recordings
+    hold cumulative values: see ``_from_cumulative``."""
+    width = rec.custom_data.get("powertrain_sim.metrics_window_s")
+    if width is None:
+        return _from_cumulative(rec, inside, b)
+    idx = np.flatnonzero(inside)
+    n = rec.frames.shape[0]
+    out: dict[str, float] = {}
+    if idx.size == 0:
+        return out
+    i1 = int(idx[-1])
+    for key, name, scale in (("rattle_23", "rattle_23_pct", 1.0), ("rattle_34", "rattle_34_pct", 1.0),
+                             ("theta01_dot_pp", "theta01_dot_pp_rpm", 1.0 / RPM)):
+        if key in rec.running and rec.running[key][1].size == n:
+            out[name] = float(rec.running[key][1][i1] * scale)
+    if out:
+        t1 = float(rec.frames[i1, F.T])
+        out["window_start_s"], out["window_end_s"] = t1 - float(width), t1
+    return out
+
+
+def _from_cumulative(rec: DrivelineRecording, inside: np.ndarray, b: float) -> dict[str, float]:
+    """Window metrics recovered from cumulative running topics (recordings made before the
+    metrics were windowed).
 
     Running rattle r_i after row i encodes the sum of squared departures over the N_i
     substep ends so far, S_i = (r_i b / 100)^2 N_i (Eqs. 8-9), so a window's rattle is that

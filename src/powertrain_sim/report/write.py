@@ -134,10 +134,13 @@ def report_html(a: Analysis, figs: dict[str, bytes], v: Views | None = None) -> 
         "<p class=\"note\">Figures: drag to zoom, double-click to reset, hover for values; "
         "the time histories share one time axis. The same figures as PNG (for slides) lie "
         "beside this file: " + ", ".join(f"<code>{esc(n)}</code>" for n in figs) + ".</p>")
-    metrics = (table(("quantity", "this recording", "running-metric topics", "paper, experiment",
+    win = (f"the metric topics at {run['window_end_s']:.3f} s, over their sliding window from "
+           f"{run['window_start_s']:.3f} s" if "window_end_s" in run else
+           "the metric topics (cumulative in this recording)")
+    metrics = (table(("quantity", "this recording", "metric topics", "paper, experiment",
                       "paper, model"), rows)
-               + "<p class=\"note\">Eqs. (8)-(9) over the window on the recorded states. The "
-               "running-metric topics hold the estimator's values on its instantaneous states: "
+               + f"<p class=\"note\">Eqs. (8)-(9) over the window on the recorded states; {win}. "
+               "The metric topics hold the estimator's values on its instantaneous states: "
                "with a mean output filter the recorded states are averaged over each output "
                "interval and the peaks differ from them. The paper's input is not available, "
                "so its Table 2 values are for scale, not for matching.</p>")
@@ -201,6 +204,7 @@ def report_html(a: Analysis, figs: dict[str, bytes], v: Views | None = None) -> 
          "reference) assumes a narrow-band signal; dtheta01 is broadband here (stage impacts) "
          + (f"and its Hilbert envelope peaks at {a.hilbert.peak / RPM:.0f} rpm against a "
             f"largest sample of {env.peak / RPM:.0f} rpm.</p>" if a.hilbert else ".</p>")),
+        ("Events and rattle episodes", events_html(j["events"])),
         ("Provenance", prov),
     ]
     return page("Start-up analysis: " + Path(a.bag).name, sections, __version__)
@@ -211,6 +215,28 @@ def j_clim_source(v: Views) -> str:
     if not v.view.clim:
         return auto
     return "given by --clim" + ("" if "" in v.view.clim else f" where named, else {auto}")
+
+
+def events_html(events: list[dict]) -> str:
+    """One table of the recording's start-ups, shut-downs and rattle episodes."""
+    if not events:
+        return "<p>No start-up, shut-down or rattle episode in this recording.</p>"
+    rows = []
+    for e in events:
+        ep = e["kind"] == "rattle episode"
+        what = f"rattle episode, pair {e['pair'][0]}-{e['pair'][1]}" if ep else e["kind"]
+        end = e.get("t_event_s", e.get("t_end_s"))
+        detail = (f"peak {e['peak_rattle_pct']:.1f} %, mean {e['mean_rattle_pct']:.1f} %, "
+                  f"{e['speed_min_rpm']:.0f}-{e['speed_max_rpm']:.0f} rpm, dominant "
+                  f"{e['dominant_order']}" if ep else
+                  f"dtheta01 pp {e['theta01_dot_pp_rpm']:.0f} rpm, rattle {e['rattle_23_pct']:.1f} / "
+                  f"{e['rattle_34_pct']:.1f} %")
+        rows.append((what, f"{e['t_start_s']:.3f}", f"{end:.3f}", f"{end - e['t_start_s']:.3f}",
+                     detail))
+    return (table(("event", "start (s)", "end (s)", "duration (s)", "summary"), rows)
+            + "<p class=\"note\">Rattle episodes: the windowed rattle of a pair above 30 % for "
+            "at least 0.5 s, ended below 90 % of it (docs/model.md); one still open at the end "
+            "of the recording ends there.</p>")
 
 
 def _write(out: Path, files: dict[str, bytes | str]) -> list[Path]:

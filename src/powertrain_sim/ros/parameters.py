@@ -50,12 +50,21 @@ SPECS: dict[str, Spec] = {
                           (1.0, 1e5)),
     "max_gap_s": Spec(0.05, "input gate: longer gaps re-initialise the model (s)", True,
                       (1e-4, 60.0)),
-    "pp_warn_rpm": Spec(400.0, "WARN above this running dtheta01 peak-to-peak (rpm)", False,
-                        (0.0, 1e5)),
-    "pp_error_rpm": Spec(800.0, "ERROR above this running dtheta01 peak-to-peak (rpm)", False,
-                         (0.0, 1e5)),
-    "rattle_warn_pct": Spec(30.0, "WARN above this running rattle metric (%)", False, (0.0, 1e3)),
-    "rattle_error_pct": Spec(60.0, "ERROR above this running rattle metric (%)", False, (0.0, 1e3)),
+    "pp_warn_rpm": Spec(400.0, "WARN above this windowed dtheta01 peak-to-peak (rpm); left "
+                        "below 90 % of it", False, (0.0, 1e5)),
+    "pp_error_rpm": Spec(800.0, "ERROR above this windowed dtheta01 peak-to-peak (rpm); left "
+                         "below 90 % of it", False, (0.0, 1e5)),
+    "rattle_warn_pct": Spec(30.0, "WARN above this windowed rattle metric (%), left below 90 % "
+                            "of it; also the rattle episodes' threshold", False, (0.0, 1e3)),
+    "rattle_error_pct": Spec(60.0, "ERROR above this windowed rattle metric (%); left below 90 % "
+                             "of it", False, (0.0, 1e3)),
+    "metrics_window_s": Spec(1.5, "sliding window of the published metrics and the levels (s)",
+                             True, (1e-3, 3600.0)),
+    "episode_min_s": Spec(0.5, "a rattle episode: windowed rattle above rattle_warn_pct for at "
+                          "least this long (s)", True, (0.0, 3600.0)),
+    "orders_rate_hz": Spec(15.0, "order tracks on driveline/orders about this often (Hz, the "
+                           "nearest whole number of STFT hops); 0: order tracking off", True,
+                           (0.0, 100.0)),
     "stale_after_s": Spec(1.0, "STALE when no input arrived for this long (s)", False, (0.01, 3600.0)),
     "event_window_s": Spec(1.5, "start-up event window after leaving rest (s)", True, (0.1, 60.0)),
     "batch_period_s": Spec(0.0, "input-driven mode: 0 steps on arrival, together with any "

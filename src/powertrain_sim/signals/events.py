@@ -1,9 +1,14 @@
-"""Start-up events: the flywheel rising from rest through idle, and their summaries.
+"""Start-up and shut-down events: the flywheel rising from rest through idle, falling from
+above idle to rest, and their summaries.
 
 An event starts at the last frame at rest (speed below ``rest_speed``) before the speed
 crosses ``idle_speed``; it ends ``window`` seconds later (the paper's 0-1.5 s start-up
 window). Its summary is the paper's Table 2 quantities and the rattle metrics of Eqs.
 (8)-(9) over the event window, from the same streaming accumulator as the running metrics.
+
+A shut-down, the mirror: it starts at the last frame at or above ``idle_speed`` before the
+speed falls below ``rest_speed`` and ends at that first frame at rest; its summary is
+the same metrics over [t_start, t_end].
 """
 
 from __future__ import annotations
@@ -25,9 +30,20 @@ class StartupEvent:
     t_end: float
     metrics: TransientMetrics
 
+    kind = "start-up"
+    message = "start-up event"
+
     def to_json(self) -> dict[str, float | int]:
         """The event as a flat mapping of named quantities (SI, rpm where the name says so)."""
         return {"t_start_s": self.t_start, "t_end_s": self.t_end, **self.metrics.to_json()}
+
+
+@dataclass(frozen=True)
+class ShutdownEvent(StartupEvent):
+    """A finished shut-down: [t_start, t_end] from the last frame above idle to rest."""
+
+    kind = "shut-down"
+    message = "shut-down event"
 
 
 class StartupDetector:
@@ -111,3 +127,62 @@ class StartupDetector:
             self._feed(part[part[:, F.T] <= self._start + self.window])
         self._buffer = []
         return i + first_above
+
+
+class ShutdownDetector:
+    """Feed frames in time order; ``update`` returns the shut-downs that reached rest."""
+
+    def __init__(self, b: float, rest_speed: float = 50 * RPM, idle_speed: float = 600 * RPM) -> None:
+        if not 0 <= rest_speed < idle_speed:
+            raise ValueError("need 0 <= rest_speed < idle_speed")
+        self.rest_speed, self.idle_speed = rest_speed, idle_speed
+        self._metrics = RunningMetrics(b)
+        self._start: float | None = None  # the last frame above idle, while no rest since
+        self._first: np.ndarray | None = None  # that frame (and record), fed lazily
+        self._fed = False
+
+    def reset(self) -> None:
+        """Forget a fall in progress."""
+        self._start, self._first, self._fed = None, None, False
+
+    def update(self, frames: np.ndarray, sub: np.ndarray | None = None) -> list[ShutdownEvent]:
+        """Look at the next frames; the shut-downs that reached rest in them."""
+        if sub is not None:
+            frames = np.hstack([frames, sub])
+        done: list[ShutdownEvent] = []
+        w = frames[:, F.OMEGA0]
+        i, n = 0, frames.shape[0]
+        while i < n:
+            above = np.flatnonzero(w[i:] >= self.idle_speed)
+            rest = np.flatnonzero(w[i:] < self.rest_speed)
+            r = i + int(rest[0]) if rest.size else n
+            before = above[above + i < r]
+            if before.size:  # a later frame above idle: the fall starts there (lazily)
+                j = i + int(before[-1])
+                self._start, self._first, self._fed = float(frames[j, F.T]), frames[j:j + 1], False
+                i = j + 1
+            if self._start is None:
+                i = r + 1 if r < n else n
+                continue
+            if i < r or r < n:
+                if not self._fed:
+                    self._metrics.reset()
+                    assert self._first is not None
+                    self._feed(self._first)
+                    self._fed = True
+                self._feed(frames[i:min(r + 1, n)])
+            if r < n:
+                done.append(ShutdownEvent(self._start, float(frames[r, F.T]), self._metrics.value()))
+                self.reset()
+                i = r + 1
+            else:
+                i = n
+        return done
+
+    def _feed(self, rows: np.ndarray) -> None:
+        if rows.shape[0] == 0:
+            return
+        if rows.shape[1] > F.NCOL:
+            self._metrics.update(rows[:, :F.NCOL], rows[:, F.NCOL:])
+        else:
+            self._metrics.update(rows)

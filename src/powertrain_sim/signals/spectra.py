@@ -144,3 +144,12 @@ def order_tracks(spec: Spectrogram, t: np.ndarray, omega0: np.ndarray,
             amp[j] = spec.amplitude[centre[j] - reach: centre[j] + reach + 1, j].max()
         tracks.append(OrderTrack(float(k), spec.t, w / TWO_PI * 60.0, amp))
     return tuple(tracks)
+
+
+def band_track(spec: Spectrogram, f_centre: float) -> np.ndarray:
+    """Per slice, the largest amplitude within +-1 resolution of ``f_centre`` (Hz): the
+    clutch-mode band of the order tracks (NaN where no bin lies in it)."""
+    rows = np.flatnonzero(np.abs(spec.f - f_centre) <= spec.resolution_hz)
+    if rows.size == 0:
+        return np.full(spec.t.size, np.nan)
+    return spec.amplitude[rows].max(axis=0)

@@ -28,14 +28,20 @@ driveline_estimator:
     max_speed_rpm: 10000.0
     # input gate: longer gaps re-initialise the model (s) [0.0001, 60]; read-only
     max_gap_s: 0.05
-    # WARN above this running dtheta01 peak-to-peak (rpm) [0, 100000]
+    # WARN above this windowed dtheta01 peak-to-peak (rpm); left below 90 % of it [0, 100000]
     pp_warn_rpm: 400.0
-    # ERROR above this running dtheta01 peak-to-peak (rpm) [0, 100000]
+    # ERROR above this windowed dtheta01 peak-to-peak (rpm); left below 90 % of it [0, 100000]
     pp_error_rpm: 800.0
-    # WARN above this running rattle metric (%) [0, 1000]
+    # WARN above this windowed rattle metric (%), left below 90 % of it; also the rattle episodes' threshold [0, 1000]
     rattle_warn_pct: 30.0
-    # ERROR above this running rattle metric (%) [0, 1000]
+    # ERROR above this windowed rattle metric (%); left below 90 % of it [0, 1000]
     rattle_error_pct: 60.0
+    # sliding window of the published metrics and the levels (s) [0.001, 3600]; read-only
+    metrics_window_s: 1.5
+    # a rattle episode: windowed rattle above rattle_warn_pct for at least this long (s) [0, 3600]; read-only
+    episode_min_s: 0.5
+    # order tracks on driveline/orders about this often (Hz, the nearest whole number of STFT hops); 0: order tracking off [0, 100]; read-only
+    orders_rate_hz: 15.0
     # STALE when no input arrived for this long (s) [0.01, 3600]
     stale_after_s: 1.0
     # start-up event window after leaving rest (s) [0.1, 60]; read-only
