@@ -14,11 +14,13 @@ from pathlib import Path
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from lifecycle_msgs.msg import State, Transition, TransitionEvent  # noqa: E402
 from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
 
 from powertrain_sim.bag import bag_summary  # noqa: E402
 
@@ -250,3 +252,67 @@ def test_sigint_in_any_state_exits_0(tmp_path: Path, ros, state: str) -> None:
     else:
         assert not rec.exists()  # never active: never a bag
 
+
+
+def _diag_values(msgs: list[DiagnosticArray]) -> dict[str, str]:
+    st = [s for a in msgs for s in a.status if s.name.endswith("estimator")]
+    return {kv.key: kv.value for kv in st[-1].values} if st else {}
+
+
+def test_reset_metrics_and_orders_follow_the_lifecycle(ros) -> None:
+    """~/reset_metrics and driveline/orders come with configure and go with cleanup: while
+    inactive the service answers success false; while active the order tracks are
+    published and a real Trigger client clears the windowed values; after cleanup the
+    service and the publisher are gone."""
+    node = ros.spawn("node", "--managed", "--ros-args", "-p", "record_dir:=''",
+                     "-p", "input_qos:=reliable", "-p", "diagnostics_period_s:=0.2")
+    early = dds.wait_for_line(node, "ready", 90)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 500)
+    orders: list[JointState] = []
+    diags: list[DiagnosticArray] = []
+    osub = ros.node.create_subscription(JointState, "driveline/orders", orders.append, 100)
+    dsub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    reset = ros.node.create_client(Trigger, f"{NODE}/reset_metrics")
+    lc = None
+
+    def call() -> Trigger.Response:
+        fut = reset.call_async(Trigger.Request())
+        assert ros.spin_until(fut.done, 60), "no reply from reset_metrics"
+        return fut.result()
+
+    try:
+        lc = Lifecycle(ros)
+        assert lc.transition(T.TRANSITION_CONFIGURE)
+        assert reset.wait_for_service(timeout_sec=60)  # created by configure
+        refused = call()
+        assert not refused.success and refused.message == "not active: no metrics to reset"
+        assert ros.spin_until(lambda: osub.get_publisher_count() > 0, 30)
+
+        assert lc.transition(T.TRANSITION_ACTIVATE)
+        _stream(ros, pub, 100.0, 1500)
+        assert ros.spin_until(lambda: len(orders) > 5, 30), len(orders)
+        ros.spin_for(0.5)
+        assert list(orders[0].name) == ["order_2", "order_4", "order_6", "clutch_band"]
+        before = _diag_values(diags)
+        assert float(before["theta01_dot_pp_rpm"]) > 0 and "rattle_23_since_start_pct" in before
+        assert call().success
+        n = len(diags)
+        assert ros.spin_until(lambda: len(diags) > n + 1, 10)
+        after = _diag_values(diags)
+        assert after["theta01_dot_pp_rpm"] == "0.00" and "rattle_23_since_start_pct" not in after
+
+        assert lc.transition(T.TRANSITION_DEACTIVATE)
+        assert lc.transition(T.TRANSITION_CLEANUP)
+        assert ros.spin_until(lambda: osub.get_publisher_count() == 0
+                              and not reset.service_is_ready(), 30)
+    finally:
+        out = dds.stop(node)
+        if lc is not None:
+            lc.close()
+        ros.node.destroy_publisher(pub)
+        ros.node.destroy_subscription(osub)
+        ros.node.destroy_subscription(dsub)
+        ros.node.destroy_client(reset)
+    log = "".join(early) + out
+    assert node.returncode == 0 and "Traceback" not in log, log[-3000:]
+    assert log.count("metrics reset (~/reset_metrics)") == 1, log[-3000:]

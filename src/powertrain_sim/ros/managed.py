@@ -4,7 +4,8 @@ The same ``Wiring`` as the plain node, driven by the lifecycle's transitions (th
 standard services ``<node>/change_state``, ``<node>/get_state``, ...):
 
 - configure: parameters and vehicle config validated, kernels compiled, publishers
-  (lifecycle publishers) and paused timers created; a bad value fails the transition with
+  (lifecycle publishers), the ``~/reset_metrics`` service and paused timers created (the
+  service answers success false unless active); a bad value fails the transition with
   one log line and the node stays unconfigured;
 - activate: a fresh session (model, counters, a new bag) and the input, served on a thread
   of its own;

@@ -1,9 +1,10 @@
 """driveline_estimator: the live node. Wiring only (``wiring``); the logic is ``live.LiveSession``.
 
 Subscribes ``flywheel/joint_states`` (or a Float64), hands each message to the session,
-publishes the topics of ``outputs`` (CDR bytes from the shared encoder), ``/diagnostics``
-and ``driveline/events``. The input is served on the main thread (``direct``), timers,
-services and /clock by rclpy's executor on another: every callback holds one lock.
+publishes the topics of ``outputs`` (CDR bytes from the shared encoder), ``/diagnostics``,
+``driveline/events`` and ``driveline/orders``; serves ``~/reset_metrics`` (std_srvs/Trigger).
+The input is served on the main thread (``direct``), timers, services and /clock by
+rclpy's executor on another: every callback holds one lock.
 The managed (lifecycle) node with the same wiring is ``managed``.
 """
 

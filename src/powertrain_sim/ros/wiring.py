@@ -4,13 +4,14 @@
 lifecycle's stages, so that both nodes run the same code:
 
 - ``configure``: read and validate the structural parameters and the vehicle config,
-  compile the kernels, create the publishers and the (paused) timers;
+  compile the kernels, create the publishers, the ``~/reset_metrics`` service
+  (std_srvs/Trigger) and the (paused) timers;
 - ``activate``: a fresh ``LiveSession`` (model state, counters, a new bag) and the input
   subscription (``direct``), served on the calling thread (plain node) or on a thread of
   its own (managed node, whose main thread serves the lifecycle services); timers run;
 - ``deactivate``: the input stopped and its thread joined before anything is destroyed,
   what was received stepped, the recording finalised; timers paused;
-- ``cleanup``: publishers and timers destroyed.
+- ``cleanup``: publishers, the service and timers destroyed.
 
 The plain node runs configure + activate at start and deactivate + cleanup at exit.
 """
@@ -36,6 +37,7 @@ from rclpy.serialization import serialize_message
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from .. import interrupt
 from ..bag import RELIABLE, SENSOR_DATA
@@ -44,21 +46,22 @@ from ..bag.schemas import schema_text, type_hash
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
-from ..live.session import DIAGNOSTICS, EMITTED, EVENTS
+from ..live.monitor import Event
+from ..live.session import DIAGNOSTICS, EMITTED, EVENTS, ORDERS
 from ..offline import provenance
 from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
-from ..signals.events import StartupEvent
 from ..signals.inputs import RPM
+from ..signals.orders import OrderTracker, clutch_band_hz, encode_columns
 from . import parameters as P
 from .direct import DirectSubscription
 
 NAME = "driveline_estimator"
 INPUT_TOPIC = "flywheel/joint_states"
-# Start-up events are rare and wanted whole: reliable and latched (transient local, the last
-# 10 kept), so that a subscriber that matches after the start-up, or asks with the same
-# durability later, still gets them.
+# Events (start-ups, shut-downs, rattle episodes) are rare and wanted whole: reliable and
+# latched (transient local, the last 10 kept), so that a subscriber that matches after the
+# event, or asks with the same durability later, still gets them.
 EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TYPES = {"sensor_msgs/msg/JointState": JointState, "std_msgs/msg/Float64": Float64}
 
@@ -77,6 +80,9 @@ class Settings:
     average: bool
     gate: GateConfig
     event_window_s: float
+    metrics_window_s: float
+    episode_min_s: float
+    orders_rate_hz: float
     batch_period_s: float
     diagnostics_period_s: float
     record_dir: str
@@ -98,7 +104,9 @@ def read_settings(get: Callable[[str], Any]) -> Settings:
         float64=get("input_type") == "float64", scale=RPM if get("input_units") == "rpm" else 1.0,
         input_qos=str(get("input_qos")), average=get("output_filter") == "mean",
         gate=GateConfig(max_speed=get("max_speed_rpm") * RPM, max_gap=get("max_gap_s")),
-        event_window_s=float(get("event_window_s")), batch_period_s=float(get("batch_period_s")),
+        event_window_s=float(get("event_window_s")),
+        metrics_window_s=float(get("metrics_window_s")), episode_min_s=float(get("episode_min_s")),
+        orders_rate_hz=float(get("orders_rate_hz")), batch_period_s=float(get("batch_period_s")),
         diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")))
 
 
@@ -116,6 +124,8 @@ class Wiring:
         self.pubs: dict[str, Any] = {}
         self.diag_pub: Any = None
         self.event_pub: Any = None
+        self.orders_pub: Any = None
+        self.reset_srv: Any = None
         self.timers: list[Timer] = []
         self.session: LiveSession | None = None
         self.direct: DirectSubscription | None = None
@@ -147,6 +157,8 @@ class Wiring:
                      for name, typ in OUTPUT_TOPICS}
         self.diag_pub = create(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
         self.event_pub = create(DiagnosticStatus, EVENTS[0], EVENTS_QOS, event_callbacks=quiet)
+        self.orders_pub = create(JointState, ORDERS[0], 10, event_callbacks=quiet)
+        self.reset_srv = node.create_service(Trigger, "~/reset_metrics", self._on_reset)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
         # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
         # diagnostics are wall-clock duties. Stamps still come from the node's clock.
@@ -178,7 +190,9 @@ class Wiring:
             qos.durability = qos_profile_sensor_data.durability
         spec = InputSpec(float64=s.float64, joint=str(self._p("flywheel_joint")), scale=s.scale)
         monitor = Monitor(s.params, self.thresholds({}), model=s.model, average=s.average,
-                          gate=s.gate, event_window_s=s.event_window_s)
+                          gate=s.gate, event_window_s=s.event_window_s,
+                          metrics_window_s=s.metrics_window_s, episode_min_s=s.episode_min_s,
+                          orders_rate_hz=s.orders_rate_hz)
         with self.lock:
             self.session = LiveSession(monitor, spec, lambda: node.get_clock().now().nanoseconds,
                                        time.monotonic, self._log, self._recording(s, qos))
@@ -235,7 +249,7 @@ class Wiring:
         node = self.node
         for t in self.timers:
             node.destroy_timer(t)
-        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub]:
+        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub, self.orders_pub]:
             if pub is None:
                 continue
             if self.lifecycle:
@@ -243,6 +257,10 @@ class Wiring:
             else:
                 node.destroy_publisher(pub)
         self.timers, self.pubs, self.diag_pub, self.event_pub = [], {}, None, None
+        self.orders_pub = None
+        if self.reset_srv is not None:
+            node.destroy_service(self.reset_srv)
+            self.reset_srv = None
         if self.foxglove is not None:  # its threads stop and join here
             self.foxglove.close()
             self.foxglove = None
@@ -292,6 +310,7 @@ class Wiring:
     def _drain(self) -> None:
         if self.session is not None and self.settings is not None:
             self._publish_events(self.session.drain(self._publish, step=self.settings.input_driven))
+            self._publish_orders()
 
     def _on_tick(self) -> None:
         if self.session is None or self.settings is None:
@@ -300,6 +319,7 @@ class Wiring:
                                    float(self._p("stale_after_s")), self.last_tick)
         self.last_tick = time.monotonic()
         self._publish_events(events)
+        self._publish_orders()
 
     def _publish(self, msgs: OutputMessages) -> None:
         for name, pub in self.pubs.items():
@@ -309,17 +329,39 @@ class Wiring:
                 for data in msgs.messages(name):
                     pub.publish(data)
 
-    def _publish_events(self, events: list[StartupEvent]) -> None:
+    def _publish_orders(self) -> None:
+        """The order tracks of the last step (the session recorded and tapped them)."""
+        assert self.session is not None
+        msgs, self.session.order_messages = self.session.order_messages, []
+        if msgs and self.orders_pub.get_subscription_count():
+            for data in msgs:
+                self.orders_pub.publish(data)
+
+    def _publish_events(self, events: list[Event]) -> None:
         assert self.session is not None
         for ev in events:
             data = ev.to_json()
-            st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.node.get_name()}: start-up",
-                                  message="start-up event", hardware_id="driveline")
-            st.values = [KeyValue(key=k, value=f"{v:.6g}") for k, v in data.items()]
+            st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.node.get_name()}: {ev.kind}",
+                                  message=ev.message, hardware_id="driveline")
+            st.values = [KeyValue(key=k, value=_fmt(v, ".6g")) for k, v in data.items()]
             self.event_pub.publish(st)
             self.session.emit(EVENTS[0], self.node.get_clock().now().nanoseconds, serialize_message(st))
-            self.node.get_logger().info("start-up event: " + ", ".join(f"{k}={v:.4g}"
-                                                                       for k, v in data.items()))
+            self.node.get_logger().info(f"{ev.kind}: " + ", ".join(f"{k}={_fmt(v, '.4g')}"
+                                                                   for k, v in data.items()))
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """~/reset_metrics: windows, since-start values, episodes and levels cleared. While
+        the node is not active (managed node) there is nothing to clear: success false."""
+        with self.lock:
+            if self.session is None:
+                response.success = False
+                response.message = "not active: no metrics to reset"
+                return response
+            self.session.monitor.reset_metrics()
+        response.success = True
+        response.message = "metrics windows and episode state cleared"
+        self.node.get_logger().info("metrics reset (~/reset_metrics)")
+        return response
 
     def _on_diagnostics(self) -> None:
         session = self.session
@@ -409,6 +451,7 @@ class Wiring:
         names = self._output_names()
         custom = provenance(s.params, {"node": node.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
+        custom["powertrain_sim.metrics_window_s"] = str(s.metrics_window_s)
         p = self._p
         return RecordingSpec(
             Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort, names, custom,
@@ -456,8 +499,8 @@ def resolve_config(path: str) -> Path:
 def warm_recording(float64: bool) -> None:
     """Load the schemas and type hashes the recording writes (rosbags' type store, ~0.4 s
     the first time), so that activate opens its bag at once."""
-    for typ in {InputSpec(float64=float64).msgtype, *(t for _, t in OUTPUT_TOPICS), DIAGNOSTICS[1],
-                EVENTS[1]}:
+    for typ in {InputSpec(float64=float64).msgtype, *(t for _, t in OUTPUT_TOPICS),
+                *(e.type for e in EMITTED)}:
         schema_text(typ)
         type_hash(typ)
 
@@ -476,4 +519,15 @@ def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool 
             return False
         msgs = encode_block(block, params)
         decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
+    if stop():
+        return False
+    # the order tracker's grid filling, its first columns (FFT, scipy's window) and their
+    # encoding: else paid at the first column of the stream
+    tracker = OrderTracker(clutch_band_hz(params))
+    t = np.arange(300) * 1e-3
+    encode_columns(tracker.update(t, np.sin(t), np.full(300, 80.0)), 0)
     return True
+
+
+def _fmt(value: float | int | str, spec: str) -> str:
+    return value if isinstance(value, str) else format(value, spec)
