@@ -196,7 +196,8 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
                               timeout=300, cwd=ROOT)
         assert proc.returncode == 0, proc.stderr
         outs[name] = yaml.safe_load(proc.stdout)
-    assert outs["split"]["metrics"] == outs["whole"]["metrics"]
+    assert outs["split"]["metrics_since_start"] == outs["whole"]["metrics_since_start"]
+    assert outs["split"]["metrics_last_window"] == outs["whole"]["metrics_last_window"]
     assert outs["split"]["samples"] == outs["whole"]["samples"]
     outputs = tmp_path / "outputs_split"
     _split_copy_all(tmp_path / "est_whole", outputs, 1.0)

@@ -206,6 +206,7 @@ def test_layout_is_a_foxglove_layout_over_served_topics() -> None:
     """config/foxglove_layout.json: the shape Foxglove's "Import layout" reads (configById,
     globalVariables, userNodes, layout tree whose leaves are the panels' ids), over topics the
     node serves and records, plotting message paths that exist in their schemas."""
+    from powertrain_sim.live.session import EMITTED
     from powertrain_sim.outputs import OUTPUT_TOPICS
 
     doc = json.loads((ROOT / "config" / "foxglove_layout.json").read_text())
@@ -219,9 +220,9 @@ def test_layout_is_a_foxglove_layout_over_served_topics() -> None:
 
     assert sorted(leaves(doc["layout"])) == sorted(doc["configById"])
     TOPICS_ALL = [("/" + n, t) for n, t in OUTPUT_TOPICS] + [
-        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
-        ("/driveline/events", "diagnostic_msgs/msg/DiagnosticStatus"),
+        ("/" + e.topic.lstrip("/"), e.type) for e in EMITTED] + [
         ("/flywheel/joint_states", "sensor_msgs/msg/JointState")]
+    assert "/driveline/orders" in dict(TOPICS_ALL)
     served = {t for t, _ in TOPICS_ALL}
     scripts = {}  # a user script's output topic -> the fields it returns
     for node in doc["userNodes"].values():
@@ -295,7 +296,8 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     try:
         c = fox.Client(port)
         assert "/driveline/clutch" in c.channels and "/driveline/events" in c.channels
-        c.subscribe("/driveline/clutch", "/diagnostics", "/flywheel/joint_states", "/driveline/events")
+        c.subscribe("/driveline/clutch", "/diagnostics", "/flywheel/joint_states", "/driveline/events",
+                    "/driveline/orders")
         c.pump(0.5)  # the sender sees the subscription (ACTIVE_POLL_S)
         done = threading.Event()
         result: list = []
@@ -325,11 +327,14 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     stamps = [t for t, _ in c.received("/driveline/clutch")]
     want = _clutch_values(recorded)
     assert stamps == [int(sec) * 1_000_000_000 + int(ns) for sec, ns in want[:, :2]]
-    # the input as received and the start-up event, under the names the recording uses
+    # the input as received, the events (one start-up, rattle episodes) and the order
+    # tracks, under the names the recording uses
     data = mcap_data(next(rec.iterdir()))
     assert [p for _, p in c.received("/flywheel/joint_states")] == data["/flywheel/joint_states"]
     assert [p for _, p in c.received("/driveline/events")] == data["/driveline/events"]
-    assert len(data["/driveline/events"]) == 1
+    assert sum(b": start-up" in p for p in data["/driveline/events"]) == 1
+    assert len(data["/driveline/orders"]) > 10
+    assert [p for _, p in c.received("/driveline/orders")] == data["/driveline/orders"]
     diag = c.received("/diagnostics")
     assert diag and b"foxglove_dropped" in diag[-1][1]
 

@@ -98,6 +98,9 @@ def cmd_analyze(args: argparse.Namespace) -> None:
               "rattle_23_pct", "rattle_34_pct", "loss_fraction_23", "loss_fraction_34"):
         print(f"  {k:22s} {m[k]:.6g}")
     print(f"  {'stage_transitions':22s} {out['stage_transitions']['total']}")
+    kinds = [e["kind"] for e in out["events"]]
+    print(f"  {'events':22s} " + (", ".join(f"{kinds.count(k)} {k}" for k in dict.fromkeys(kinds))
+                                  or "none"))
     print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
 
 
