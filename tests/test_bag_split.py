@@ -207,6 +207,10 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
                                str(tmp_path / f"report_{name}")], capture_output=True, text=True,
                               timeout=600, cwd=ROOT)
         assert proc.returncode == 0, proc.stderr
+        # the demo's one start-up, and the rattle episodes after it (counted by kind)
+        events = next(ln.split(None, 1)[1] for ln in proc.stdout.splitlines()
+                      if ln.split()[:1] == ["events"])
+        assert events.startswith("1 start-up, ") and "rattle episode" in events, proc.stdout
     reports = [json.loads((tmp_path / f"report_{n}" / "metrics.json").read_text())
                for n in ("whole", "split")]
     for r in reports:

@@ -99,8 +99,9 @@ def cmd_analyze(args: argparse.Namespace) -> None:
         print(f"  {k:22s} {m[k]:.6g}")
     print(f"  {'stage_transitions':22s} {out['stage_transitions']['total']}")
     kinds = [e["kind"] for e in out["events"]]
-    print(f"  {'events':22s} " + (", ".join(f"{kinds.count(k)} {k}" for k in dict.fromkeys(kinds))
-                                  or "none"))
+    counts = {k: kinds.count(k) for k in dict.fromkeys(kinds)}
+    print(f"  {'events':22s} " + (", ".join(f"{n} {k}{'s' if n > 1 else ''}"
+                                            for k, n in counts.items()) or "none"))
     print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
 
 
