@@ -57,6 +57,7 @@ class Block:
     resets: list[Divergence] = field(default_factory=list)
     sub: np.ndarray | None = None  # the rows' metric records (models/frame.py SUB_COLUMNS)
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
+    std: np.ndarray | None = None  # the observer's: standard deviation of each frame column
 
 
 class Estimator:

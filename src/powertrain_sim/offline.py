@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from . import __version__, interrupt
-from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel
+from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, bag_summary, read_flywheel
 from .bag.cdr import JointStateLayout
 from .estimator import Estimator
+from .observe import Observer, ObserverConfig
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
@@ -30,6 +31,9 @@ from .signals import FlywheelTrace
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
 INPUT_TOPIC = "/flywheel/joint_states"
+#: The measured clutch-hub speed (issue 14; also what ``import`` writes, io/importer.py).
+HUB_TOPIC, HUB_JOINT = "/clutch_hub/joint_states", "clutch_hub_joint"
+MODES = ("open-loop", "observer")
 
 
 def provenance(params: DrivelineParams, extra: dict[str, Any] | None = None) -> dict[str, str]:
@@ -81,9 +85,22 @@ def estimate_bag(
     block_s: float = 0.5,
     compression: str = "",
     progress: Callable[[float, float], None] | None = None,
+    mode: str = "open-loop",
+    observer: ObserverConfig | None = None,
 ) -> EstimateResult:
-    """Run the estimator over a bag and record input and outputs; see the module doc."""
+    """Run the estimator over a bag and record input and outputs; see the module doc.
+
+    ``mode`` "observer": the ``Observer`` fed the measured hub speed of the bag's
+    ``HUB_TOPIC`` (a bag without one is refused in one line); its frames are the
+    posterior means at the input stamps (no substep averaging, one frame per sample)."""
     t_wall = time.perf_counter()
+    if mode not in MODES:
+        raise BagError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if mode == "observer":
+        topics_in = {t["topic"]: t["count"] for t in bag_summary(bag)["topics"]}
+        if not topics_in.get(HUB_TOPIC):
+            raise BagError(f"{bag}: --mode observer needs a measured hub speed on {HUB_TOPIC}; "
+                           "the bag has none (use --mode open-loop)")
     src = read_flywheel(bag, input_topic, joint)
     ns = src.stamps_ns
     if ns.size < 2:
@@ -97,13 +114,22 @@ def estimate_bag(
         if n_out < 1 or abs(ratio - n_out) > 0.01 * ratio:
             raise BagError(f"--output-rate-hz {output_rate_hz:g}: must be a whole multiple of the "
                            f"input rate ({rate_in:.6g} Hz)")
-    est = Estimator(params, n_out=n_out, average=average)
+    est: Estimator | Observer
+    hub_at: np.ndarray | None = None
+    if mode == "observer":
+        if n_out != 1:
+            raise BagError("--output-rate-hz: the observer outputs at the input rate only")
+        est = Observer(params, observer)
+        hub_at = hub_at_stamps(read_flywheel(bag, HUB_TOPIC, HUB_JOINT), ns)
+        average = False
+    else:
+        est = Estimator(params, n_out=n_out, average=average)
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]
     topics += [Topic("/" + name, typ) for name, typ in OUTPUT_TOPICS]
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
-                                 "mean over substeps" if average else "none"})
+                                 "mean over substeps" if average else "none", "mode": mode})
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
     # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
     edges = np.unique(np.concatenate([[0], np.flatnonzero(
@@ -113,7 +139,12 @@ def estimate_bag(
     try:
         for a, b in pairwise(edges):
             interrupt.check()  # a signal stops between two blocks: the bag is closed below
-            block = est.push_ns(ns[a:b], src.omega0[a:b])
+            if hub_at is None:
+                assert isinstance(est, Estimator)
+                block = est.push_ns(ns[a:b], src.omega0[a:b])
+            else:
+                assert isinstance(est, Observer)
+                block = est.push_ns(ns[a:b], src.omega0[a:b], hub_at[a:b])
             if b == ns.size:
                 est.finish()
             msgs = encode_block(block, params)
@@ -137,7 +168,7 @@ def estimate_bag(
     except ValueError:
         metrics = {}
     summary = {
-        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic,
+        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic, "mode": mode,
         "samples": int(ns.size), "duration_s": duration,
         "input_counts": {**est.counts.as_dict(), **src.skipped},
         "resets": est.counts.resets, "messages_written": sum(writer.counts.values()),
@@ -145,6 +176,27 @@ def estimate_bag(
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
     return EstimateResult(summary, writer.error)
+
+
+def hub_at_stamps(hub: Any, stamps_ns: np.ndarray) -> np.ndarray:
+    """The measured hub speed at the flywheel stamps: its own value where a stamp matches,
+    linear between its samples, NaN outside their span or across a gap of > 5 intervals."""
+    hs, hw = hub.stamps_ns, hub.omega0
+    order = np.argsort(hs, kind="stable")
+    hs, hw = hs[order], hw[order]
+    out = np.full(stamps_ns.shape, np.nan)
+    if hs.size == 0:
+        return out
+    t0 = int(hs[0])
+    x, xs = (stamps_ns - t0).astype(np.float64), (hs - t0).astype(np.float64)
+    inside = (stamps_ns >= hs[0]) & (stamps_ns <= hs[-1])
+    out[inside] = np.interp(x[inside], xs, hw)
+    if hs.size > 1:
+        step = float(np.median(np.diff(xs)))
+        j = np.clip(np.searchsorted(xs, x, side="right"), 1, xs.size - 1)
+        gap = (xs[j] - xs[j - 1]) > 5.0 * step
+        out[inside & gap & (x != xs[j - 1])] = np.nan
+    return out
 
 
 def _qos_args(qos: list[dict[str, Any]]) -> dict[str, Any]:

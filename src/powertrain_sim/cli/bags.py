@@ -51,7 +51,7 @@ def cmd_estimate(args: argparse.Namespace) -> None:
         res = estimate_bag(bag, args.out, params, input_topic=args.input_topic,
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
-                           progress=bar)
+                           progress=bar, mode=args.mode)
         end_progress(bar)
         s = {**res.summary, "input_bag": str(args.bag)}
         if args.json:
@@ -145,6 +145,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
                    help="mean: average over the substeps of each output interval (anti-alias)")
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    p.add_argument("--mode", choices=("open-loop", "observer"), default="open-loop",
+                   help="open-loop: the model driven by the flywheel speed; observer: corrected "
+                        "by the measured hub speed /clutch_hub/joint_states (docs/model.md)")
     measurement_args(p)
     json_arg(p)
     p.set_defaults(func=cmd_estimate)

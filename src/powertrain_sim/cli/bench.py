@@ -93,6 +93,10 @@ BENCHMARKS = (
     Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
               "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
               duration="cycles", duration_help="activate/deactivate cycles"),
+    Benchmark("observer", "state observer vs open loop on in-memory truth cases (20 % off "
+              "parameters, noisy hub speed): dtheta01 rms error ratio, 2-sigma coverage, cost "
+              "per sample", "run_observer_bench", width=28,
+              duration_help="seconds of each truth case"),
     Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
               "Parquet, CSV and MDF4", "run_io_bench"),
 )
@@ -112,7 +116,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle, io")
+                           "lifecycle, io, observer")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)

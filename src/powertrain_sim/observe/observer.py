@@ -1,0 +1,191 @@
+"""The state observer: an ensemble Kalman filter on the 4DOF model, fed the measured hub speed.
+
+``Observer`` has the interface of ``Estimator`` (``push_ns``/``push`` -> ``Block``,
+``counts``, ``finish``, ``window_metrics``, ``reset_metrics``) with one more input, the
+measured clutch-hub speed at the flywheel samples' stamps (NaN where there is none: the
+filter only predicts there), and one more output, ``Block.std``: the members' standard
+deviation of every frame column. The input gate, the metrics and the model (its
+parameters packed for the kernel, state bounds, substep, per-mode exponentials) are the
+``Estimator``'s and ``Stepper``'s own; the ensemble loop is in ``ensemble.py``; the
+choice of filter and its noise levels are justified in docs/model.md ("State observer").
+
+Deterministic: the process noise comes from ``numpy.random.default_rng(seed)``, drawn
+sample by sample in arrival order, so a seed gives the same estimate however the input
+is split into blocks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..estimator import Block, Estimator
+from ..gate import GateConfig, InputCounts
+from ..integrate import DEFAULT_H_MAX
+from ..integrate.stepper import as_samples, frame_record, joined_records
+from ..models import frame as F
+from ..params import DrivelineParams
+from ..signals.metrics import TransientMetrics
+from .ensemble import NOISE, NX, NZ, run_block
+
+__all__ = ["Observer", "ObserverConfig"]
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """Ensemble size, noise levels (SI) and seed of the observer (docs/model.md)."""
+
+    members: int = 24  # ensemble size N
+    seed: int = 0
+    hub_noise: float = 0.7  # rad/s rms of the measured hub speed (R = hub_noise^2)
+    q_drift: float = 200.0  # N m/sqrt(s): random walk of the disturbance torque
+    q_torque: float = 0.2  # N m sqrt(s): white torque noise on the secondary side
+    q_theta01: float = 0.15  # rad/sqrt(s): white noise on the damper angle
+    inflation: float = 1.0  # of the anomalies, per sample
+    init_theta01: float = 0.01  # rad, initial spread of the damper angle
+    init_torque: float = 2.0  # N m, initial spread of the disturbance torque
+
+    def __post_init__(self) -> None:
+        if int(self.members) != self.members or self.members < 2:
+            raise ValueError(f"members must be a whole number >= 2, got {self.members!r}")
+        if not self.hub_noise > 0:
+            raise ValueError(f"hub_noise must be > 0 rad/s, got {self.hub_noise!r}")
+        for name in ("q_drift", "q_torque", "q_theta01", "init_theta01", "init_torque"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not self.inflation >= 1.0:
+            raise ValueError(f"inflation must be >= 1, got {self.inflation!r}")
+
+
+class Observer:
+    """Fuse a measured hub speed into the 4DOF state; ``Estimator``'s interface (see module)."""
+
+    def __init__(self, params: DrivelineParams, config: ObserverConfig | None = None,
+                 h_max: float = DEFAULT_H_MAX, gate: GateConfig | None = None) -> None:
+        self.params = params
+        self.config = cfg = config or ObserverConfig()
+        # The Estimator's gate, metrics and time origin, and its Stepper's model pieces.
+        self._est = Estimator(params, h_max=h_max, gate=gate)
+        self.stepper = self._est.stepper
+        self.metrics = self._est.metrics
+        self._rng = np.random.default_rng(cfg.seed)
+        self._g = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, -params.ratio_head, params.ratio_out])
+        self._q = np.array([cfg.q_drift, cfg.q_torque, cfg.q_theta01])
+        self.z = np.zeros((cfg.members, NZ))
+        self.modes = np.zeros((cfg.members, 4), dtype=np.int64)
+        self.member_resets = 0
+        self._hub: dict[float, float] = {}  # hub speeds of samples the gate may still hold
+
+    # --- the Estimator's interface -------------------------------------------------------
+    @property
+    def counts(self) -> InputCounts:
+        return self._est.counts
+
+    @property
+    def origin_ns(self) -> int | None:
+        return self._est.origin_ns
+
+    def finish(self) -> None:
+        self._est.finish()
+
+    def window_metrics(self) -> TransientMetrics:
+        return self._est.window_metrics()
+
+    def reset_metrics(self) -> None:
+        self._est.reset_metrics()
+
+    def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray | float,
+                hub_omega: np.ndarray | float) -> Block:
+        """Samples stamped in int64 ns, flywheel and measured hub speeds (rad/s, NaN: no
+        hub measurement at that sample); the block's ``stamps_ns`` are in the same base."""
+        est = self._est
+        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        if est.origin_ns is None and ns.size:
+            est.origin_ns = (int(ns[0]) // 1_000_000_000) * 1_000_000_000
+        origin = est.origin_ns or 0
+        block = self.push((ns - origin) * 1e-9, omega0, hub_omega)
+        block.stamps_ns += origin
+        return block
+
+    def push(self, t: np.ndarray | float, omega0: np.ndarray | float,
+             hub_omega: np.ndarray | float) -> Block:
+        """Samples at model times t (s): flywheel and measured hub speeds (rad/s)."""
+        ts, ws = as_samples(t, omega0)
+        hub = np.broadcast_to(np.asarray(hub_omega, dtype=np.float64), ts.shape)
+        self._hub.update(zip(ts.tolist(), hub.tolist(), strict=True))
+        pieces: list[np.ndarray] = []
+        stds: list[np.ndarray] = []
+        for seg in self._est.gate.split(ts, ws):
+            ys = np.array([self._hub.pop(v, np.nan) for v in seg.t.tolist()])
+            seg_t, seg_w = seg.t, seg.w
+            if not self.stepper.started or seg.restart is not None:
+                self._start(float(seg_t[0]), float(seg_w[0]))
+                pieces.append(self.stepper.frame_now())
+                stds.append(self._std_now())
+                seg_t, seg_w, ys = seg_t[1:], seg_w[1:], ys[1:]
+            if seg_t.size:
+                frames, std = self._run(seg_t, seg_w, ys)
+                pieces.append(frames)
+                stds.append(std)
+        self._forget_held()
+        frames = F.joined(pieces)
+        std = F.joined(stds)
+        sub = joined_records([frame_record(frames, self.params.b)]) if frames.size else \
+            np.empty((0, F.NSUB))
+        run = self.metrics.update(frames, sub)
+        stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
+        block = Block(frames, frames, run["theta01_dot_pp"], run["rattle_23"], run["rattle_34"],
+                      [], sub, stamps)
+        block.std = std
+        return block
+
+    # --- the filter ------------------------------------------------------------------------
+    def _start(self, t: float, omega0: float) -> None:
+        """Members at the drag equilibrium at omega0, spread in theta01 and the disturbance."""
+        st, cfg = self.stepper, self.config
+        st.reset(t, omega0)
+        n = cfg.members
+        self.z[:, :NX] = st.x
+        self.z[:, NX] = 0.0
+        e = self._rng.standard_normal((n, 2))
+        e -= e.mean(axis=0)  # the mean stays at the equilibrium
+        self.z[:, 0] += cfg.init_theta01 * e[:, 0]
+        self.z[:, NX] += cfg.init_torque * e[:, 1]
+        for i in range(n):
+            self.modes[i] = st._model.mode_of(self.z[i, :NX], omega0, 0.0, st._p)
+        st.x = self.z[:, :NX].mean(axis=0)
+
+    def _std_now(self) -> np.ndarray:
+        std = np.zeros((1, F.NCOL))
+        std[0, F.THETA01:F.THETA01 + NX] = self.z[:, :NX].std(axis=0, ddof=1)
+        return std
+
+    def _run(self, ts: np.ndarray, ws: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        st, cfg = self.stepper, self.config
+        assert st.t is not None
+        if ts[0] <= st.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
+            raise ValueError("sample stamps must increase strictly")
+        # writable copies: a read-only view would be another type to the compiled loop
+        ts, ws = np.require(ts, requirements="W"), np.require(ws, requirements="W")
+        noise = self._rng.standard_normal((ts.size, cfg.members, NOISE))
+        frames = np.empty((ts.size, F.NCOL))
+        std = np.empty((ts.size, F.NCOL))
+        resets = np.zeros(ts.size, dtype=np.int64)
+        theta0 = run_block(self.z, self.modes, st._p, st._limits, ts, ws, ys, st.t, st.omega0,
+                           st.theta0, st.h_max, st.max_events, st._cache, st._counts, noise,
+                           self._g, self.params.I_reduced, self._q, cfg.hub_noise**2,
+                           cfg.inflation, frames, std, resets)
+        self.member_resets += int(resets.sum())
+        st.a0 = (float(ws[-1]) - (st.omega0 if ts.size == 1 else float(ws[-2]))) / (
+            float(ts[-1]) - (st.t if ts.size == 1 else float(ts[-2])))
+        st.t, st.omega0, st.theta0 = float(ts[-1]), float(ws[-1]), float(theta0)
+        st.x = self.z[:, :NX].mean(axis=0)
+        return frames, std
+
+    def _forget_held(self) -> None:
+        """Keep the hub speeds of only as many samples as the gate can hold."""
+        keep = self._est.gate.held + 1
+        if len(self._hub) > keep:
+            for key in list(self._hub)[: len(self._hub) - keep]:
+                del self._hub[key]
