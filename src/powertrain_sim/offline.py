@@ -12,7 +12,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -130,6 +130,8 @@ def estimate_bag(
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
                                  "mean over substeps" if average else "none", "mode": mode})
+    if isinstance(est, Observer):
+        custom["powertrain_sim.observer"] = json.dumps(asdict(est.config), sort_keys=True)
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
     # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
     edges = np.unique(np.concatenate([[0], np.flatnonzero(
@@ -175,6 +177,8 @@ def estimate_bag(
         "messages_dropped": writer.dropped, "metrics": metrics,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
+    if isinstance(est, Observer):
+        summary["observer"] = {**asdict(est.config), "member_resets": est.member_resets}
     return EstimateResult(summary, writer.error)
 
 

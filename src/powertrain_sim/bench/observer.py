@@ -74,7 +74,7 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
     cfg = ObserverConfig()
     cases = [truth_case(params, s, duration_s) for s in seeds]
     _per_sample(params, truth_case(params, 0, 0.01), cfg)  # load the compiled code first
-    rows = []
+    rows: list[dict[str, Any]] = []
     for case in cases:
         ol = Estimator(params).push(case.trace.t, case.trace.omega0).frames
         e_ol = case_errors(case, ol, None)
@@ -95,8 +95,8 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
             "dtheta01_ratio_max": max(ratios),
             "theta01_in_2sigma_min": min(r[0]["theta01_in_2sigma"] for r in res),
             "us_per_sample_batch": wall / sum(c.trace.t.size for c in cases) * 1e6}
-    ratio = [r["dtheta01_ratio"] for r in rows]
-    cover = [r["observer"]["theta01_in_2sigma"] for r in rows]
+    ratio: list[float] = [r["dtheta01_ratio"] for r in rows]
+    cover: list[float] = [r["observer"]["theta01_in_2sigma"] for r in rows]
     return {
         "cases": len(cases), "case_duration_s": duration_s, "hub_noise_rad_s": HUB_NOISE,
         "members": cfg.members, "update_rate_hz": 1000.0,

@@ -1,0 +1,141 @@
+"""The state observer (issue 14 section 3) on in-memory truth cases: against open loop, its
+2-sigma band, determinism, convergence with the truth's parameters, and `estimate --mode`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from powertrain_sim import cli
+from powertrain_sim.bench.observer import case_errors
+from powertrain_sim.estimator import Estimator
+from powertrain_sim.models import frame as F
+from powertrain_sim.observe import Observer, ObserverConfig
+from powertrain_sim.observe.truth import truth_case, truth_params
+from powertrain_sim.offline import hub_at_stamps
+from powertrain_sim.outputs import read_driveline
+from powertrain_sim.params import load_params
+from powertrain_sim.signals.inputs import RPM
+
+from .conftest import ROOT
+
+NOMINAL = load_params()
+DURATION = 1.0  # s: the start-up through the clutch resonance (dtheta01 peaks at ~0.47 s)
+
+
+@pytest.fixture(scope="module")
+def case():  # type: ignore[no-untyped-def]
+    return truth_case(NOMINAL, seed=1, duration_s=DURATION)
+
+
+@pytest.fixture(scope="module")
+def observed(case):  # type: ignore[no-untyped-def]
+    return Observer(NOMINAL, ObserverConfig(seed=1)).push(case.trace.t, case.trace.omega0, case.hub)
+
+
+def test_truth_hides_parameters_20_percent_off(case) -> None:  # type: ignore[no-untyped-def]
+    for name in ("phi_I_d", "K_II_c", "Tp", "H_II_d", "C01", "T_D2"):
+        assert abs(getattr(case.params, name) / getattr(NOMINAL, name) - 1.0) == pytest.approx(0.2)
+    assert truth_params(NOMINAL, 1) == case.params and truth_params(NOMINAL, 2) != case.params
+    noise = case.hub - case.frames[:, F.OMEGA1]
+    assert 0.6 < float(np.std(noise)) < 0.8  # the stated 0.7 rad/s rms
+
+
+def test_observer_at_most_a_third_of_open_loop(case, observed) -> None:  # type: ignore[no-untyped-def]
+    ol = Estimator(NOMINAL).push(case.trace.t, case.trace.omega0).frames
+    e_ol = case_errors(case, ol, None)
+    e_ob = case_errors(case, observed.frames, observed.std)
+    assert e_ol["dtheta01_rms"] > 3.0  # the 20 % errors matter (rad/s)
+    assert e_ob["dtheta01_rms"] <= 0.25 * e_ol["dtheta01_rms"]  # goal 1/3, with margin
+    assert e_ob["dtheta01_rms"] < 0.7  # below the sensor's own noise
+    assert e_ob["theta01_rms"] < e_ol["theta01_rms"]
+
+
+def test_theta01_within_two_sigma(case, observed) -> None:  # type: ignore[no-untyped-def]
+    e = case_errors(case, observed.frames, observed.std)
+    assert e["theta01_in_2sigma"] >= 0.9
+    sd = observed.std[1:, F.THETA01]
+    assert np.all(sd > 0) and np.median(sd) < 0.05  # a band, and not a vacuous one (rad)
+    assert observed.std.shape == observed.frames.shape
+    assert np.all(observed.std[:, [F.T, F.THETA0, F.OMEGA0]] == 0)  # the input is known
+
+
+def test_deterministic_with_seed_and_block_split(case, observed) -> None:  # type: ignore[no-untyped-def]
+    t, w, y = case.trace.t[:400], case.trace.omega0[:400], case.hub[:400]
+    ob = Observer(NOMINAL, ObserverConfig(seed=1))
+    parts = [ob.push(t[a:b], w[a:b], y[a:b]) for a, b in ((0, 1), (1, 137), (137, 138), (138, 400))]
+    np.testing.assert_array_equal(np.concatenate([p.frames for p in parts]), observed.frames[:400])
+    np.testing.assert_array_equal(np.concatenate([p.std for p in parts]), observed.std[:400])
+    other = Observer(NOMINAL, ObserverConfig(seed=2)).push(t, w, y)
+    assert not np.array_equal(other.frames, observed.frames[:400])
+
+
+def test_zero_process_noise_truth_params_tracks_truth(case) -> None:  # type: ignore[no-untyped-def]
+    cfg = ObserverConfig(q_drift=0.0, q_torque=0.0, q_theta01=0.0, init_torque=0.0)
+    block = Observer(case.params, cfg).push(case.trace.t, case.trace.omega0, case.hub)
+    err = F.dtheta01(block.frames) - F.dtheta01(case.frames)
+    late = block.frames[:, F.T] > 0.1  # after the initial spread (10 mrad in theta01) is resolved
+    assert np.sqrt(np.mean(err[late] ** 2)) < 0.1  # rad/s: 1/7 of the sensor's noise
+    assert np.max(np.abs(block.frames[late, F.THETA01] - case.frames[late, F.THETA01])) < 2e-3
+    assert np.median(block.std[late, F.THETA01]) < 1e-3  # and it knows it
+
+
+def test_no_hub_measurement_is_prediction_only(case) -> None:  # type: ignore[no-untyped-def]
+    cfg = ObserverConfig(q_drift=0.0, q_torque=0.0, q_theta01=0.0, init_theta01=0.0,
+                         init_torque=0.0)
+    n = 300
+    t, w = case.trace.t[:n], case.trace.omega0[:n]
+    block = Observer(NOMINAL, cfg).push(t, w, np.nan)
+    ol = Estimator(NOMINAL).push(t, w).frames  # zero spread, nothing to fuse: open loop
+    np.testing.assert_allclose(block.frames[:, F.THETA01:F.OMEGA4 + 1],
+                               ol[:, F.THETA01:F.OMEGA4 + 1], rtol=0, atol=1e-9)
+
+
+def test_config_checked() -> None:
+    with pytest.raises(ValueError, match="members"):
+        ObserverConfig(members=1)
+    with pytest.raises(ValueError, match="hub_noise"):
+        ObserverConfig(hub_noise=0.0)
+    with pytest.raises(ValueError, match="q_theta01"):
+        ObserverConfig(q_theta01=-1.0)
+
+
+def test_hub_at_stamps() -> None:
+    class Hub:
+        stamps_ns = np.array([1000, 2000, 3000, 9000, 10000], dtype=np.int64)
+        omega0 = np.array([1.0, 2.0, 3.0, 9.0, 10.0])
+
+    ns = np.array([500, 1000, 1500, 3000, 5000, 9500, 10000, 11000], dtype=np.int64)
+    got = hub_at_stamps(Hub(), ns)
+    np.testing.assert_array_equal(got[[1, 2, 3, 5, 6]], [1.0, 1.5, 3.0, 9.5, 10.0])
+    assert np.isnan(got[[0, 4, 7]]).all()  # before, inside a 6 ms gap, after
+
+
+def test_estimate_observer_without_hub_one_line(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    assert cli.main(["estimate", str(ROOT / "bags" / "startup_demo"), "--out", str(out),
+                     "--mode", "observer"]) == 2
+    o, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert o == "" and len(lines) == 1 and "Traceback" not in err
+    assert lines[0].startswith("powertrain-sim: error: ") and "/clutch_hub/joint_states" in lines[0]
+    assert not out.exists()
+
+
+def test_estimate_observer_end_to_end(tmp_path: Path, case) -> None:  # type: ignore[no-untyped-def]
+    """A measurement with a hub channel (imported to /clutch_hub/joint_states) through
+    `estimate --mode observer`: the bag's dtheta01 is the observer's, far from open loop's."""
+    n = 600
+    csv = tmp_path / "run.csv"
+    rows = [f"{t:.3f},{w / RPM:.9f},{y / RPM:.9f}"
+            for t, w, y in zip(case.trace.t[:n], case.trace.omega0[:n], case.hub[:n], strict=True)]
+    csv.write_text("t_s,omega0_rpm,clutch_hub_rpm\n" + "\n".join(rows) + "\n")
+    for mode in ("observer", "open-loop"):
+        assert cli.main(["estimate", str(csv), "--out", str(tmp_path / mode), "--mode", mode]) == 0
+    truth = case.frames[:n]
+    err = {m: np.sqrt(np.mean((F.dtheta01(read_driveline(tmp_path / m).frames) - F.dtheta01(truth))
+                              ** 2)) for m in ("observer", "open-loop")}
+    assert err["observer"] <= 0.25 * err["open-loop"]
