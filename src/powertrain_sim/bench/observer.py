@@ -25,8 +25,8 @@ from . import machine
 
 DURATION_S = 2.0  # of each truth case (the start-up's transient and the run to the flare)
 SEEDS = (0, 1, 2, 3)
-VARIANTS: tuple[tuple[str, int, int], ...] = (("members_12", 12, 1), ("members_48", 48, 1),
-                                              ("update_250hz", 24, 4))
+VARIANTS: tuple[tuple[str, int, int], ...] = (("members_12", 12, 1), ("members_24", 24, 1),
+                                              ("members_48", 48, 1), ("update_250hz", 24, 4))
 
 
 def _rms(e: np.ndarray) -> float:
@@ -46,14 +46,15 @@ def case_errors(case: TruthCase, frames: np.ndarray, std: np.ndarray | None) -> 
 
 
 def _observe(params: DrivelineParams, case: TruthCase, cfg: ObserverConfig,
-             every: int = 1) -> tuple[dict[str, float], float]:
+             every: int = 1) -> tuple[dict[str, float], float, int]:
     hub = case.hub.copy()
     if every > 1:
         hub[np.arange(hub.size) % every != 0] = np.nan
     t0 = time.perf_counter()
-    block = Observer(params, cfg).push(case.trace.t, case.trace.omega0, hub)
+    ob = Observer(params, cfg)
+    block = ob.push(case.trace.t, case.trace.omega0, hub)
     wall = time.perf_counter() - t0
-    return case_errors(case, block.frames, block.std), wall
+    return case_errors(case, block.frames, block.std), wall, ob.member_resets
 
 
 def _per_sample(params: DrivelineParams, case: TruthCase, cfg: ObserverConfig) -> np.ndarray:
@@ -78,8 +79,8 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
     for case in cases:
         ol = Estimator(params).push(case.trace.t, case.trace.omega0).frames
         e_ol = case_errors(case, ol, None)
-        e_ob, _ = _observe(params, case, replace(cfg, seed=case.seed))
-        rows.append({"seed": case.seed, "open_loop": e_ol, "observer": e_ob,
+        e_ob, _, resets = _observe(params, case, replace(cfg, seed=case.seed))
+        rows.append({"seed": case.seed, "open_loop": e_ol, "observer": e_ob, "member_resets": resets,
                      "dtheta01_ratio": e_ob["dtheta01_rms"] / e_ol["dtheta01_rms"],
                      "theta01_ratio": e_ob["theta01_rms"] / e_ol["theta01_rms"]})
     cost = np.concatenate([_per_sample(params, c, replace(cfg, seed=c.seed)) for c in cases])
@@ -94,6 +95,7 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
             "members": members, "update_rate_hz": 1000.0 / every,
             "dtheta01_ratio_max": max(ratios),
             "theta01_in_2sigma_min": min(r[0]["theta01_in_2sigma"] for r in res),
+            "member_resets": sum(r[2] for r in res),
             "us_per_sample_batch": wall / sum(c.trace.t.size for c in cases) * 1e6}
     ratio: list[float] = [r["dtheta01_ratio"] for r in rows]
     cover: list[float] = [r["observer"]["theta01_in_2sigma"] for r in rows]
