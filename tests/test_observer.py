@@ -88,6 +88,9 @@ def test_no_hub_measurement_is_prediction_only(case) -> None:  # type: ignore[no
     n = 300
     t, w = case.trace.t[:n], case.trace.omega0[:n]
     block = Observer(NOMINAL, cfg).push(t, w, np.nan)
+    hub = np.full(n, np.inf)
+    hub[::2] = np.nan
+    np.testing.assert_array_equal(Observer(NOMINAL, cfg).push(t, w, hub).frames, block.frames)
     ol = Estimator(NOMINAL).push(t, w).frames  # zero spread, nothing to fuse: open loop
     np.testing.assert_allclose(block.frames[:, F.THETA01:F.OMEGA4 + 1],
                                ol[:, F.THETA01:F.OMEGA4 + 1], rtol=0, atol=1e-9)
@@ -100,6 +103,8 @@ def test_config_checked() -> None:
         ObserverConfig(hub_noise=0.0)
     with pytest.raises(ValueError, match="q_theta01"):
         ObserverConfig(q_theta01=-1.0)
+    with pytest.raises(ValueError, match="hub_omega"):
+        Observer(NOMINAL).push([0.0, 0.001, 0.002], [1.0, 1.0, 1.0], [1.0, 1.0])
 
 
 def test_hub_at_stamps() -> None:

@@ -5,7 +5,8 @@ its hub speed at 1 kHz with white noise. Open loop (the ``Estimator``, nominal p
 and the ``Observer`` (nominal parameters + the measured hub speed) run on the same
 flywheel input; errors are against the truth's frames. Cost: the observer fed one sample
 per call, as the node does, wall-clock per call (p50, p99, worst) and the real-time factor
-of that loop; then the accuracy and cost of other ensemble sizes and of a 250 Hz update.
+of that loop; then the accuracy and cost (batch, best of ``REPEAT`` per case) of ensemble
+sizes 12, 24, 48 and of a 250 Hz update.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from . import machine
 
 DURATION_S = 2.0  # of each truth case (the start-up's transient and the run to the flare)
 SEEDS = (0, 1, 2, 3)
+REPEAT = 3  # batch timings of the variants: the best of this many runs per case
 VARIANTS: tuple[tuple[str, int, int], ...] = (("members_12", 12, 1), ("members_24", 24, 1),
                                               ("members_48", 48, 1), ("update_250hz", 24, 4))
 
@@ -46,7 +48,7 @@ def case_errors(case: TruthCase, frames: np.ndarray, std: np.ndarray | None) -> 
 
 
 def _observe(params: DrivelineParams, case: TruthCase, cfg: ObserverConfig,
-             every: int = 1) -> tuple[dict[str, float], float, int]:
+             every: int = 1, repeat: int = 1) -> tuple[dict[str, float], float, int]:
     hub = case.hub.copy()
     if every > 1:
         hub[np.arange(hub.size) % every != 0] = np.nan
@@ -54,6 +56,10 @@ def _observe(params: DrivelineParams, case: TruthCase, cfg: ObserverConfig,
     ob = Observer(params, cfg)
     block = ob.push(case.trace.t, case.trace.omega0, hub)
     wall = time.perf_counter() - t0
+    for _ in range(repeat - 1):  # the same result again (seeded): the least disturbed time
+        t0 = time.perf_counter()
+        Observer(params, cfg).push(case.trace.t, case.trace.omega0, hub)
+        wall = min(wall, time.perf_counter() - t0)
     return case_errors(case, block.frames, block.std), wall, ob.member_resets
 
 
@@ -87,7 +93,7 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
     variants = {}
     for name, members, every in VARIANTS:
         v = replace(cfg, members=members)
-        res = [_observe(params, c, replace(v, seed=c.seed), every) for c in cases]
+        res = [_observe(params, c, replace(v, seed=c.seed), every, REPEAT) for c in cases]
         ratios = [r[0]["dtheta01_rms"] / row["open_loop"]["dtheta01_rms"]
                   for r, row in zip(res, rows, strict=True)]
         wall = sum(r[1] for r in res)

@@ -49,7 +49,7 @@ def run_block(z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_even
     (q_d, q_tau, q_th); ``noise`` (samples x members x NOISE) standard normals. ``frames``
     and ``std`` (samples x F.NCOL) receive the posterior mean frame and the members'
     standard deviation per column; ``resets`` (samples) the members that left the state
-    bounds there (re-started at the mean of the others). Returns theta0 at the end.
+    bounds there (``_restart_bad``). Returns theta0 at the end.
     """
     n_mem = z.shape[0]
     one_t, one_w = np.empty(1), np.empty(1)
@@ -69,7 +69,7 @@ def run_block(z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_even
             n_bad += bad[i]
         resets[k] = n_bad
         if n_bad > 0:
-            _restart_bad(z, bad, n_bad)
+            _restart_bad(z, bad, n_bad, g, ws[k])
         sq = math.sqrt(dt)
         for i in range(n_mem):
             z[i, D] += q[0] * sq * noise[k, i, 0]
@@ -132,8 +132,9 @@ def _update(z, zbar, y, r_var, pht, ha):
 
 
 @njit(cache=True, error_model="numpy")
-def _restart_bad(z, bad, n_bad):
-    """Members that diverged restart at the mean of the others (all of them: at 0 spread)."""
+def _restart_bad(z, bad, n_bad, g, omega0):
+    """Members that diverged restart at the mean of the others; if all did, unloaded at
+    rest relative to the flywheel (speeds g omega0, elastic coordinates 0, no disturbance)."""
     n_mem = z.shape[0]
     good = n_mem - n_bad
     for j in range(z.shape[1]):
@@ -141,7 +142,7 @@ def _restart_bad(z, bad, n_bad):
         for i in range(n_mem):
             if bad[i] == 0:
                 s += z[i, j]
-        v = s / good if good > 0 else 0.0
+        v = s / good if good > 0 else (g[j] * omega0 if j < NX else 0.0)
         for i in range(n_mem):
             if bad[i] == 1:
                 z[i, j] = v

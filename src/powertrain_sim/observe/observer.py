@@ -2,8 +2,8 @@
 
 ``Observer`` has the interface of ``Estimator`` (``push_ns``/``push`` -> ``Block``,
 ``counts``, ``finish``, ``window_metrics``, ``reset_metrics``) with one more input, the
-measured clutch-hub speed at the flywheel samples' stamps (NaN where there is none: the
-filter only predicts there), and one more output, ``Block.std``: the members' standard
+measured clutch-hub speed at the flywheel samples' stamps (NaN or inf where there is none:
+the filter only predicts there), and one more output, ``Block.std``: the members' standard
 deviation of every frame column. The input gate, the metrics and the model (its
 parameters packed for the kernel, state bounds, substep, per-mode exponentials) are the
 ``Estimator``'s and ``Stepper``'s own; the ensemble loop is in ``ensemble.py``; the
@@ -112,7 +112,12 @@ class Observer:
              hub_omega: np.ndarray | float) -> Block:
         """Samples at model times t (s): flywheel and measured hub speeds (rad/s)."""
         ts, ws = as_samples(t, omega0)
-        hub = np.broadcast_to(np.asarray(hub_omega, dtype=np.float64), ts.shape)
+        hub = np.asarray(hub_omega, dtype=np.float64)
+        if hub.ndim > 1 or hub.size not in (1, ts.size):
+            raise ValueError("hub_omega must be one value or one per sample")
+        hub = np.broadcast_to(hub.reshape(-1), ts.shape)
+        if not np.isfinite(hub).all():  # +-inf counts as missing, as NaN does
+            hub = np.where(np.isfinite(hub), hub, np.nan)
         self._hub.update(zip(ts.tolist(), hub.tolist(), strict=True))
         pieces: list[np.ndarray] = []
         stds: list[np.ndarray] = []
