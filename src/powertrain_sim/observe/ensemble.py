@@ -62,6 +62,7 @@ def run_block(z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_even
         slope = (ws[k] - w_a) / dt
         one_t[0], one_w[0] = ts[k], ws[k]
         n_bad = 0
+        # x_i <- kernel(x_i, mode_i; omega0 linear over dt), exactly, every member
         for i in range(n_mem):
             k_bad, _ = advance(0, 0, z[i, :NX], modes[i], p, limits, t_a, w_a, 0.0, one_t,
                                one_w, h_max, 1, max_events, out, mean0, sub, counts, cache)
@@ -72,19 +73,22 @@ def run_block(z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_even
             _restart_bad(z, bad, n_bad, g, ws[k])
         sq = math.sqrt(dt)
         for i in range(n_mem):
+            # d_i <- d_i + q_d sqrt(dt) xi_0
             z[i, D] += q[0] * sq * noise[k, i, 0]
+            # x_i <- x_i + g (d_i dt + q_tau sqrt(dt) xi_1) / I_red
             dw = (z[i, D] * dt + q[1] * sq * noise[k, i, 1]) / i_red
             for j in range(OMEGA1, NX):
                 z[i, j] += g[j] * dw
+            # theta01_i <- theta01_i + q_th sqrt(dt) xi_2
             z[i, 0] += q[2] * sq * noise[k, i, 2]
         _mean(z, zbar)
-        if inflation != 1.0:
+        if inflation != 1.0:  # A <- lambda A
             for i in range(n_mem):
                 for j in range(NZ):
                     z[i, j] = zbar[j] + inflation * (z[i, j] - zbar[j])
         if not math.isnan(ys[k]):
             _update(z, zbar, ys[k], r_var, pht, ha)
-        for i in range(n_mem):
+        for i in range(n_mem):  # mode_i <- mode_of(x_i): the laws at the new state
             m = fourdof.mode_of(z[i, :NX], ws[k], slope, p)
             for j in range(4):
                 modes[i, j] = m[j]
@@ -111,21 +115,28 @@ def _mean(z, zbar):
 def _update(z, zbar, y, r_var, pht, ha):
     """Serial EnSRF update of z (members x NZ, mean zbar) with y = omega1 + v, var(v) = r_var."""
     n_mem = z.shape[0]
+    # A H' (the members' omega1 anomalies); H P H' = |A H'|^2 / (N - 1)
     hp = 0.0
     for i in range(n_mem):
         ha[i] = z[i, OMEGA1] - zbar[OMEGA1]
         hp += ha[i] * ha[i]
     hp /= n_mem - 1
+    # s = H P H' + R
     s = hp + r_var
+    # K = P H' / s,  P H' = A' (A H') / (N - 1)
     for j in range(NZ):
         a = 0.0
         for i in range(n_mem):
             a += (z[i, j] - zbar[j]) * ha[i]
-        pht[j] = a / (n_mem - 1) / s  # the gain K
+        pht[j] = a / (n_mem - 1) / s
+    # y - H zbar
     innov = y - zbar[OMEGA1]
+    # alpha = 1 / (1 + sqrt(R / s))
     alpha = 1.0 / (1.0 + math.sqrt(r_var / s))
+    # zbar <- zbar + K (y - H zbar)
     for j in range(NZ):
         zbar[j] += pht[j] * innov
+    # z_i <- zbar + a_i - alpha K (H a_i): the mean's shift plus the shrunk anomaly
     for i in range(n_mem):
         for j in range(NZ):
             z[i, j] += pht[j] * innov - alpha * pht[j] * ha[i]
