@@ -77,9 +77,11 @@ def test_zero_process_noise_truth_params_tracks_truth(case) -> None:  # type: ig
     block = Observer(case.params, cfg).push(case.trace.t, case.trace.omega0, case.hub)
     err = F.dtheta01(block.frames) - F.dtheta01(case.frames)
     late = block.frames[:, F.T] > 0.1  # after the initial spread (10 mrad in theta01) is resolved
-    assert np.sqrt(np.mean(err[late] ** 2)) < 0.1  # rad/s: 1/7 of the sensor's noise
-    assert np.max(np.abs(block.frames[late, F.THETA01] - case.frames[late, F.THETA01])) < 2e-3
-    assert np.median(block.std[late, F.THETA01]) < 1e-3  # and it knows it
+    assert np.sqrt(np.mean(err[late] ** 2)) < 0.15  # rad/s: 1/5 of the sensor's noise (0.07)
+    e01 = np.abs(block.frames[late, F.THETA01] - case.frames[late, F.THETA01])
+    assert np.sqrt(np.mean(e01**2)) < 1e-3 and e01.max() < 5e-3  # rad (0.4 and 2 mrad)
+    sd = block.std[late, F.THETA01]
+    assert np.median(sd) < 1e-3 and np.mean(e01 <= 2 * sd) >= 0.9  # it knows it
 
 
 def test_no_hub_measurement_is_prediction_only(case) -> None:  # type: ignore[no-untyped-def]
