@@ -3,11 +3,12 @@
 A case is a hidden parameter set (the config's with the uncertain parameters each 20 % off,
 the sign drawn per parameter from the seed), simulated by the ``Estimator`` on the
 start-up input; its hub speed omega1 at the input's stamps (1 kHz) plus white noise of
-``hub_noise`` rad/s rms is the measurement. White noise at 0.7 rad/s rms is the level of
-a tooth-timing pickup of 60 teeth with a 1 us timer at idle-to-1600 rpm (the speed error of
-one tooth period is ~ omega^2 dt_timer / (2 pi / 60) plus jitter); the sensor model of
-issue 14 section 1 replaces it when it lands. The flywheel speed is given to both models
-without noise, as in today's bags.
+``hub_noise`` rad/s rms is the measurement. 0.7 rad/s rms is an assumed level for a
+tooth-timing pickup at up to 1600 rpm (167 rad/s): a 60-tooth wheel timed at 1 us
+quantises one tooth period's speed to omega^2 dt / (2 pi / 60) = 0.27 rad/s (computed), a
+tooth-pitch error of 0.5 % (assumed) adds 0.8 rad/s; white, since the estimate resamples
+per sample. The sensor model of issue 14 section 1 replaces it when it lands. The flywheel
+speed is given to both models without noise, as in today's bags.
 """
 
 from __future__ import annotations
