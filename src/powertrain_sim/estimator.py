@@ -66,6 +66,7 @@ class Block:
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
     #: every windowed value after each row, (m, 9): ``WindowedMetrics.update``'s columns
     window: np.ndarray = field(default_factory=lambda: np.empty((0, 9)))
+    std: np.ndarray | None = None  # the observer's: standard deviation of each frame column
 
 
 class Estimator:

@@ -14,7 +14,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 
 from . import __version__, interrupt
-from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel
+from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, bag_summary, read_flywheel
 from .bag.cdr import JointStateLayout
 from .estimator import Estimator
 from .models import frame as F
+from .observe import Observer, ObserverConfig
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
@@ -34,6 +35,9 @@ from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_c
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
 INPUT_TOPIC = "/flywheel/joint_states"
+#: The measured clutch-hub speed (issue 14; also what ``import`` writes, io/importer.py).
+HUB_TOPIC, HUB_JOINT = "/clutch_hub/joint_states", "clutch_hub_joint"
+MODES = ("open-loop", "observer")
 
 
 def provenance(params: DrivelineParams, extra: dict[str, Any] | None = None) -> dict[str, str]:
@@ -87,9 +91,22 @@ def estimate_bag(
     progress: Callable[[float, float], None] | None = None,
     metrics_window_s: float = 1.5,
     orders_rate_hz: float = 15.0,
+    mode: str = "open-loop",
+    observer: ObserverConfig | None = None,
 ) -> EstimateResult:
-    """Run the estimator over a bag and record input and outputs; see the module doc."""
+    """Run the estimator over a bag and record input and outputs; see the module doc.
+
+    ``mode`` "observer": the ``Observer`` fed the measured hub speed of the bag's
+    ``HUB_TOPIC`` (a bag without one is refused in one line); its frames are the
+    posterior means at the input stamps (no substep averaging, one frame per sample)."""
     t_wall = time.perf_counter()
+    if mode not in MODES:
+        raise BagError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if mode == "observer":
+        topics_in = {t["topic"]: t["count"] for t in bag_summary(bag)["topics"]}
+        if not topics_in.get(HUB_TOPIC):
+            raise BagError(f"{bag}: --mode observer needs a measured hub speed on {HUB_TOPIC}; "
+                           "the bag has none (use --mode open-loop)")
     src = read_flywheel(bag, input_topic, joint)
     ns = src.stamps_ns
     if ns.size < 2:
@@ -103,7 +120,16 @@ def estimate_bag(
         if n_out < 1 or abs(ratio - n_out) > 0.01 * ratio:
             raise BagError(f"--output-rate-hz {output_rate_hz:g}: must be a whole multiple of the "
                            f"input rate ({rate_in:.6g} Hz)")
-    est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s)
+    est: Estimator | Observer
+    hub_at: np.ndarray | None = None
+    if mode == "observer":
+        if n_out != 1:
+            raise BagError("--output-rate-hz: the observer outputs at the input rate only")
+        est = Observer(params, observer, metrics_window_s=metrics_window_s)
+        hub_at = hub_at_stamps(read_flywheel(bag, HUB_TOPIC, HUB_JOINT), ns)
+        average = False
+    else:
+        est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s)
     tracker = OrderTracker(clutch_band_hz(params), rate_hz=orders_rate_hz) if orders_rate_hz else None
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]
@@ -113,7 +139,9 @@ def estimate_bag(
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
                                  "mean over substeps" if average else "none",
-                                 "metrics_window_s": est.window.window_s})
+                                 "metrics_window_s": est.window.window_s, "mode": mode})
+    if isinstance(est, Observer):
+        custom["powertrain_sim.observer"] = json.dumps(asdict(est.config), sort_keys=True)
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
     # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
     edges = np.unique(np.concatenate([[0], np.flatnonzero(
@@ -123,7 +151,12 @@ def estimate_bag(
     try:
         for a, b in pairwise(edges):
             interrupt.check()  # a signal stops between two blocks: the bag is closed below
-            block = est.push_ns(ns[a:b], src.omega0[a:b])
+            if hub_at is None:
+                assert isinstance(est, Estimator)
+                block = est.push_ns(ns[a:b], src.omega0[a:b])
+            else:
+                assert isinstance(est, Observer)
+                block = est.push_ns(ns[a:b], src.omega0[a:b], hub_at[a:b])
             if b == ns.size:
                 est.finish()
             msgs = encode_block(block, params)
@@ -153,7 +186,7 @@ def estimate_bag(
     except ValueError:
         metrics, last = {}, {}
     summary = {
-        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic,
+        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic, "mode": mode,
         "samples": int(ns.size), "duration_s": duration,
         "input_counts": {**est.counts.as_dict(), **src.skipped},
         "resets": est.counts.resets, "messages_written": sum(writer.counts.values()),
@@ -161,7 +194,30 @@ def estimate_bag(
         "metrics_last_window": last, "metrics_window_s": est.window.window_s,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
+    if isinstance(est, Observer):
+        summary["observer"] = {**asdict(est.config), "member_resets": est.member_resets}
     return EstimateResult(summary, writer.error)
+
+
+def hub_at_stamps(hub: Any, stamps_ns: np.ndarray) -> np.ndarray:
+    """The measured hub speed at the flywheel stamps: its own value where a stamp matches,
+    linear between its samples, NaN outside their span or across a gap of > 5 intervals."""
+    hs, hw = hub.stamps_ns, hub.omega0
+    order = np.argsort(hs, kind="stable")
+    hs, hw = hs[order], hw[order]
+    out = np.full(stamps_ns.shape, np.nan)
+    if hs.size == 0:
+        return out
+    t0 = int(hs[0])
+    x, xs = (stamps_ns - t0).astype(np.float64), (hs - t0).astype(np.float64)
+    inside = (stamps_ns >= hs[0]) & (stamps_ns <= hs[-1])
+    out[inside] = np.interp(x[inside], xs, hw)
+    if hs.size > 1:
+        step = float(np.median(np.diff(xs)))
+        j = np.clip(np.searchsorted(xs, x, side="right"), 1, xs.size - 1)
+        gap = (xs[j] - xs[j - 1]) > 5.0 * step
+        out[inside & gap & (x != xs[j - 1])] = np.nan
+    return out
 
 
 def _qos_args(qos: list[dict[str, Any]]) -> dict[str, Any]:

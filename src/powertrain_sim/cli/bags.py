@@ -54,7 +54,7 @@ def cmd_estimate(args: argparse.Namespace) -> None:
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
                            progress=bar, metrics_window_s=args.metrics_window,
-                           orders_rate_hz=args.orders_rate_hz)
+                           orders_rate_hz=args.orders_rate_hz, mode=args.mode)
         end_progress(bar)
         s = {**res.summary, "input_bag": str(args.bag)}
         if args.json:
@@ -149,6 +149,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
                    help="mean: average over the substeps of each output interval (anti-alias)")
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    p.add_argument("--mode", choices=("open-loop", "observer"), default="open-loop",
+                   help="open-loop: the model driven by the flywheel speed; observer: corrected "
+                        "by the measured hub speed /clutch_hub/joint_states (docs/model.md)")
     measurement_args(p)
     metrics_window_arg(p)
     p.add_argument("--orders-rate-hz", type=non_negative, default=15.0,
