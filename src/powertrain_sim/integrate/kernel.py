@@ -308,6 +308,8 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                 grid[0] = h
             h = grid[0]
         _reset_record(rec)
+        if method == 0:  # this mode's matrices, fetched again only where the mode changes
+            m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
         for i in range(n):
             tau, tau_end = i * h, (i + 1) * h
             if i == n - 1:
@@ -318,7 +320,6 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                 hh = tau_end - tau
                 w_start = w_a + slope * tau
                 if method == 0:
-                    m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
                     for q in range(nx):
                         z0[q] = x[q]
                     z0[nx], z0[nx + 1], z0[nx + 2] = w_start, slope, 1.0
@@ -360,8 +361,6 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                 t_ev = s_best * hh
                 if t_ev > 0.0:
                     if method == 0:
-                        m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e,
-                                         valid, h_cached)
                         _flow(m, z0, t_ev, z1, term, nxt)
                         # one Newton step on the exact flow: g_j(t_ev) / g_j'(t_ev)
                         w_ev = w_start + slope * t_ev
@@ -383,6 +382,8 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                             x[q] = xn[q]
                     tau = min(tau + t_ev, tau_end)
                 transition(x, w_a + slope * tau, slope, mode, p, j_best)
+                if method == 0:
+                    m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
                 located += 1
                 counts[0] += 1
             for j in range(nx):
