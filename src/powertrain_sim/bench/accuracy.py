@@ -15,6 +15,8 @@ from __future__ import annotations
 import platform
 import time
 import warnings
+from collections.abc import Iterator
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,7 @@ from ..params import DrivelineParams
 from ..signals import FlywheelTrace, startup_trace, transient_metrics
 from ..signals.inputs import rattle_startup_trace
 from ..signals.metrics import TransientMetrics
+from .timing import best_of
 
 WINDOW_S = 1.5
 #: The issue's goal: trace rms 1 %, max/min/pp 0.5 %, t_max 1 ms, rattle 2 %.
@@ -58,13 +61,9 @@ def meets_goal(e: dict[str, float]) -> bool:
             <= GOAL["extremes"] and max(e["rattle_23"], e["rattle_34"]) <= GOAL["rattle"])
 
 
-def _best(fn, repeat: int) -> tuple[float, Any]:
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+def _step_next(steppers: Iterator[Stepper], trace: FlywheelTrace) -> Any:
+    """The next fresh stepper (built outside the timing) through the whole trace."""
+    return next(steppers).step(trace.t, trace.omega0)
 
 
 def per_sample_times(params: DrivelineParams, trace: FlywheelTrace, method: str,
@@ -102,34 +101,37 @@ def run_accuracy_bench(params: DrivelineParams, rtf_duration_s: float = 30.0,
         r = exact_reference(params, tr.t, tr.omega0, rtol=REF_RTOL, n_sub=100)
         refs[name] = (r.frames, transient_metrics(r.frames, params.b, sub=r.sub), r.events)
     long = startup_trace(duration_s=rtf_duration_s)
-    best_long = {pt: np.inf for pt in CURVE}
+    best_long = {pt: np.inf for pt in CURVE}  # CPU s of this thread: one core
+    best_wall = {pt: np.inf for pt in CURVE}
     for pt in CURVE:
         Stepper(params, method=pt[0], h_max=pt[1]).step(long.t[:3], long.omega0[:3])
     for _ in range(repeat):  # interleaved, so that the machine's load spreads over all points
         for method, h in CURVE:
-            t_long, _ = _best(lambda m=method, hh=h: Stepper(params, method=m, h_max=hh)
-                              .step(long.t, long.omega0), 1)
-            best_long[(method, h)] = min(best_long[(method, h)], t_long)
+            w0, c0 = time.perf_counter(), time.thread_time()
+            Stepper(params, method=method, h_max=h).step(long.t, long.omega0)
+            best_long[(method, h)] = min(best_long[(method, h)], time.thread_time() - c0)
+            best_wall[(method, h)] = min(best_wall[(method, h)], time.perf_counter() - w0)
     curve = []
     for method, h in CURVE:
         point: dict[str, Any] = {"method": method, "h_s": h, "default": (method, h) == DEFAULT,
-                                 "real_time_factor": rtf_duration_s / best_long[(method, h)]}
+                                 "real_time_factor": rtf_duration_s / best_long[(method, h)],
+                                 "real_time_factor_wall": rtf_duration_s / best_wall[(method, h)]}
         ok = True
         for name, tr in inputs.items():
             fresh = iter([Stepper(params, method=method, h_max=h) for _ in range(repeat)])
-            t_win, res = _best(lambda f=fresh, tt=tr: next(f).step(tt.t, tt.omega0), repeat)
+            t_win, res = best_of(partial(_step_next, fresh, tr), repeat, time.thread_time)
             m = transient_metrics(res.frames, params.b, sub=res.sub)
             e = errors(res.frames, m, refs[name][0], refs[name][1])
             ok &= meets_goal(e)
-            point[name] = {"errors": e, "wall_s": t_win, "meets_goal": meets_goal(e)}
+            point[name] = {"errors": e, "cpu_s": t_win, "meets_goal": meets_goal(e)}
         point["meets_goal"] = ok
         curve.append(point)
     default = next(c for c in curve if c["default"])
     scipy_time, scipy_rtol, scipy_err = np.nan, None, None
     tr = inputs["startup"]  # (the rattle input needs rtol <= 1e-11, scipy slower still)
     for rtol in SCIPY_RTOLS:
-        t_ref, r = _best(lambda rt=rtol: exact_reference(params, tr.t, tr.omega0, rtol=rt,
-                                                         n_sub=25), 1)
+        t_ref, r = best_of(partial(exact_reference, params, tr.t, tr.omega0, rtol=rtol, n_sub=25),
+                           1, time.thread_time)
         e = errors(r.frames, transient_metrics(r.frames, params.b, sub=r.sub),
                    refs["startup"][0], refs["startup"][1])
         if meets_goal(e):
@@ -139,12 +141,15 @@ def run_accuracy_bench(params: DrivelineParams, rtf_duration_s: float = 30.0,
     return {
         "default_method": DEFAULT[0], "default_h_s": DEFAULT[1],
         "real_time_factor": default["real_time_factor"],
-        "speedup_vs_scipy": scipy_time / default["startup"]["wall_s"],
+        "real_time_factor_wall": default["real_time_factor_wall"],
+        "timing": "real_time_factor and speedup_vs_scipy: CPU time of the stepping thread "
+                  "(one core; other processes' load does not count); _wall: wall-clock",
+        "speedup_vs_scipy": scipy_time / default["startup"]["cpu_s"],
         "meets_goal": default["meets_goal"],
         "errors_startup": default["startup"]["errors"],
         "errors_startup_rattle": default["startup_rattle"]["errors"],
         "scipy_method": "DOP853 with event location (integrate/reference.py)",
-        "scipy_rtol": scipy_rtol, "scipy_wall_s": scipy_time, "scipy_errors": scipy_err,
+        "scipy_rtol": scipy_rtol, "scipy_cpu_s": scipy_time, "scipy_errors": scipy_err,
         **live,
         "reference_events": {k: v[2] for k, v in refs.items()},
         "reference_metrics": {k: v[1].to_json() for k, v in refs.items()},

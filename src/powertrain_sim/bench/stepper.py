@@ -7,8 +7,6 @@ the loosest rtol that still meets the same bar, so both sides deliver the same a
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from functools import partial
 from typing import Any
 
@@ -19,6 +17,7 @@ from ..paper import STARTUP_WINDOW
 from ..params import DrivelineParams
 from ..signals import TransientMetrics, startup_trace, transient_metrics
 from . import machine
+from .timing import best_of
 
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 TIGHT_RTOL = 1e-10
@@ -38,15 +37,6 @@ def meets_bar(err: dict[str, float]) -> bool:
             and err["t_max_s"] <= 0.002 and max(err["rattle_23"], err["rattle_34"]) <= 0.05)
 
 
-def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: int = 5) -> dict[str, Any]:
     """Measure everything in one process; returns the JSON-ready figures.
 
@@ -56,18 +46,18 @@ def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: i
     """
     long = startup_trace(duration_s=duration_s)
     Stepper(params).step(long.t[:3], long.omega0[:3])  # compile (or load the cache) first
-    t_long, _ = _best_time(lambda: Stepper(params).step(long.t, long.omega0), repeat)
+    t_long, _ = best_of(lambda: Stepper(params).step(long.t, long.omega0), repeat)
 
     win = startup_trace(duration_s=STARTUP_WINDOW[1])
     fresh = iter([Stepper(params) for _ in range(4 * repeat)])  # built outside the timing
-    t_step, res = _best_time(lambda: next(fresh).step(win.t, win.omega0), 4 * repeat)
+    t_step, res = best_of(lambda: next(fresh).step(win.t, win.omega0), 4 * repeat)
     tight = reference_solution(params, win.t, win.omega0, rtol=TIGHT_RTOL)
     ref = transient_metrics(tight, params.b)
     step_err = accuracy_errors(transient_metrics(res.frames, params.b), ref)
 
     scipy_time, scipy_rtol, scipy_err = np.nan, None, None
     for rtol in RTOLS:
-        t_ref, frames = _best_time(partial(reference_solution, params, win.t, win.omega0, rtol=rtol), 3)
+        t_ref, frames = best_of(partial(reference_solution, params, win.t, win.omega0, rtol=rtol), 3)
         err = accuracy_errors(transient_metrics(frames, params.b), ref)
         if meets_bar(err):
             scipy_time, scipy_rtol, scipy_err = t_ref, rtol, err
