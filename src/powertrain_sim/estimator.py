@@ -135,7 +135,7 @@ class Estimator:
         win = self.window.update(frames, sub)
         stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
         return Block(frames, published, win[:, 0], win[:, 1], win[:, 2], resets, sub, stamps,
-                     win)
+                     window=win)
 
     def finish(self) -> None:
         """The input has ended: samples held by the gate as a possible jump are rejected."""

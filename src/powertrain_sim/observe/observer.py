@@ -148,8 +148,8 @@ class Observer:
         self.metrics.update(frames, sub)
         win = self.window.update(frames, sub)
         stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
-        block = Block(frames, frames, win[:, 0], win[:, 1], win[:, 2], [], sub, stamps, win)
-        block.std = std
+        block = Block(frames, frames, win[:, 0], win[:, 1], win[:, 2], [], sub, stamps,
+                      window=win, std=std)
         return block
 
     # --- the filter ------------------------------------------------------------------------
