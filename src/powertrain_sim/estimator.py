@@ -28,8 +28,9 @@ from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
+from .signals.residuals import ResidualTracker, Residuals
 
-__all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "model_origin_ns"]
+__all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "model_origin_ns"]
 
 NS = 1_000_000_000
 
@@ -57,6 +58,8 @@ class Block:
     resets: list[Divergence] = field(default_factory=list)
     sub: np.ndarray | None = None  # the rows' metric records (models/frame.py SUB_COLUMNS)
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
+    #: residuals of measured hub speeds that this block's frames covered (``push_hub_ns``)
+    residuals: Residuals = field(default_factory=Residuals)
 
 
 class Estimator:
@@ -70,12 +73,15 @@ class Estimator:
         n_out: int = 1,
         gate: GateConfig | None = None,
         average: bool = False,
+        residual_window_s: float = 0.2,
     ) -> None:
         self.params = params
         self.gate = InputGate(gate)
         self.stepper = Stepper(params, model=model, h_max=h_max, n_out=n_out, average=average)
         self.metrics = RunningMetrics(params.b)
         self.origin_ns: int | None = None  # set by the first push_ns
+        #: measured hub speed minus the estimate's omega1 (signals/residuals.py)
+        self.residuals = ResidualTracker(residual_window_s)
 
     @property
     def counts(self) -> InputCounts:
@@ -91,7 +97,17 @@ class Estimator:
             self.origin_ns = model_origin_ns(ns[0])
         block = self.push((ns - self.origin_ns) * 1e-9, omega0)
         block.stamps_ns += self.origin_ns
+        # the instantaneous hub speed at the frame instants (not the published means)
+        block.residuals = self.residuals.add_estimates(block.stamps_ns, block.frames[:, F.OMEGA1])
         return block
+
+    def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray | float) -> Residuals:
+        """Measured clutch-hub speeds (rad/s) stamped in int64 ns, as the stamps of
+        ``push_ns``: the residuals of those the estimate already covers (the others follow
+        in the ``residuals`` of a later block)."""
+        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        w = np.broadcast_to(np.asarray(omega1, dtype=np.float64), ns.shape)
+        return self.residuals.add_measured(ns, w)
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> Block:
         """Take samples: model times t (s) and flywheel speeds omega0 (rad/s), in arrival
@@ -127,6 +143,7 @@ class Estimator:
     def finish(self) -> None:
         """The input has ended: samples held by the gate as a possible jump are rejected."""
         self.gate.finish()
+        self.residuals.finish()
 
     def window_metrics(self) -> TransientMetrics:
         """Metrics over everything pushed since the last ``reset_metrics``."""

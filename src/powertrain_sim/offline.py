@@ -3,7 +3,10 @@
 ``estimate_bag`` reads flywheel samples from a bag, drives the same ``Estimator`` the node
 uses, block by block, and writes a rosbag2 bag with the input topic (raw bytes, original
 log times) and every output topic of ``messages`` stamped with the model time of the
-sample. Deterministic: two runs on one bag give the same message data.
+sample. Where the bag has a measured clutch-hub speed (``/clutch_hub/joint_states``,
+``bag.read_hub``) it is copied too, pushed to the estimator after each block, and its
+residuals are written on ``/driveline/residuals``. Deterministic: two runs on one bag give
+the same message data.
 """
 
 from __future__ import annotations
@@ -20,10 +23,10 @@ from typing import Any
 import numpy as np
 
 from . import __version__, interrupt
-from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel
+from .bag import HUB_JOINT, SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel, read_hub
 from .bag.cdr import JointStateLayout
-from .estimator import Estimator
-from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
+from .estimator import Estimator, Residuals
+from .outputs import JOINT_STATE, OUTPUT_TOPICS, RESIDUALS_TOPIC, encode_block, encode_residuals, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
 
@@ -81,10 +84,14 @@ def estimate_bag(
     block_s: float = 0.5,
     compression: str = "",
     progress: Callable[[float, float], None] | None = None,
+    hub_topic: str | None = None,
+    hub_joint: str = HUB_JOINT,
+    residual_window_s: float = 0.2,
 ) -> EstimateResult:
     """Run the estimator over a bag and record input and outputs; see the module doc."""
     t_wall = time.perf_counter()
     src = read_flywheel(bag, input_topic, joint)
+    hub = read_hub(bag, hub_topic, hub_joint)
     ns = src.stamps_ns
     if ns.size < 2:
         raise BagError(f"{bag}: fewer than two usable samples on {src.topic}")
@@ -97,10 +104,18 @@ def estimate_bag(
         if n_out < 1 or abs(ratio - n_out) > 0.01 * ratio:
             raise BagError(f"--output-rate-hz {output_rate_hz:g}: must be a whole multiple of the "
                            f"input rate ({rate_in:.6g} Hz)")
-    est = Estimator(params, n_out=n_out, average=average)
+    est = Estimator(params, n_out=n_out, average=average, residual_window_s=residual_window_s)
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]
     topics += [Topic("/" + name, typ) for name, typ in OUTPUT_TOPICS]
+    if hub is not None:
+        topics += [Topic(hub.topic, hub.msgtype, Qos(**_qos_args(hub.qos)) if hub.qos else SENSOR_DATA),
+                   Topic("/" + RESIDUALS_TOPIC[0], RESIDUALS_TOPIC[1])]
+    hub_cut = 0  # hub samples pushed (by stamp order) and raw messages copied so far
+    hub_raw_cut = 0
+    res_sq, res_n = 0.0, 0
+    res_max_rms = 0.0
+    hub_sorted = hub is None or _sorted(hub.stamps_ns)  # else all at once: the tracker sorts
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
                                  "mean over substeps" if average else "none"})
@@ -122,6 +137,23 @@ def estimate_bag(
             if b == ns.size:
                 raw_end = len(src.raw)
             _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
+            if hub is not None:  # the hub samples up to this block's last frame (all at the end)
+                last = b == ns.size
+                h_end = hub.stamps_ns.size if last or not hub_sorted else int(np.searchsorted(
+                    hub.stamps_ns, end_ns, side="right"))
+                res = est.push_hub_ns(hub.stamps_ns[hub_cut:h_end], hub.omega0[hub_cut:h_end])
+                hub_cut = max(hub_cut, h_end)
+                if last:
+                    est.residuals.finish()
+                res = _joined_residuals(block.residuals, res)
+                h_raw = len(hub.raw) if last else int(np.searchsorted(hub.log_ns, end_ns, side="right"))
+                writer.write_many([hub.topic], hub.log_ns[hub_raw_cut:h_raw], hub.raw[hub_raw_cut:h_raw])
+                hub_raw_cut = max(hub_raw_cut, h_raw)
+                if res.size:
+                    writer.write_many(["/" + RESIDUALS_TOPIC[0]], res.stamps_ns, encode_residuals(res))
+                    res_sq += float(np.sum(res.residual ** 2))
+                    res_n += res.size
+                    res_max_rms = max(res_max_rms, float(res.rms.max()))
             writer.flush()  # one chunk per block
             raw_cut = raw_end
             if progress is not None:
@@ -144,7 +176,27 @@ def estimate_bag(
         "messages_dropped": writer.dropped, "metrics": metrics,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
+    if hub is not None:
+        summary["hub"] = {"topic": hub.topic, "samples": int(hub.stamps_ns.size),
+                          "residuals": res_n, "no_residual": est.residuals.late,
+                          "residual_rms_rad_s": (res_sq / res_n) ** 0.5 if res_n else None,
+                          "residual_window_rms_max_rad_s": res_max_rms if res_n else None,
+                          "residual_window_s": residual_window_s, "skipped": hub.skipped}
     return EstimateResult(summary, writer.error)
+
+
+def _sorted(a: np.ndarray) -> bool:
+    return bool(np.all(np.diff(a) >= 0))
+
+
+def _joined_residuals(a: Residuals, b: Residuals) -> Residuals:
+    """Two sets of residuals in stamp order (those a block covered, then those pushed)."""
+    if a.size == 0:
+        return b
+    if b.size == 0:
+        return a
+    return Residuals(*(np.concatenate([x, y]) for x, y in ((a.stamps_ns, b.stamps_ns),
+                                                           (a.residual, b.residual), (a.rms, b.rms))))
 
 
 def _qos_args(qos: list[dict[str, Any]]) -> dict[str, Any]:

@@ -10,6 +10,10 @@ driveline/gear_mesh (sensor_msgs/JointState): headset_mesh, unloaded_mesh; posit
     delta (m), velocity (m/s), effort elastic mesh force (N)
 driveline/metrics/theta01_dot_pp (std_msgs/Float64): running peak-to-peak of dtheta01 (rad/s)
 driveline/metrics/rattle_23, rattle_34 (std_msgs/Float64): running rattle, Eqs. (8)-(9) (%)
+driveline/residuals (sensor_msgs/JointState, only where a measured hub speed arrives):
+    joints clutch_hub_residual, clutch_hub_residual_rms; velocity = measured minus
+    estimated hub speed omega1, and its windowed RMS (rad/s); position zeros, no effort;
+    stamped with the measured sample's stamp (``signals.residuals``)
 
 Every message of a frame carries the frame's stamp (``Block.stamps_ns``), so the three
 JointState topics together give every frame column back (``read_driveline``). Topics are
@@ -31,7 +35,7 @@ from numba import njit
 from .bag import BagError, bag_summary, open_bag
 from .bag.cdr import ENCAPSULATION, JointStateLayout, decode_joint_states, write_stamp
 from .bag.reader import _why
-from .estimator import Block, model_origin_ns
+from .estimator import Block, Residuals, model_origin_ns
 from .models import frame as F
 from .params import DrivelineParams
 
@@ -49,6 +53,10 @@ OUTPUT_TOPICS: tuple[tuple[str, str], ...] = (
     ("driveline/metrics/rattle_34", FLOAT64),
 )
 
+#: the residuals of a measured hub speed (not one message per frame: one per measured sample)
+RESIDUALS_TOPIC = ("driveline/residuals", JOINT_STATE)
+RESIDUAL_JOINTS = ("clutch_hub_residual", "clutch_hub_residual_rms")
+
 CLUTCH, MESH = ("clutch_damper",), ("headset_mesh", "unloaded_mesh")
 JOINT_TOPICS = {"driveline/joint_states": JOINTS, "driveline/clutch": CLUTCH,
                 "driveline/gear_mesh": MESH}
@@ -59,6 +67,28 @@ _JOINTS = JointStateLayout.build(JOINTS, with_effort=False)
 _CLUTCH = JointStateLayout.build(CLUTCH)
 _MESH = JointStateLayout.build(MESH)
 _FLOAT64 = ENCAPSULATION + bytes(8)
+_RESIDUALS = JointStateLayout.build(RESIDUAL_JOINTS, with_effort=False)
+
+
+def encode_residuals(res: Residuals) -> np.ndarray:
+    """``driveline/residuals`` messages, one per residual, as rows of an (m, size) uint8
+    array (``bytes(row)`` each)."""
+    m = res.size
+    return _RESIDUALS.encode_rows(res.stamps_ns, np.zeros((m, 2)),
+                                  np.column_stack([res.residual, res.rms]))
+
+
+def read_residuals(path: str | Path) -> Residuals | None:
+    """The ``driveline/residuals`` of a bag (None where it has none)."""
+    with open_bag(path) as reader:
+        topic = _topic(reader, RESIDUALS_TOPIC[0])
+        if topic is None:
+            return None
+        _, msgs = _raw(reader, Path(path), [topic])[topic]
+    js = decode_joint_states(msgs, RESIDUAL_JOINTS)
+    ok = js.ok
+    order = np.argsort(js.stamps_ns[ok], kind="stable")
+    return Residuals(js.stamps_ns[ok][order], js.velocity[ok, 0][order], js.velocity[ok, 1][order])
 
 # The six messages of one sample lie side by side in one uint8 row (OUTPUT_TOPICS order):
 # the row template, where each message starts, where its stamp goes (JointStates only) and
@@ -170,25 +200,32 @@ class DrivelineRecording:
         return json.loads(text) if text else None
 
 
-def has_driveline(path: str | Path) -> bool:
-    """Whether a bag holds the estimator's outputs (else it is a bare input bag)."""
+def has_driveline(path: str | Path, prefix: str = "") -> bool:
+    """Whether a bag holds the estimator's outputs (else it is a bare input bag); with
+    ``prefix`` (``truth/``) the outputs under that prefix."""
     with open_bag(path) as reader:
-        return all(_topic(reader, name) is not None for name in JOINT_TOPICS)
+        return all(_topic(reader, name, prefix) is not None for name in JOINT_TOPICS)
 
 
-def _topic(reader: Any, name: str) -> str | None:
+def _topic(reader: Any, name: str, prefix: str = "") -> str | None:
+    """The topic of relative name ``prefix + name`` (under any namespace). Without a prefix,
+    topics under ``truth/`` (a truth bag's true states, ``truth.py``) are not outputs."""
+    want = prefix + name
     found = sorted({c.topic for c in reader.connections
-                    if c.topic.lstrip("/") == name or c.topic.endswith("/" + name)})
+                    if (c.topic.lstrip("/") == want or c.topic.endswith("/" + want))
+                    and (prefix or not (c.topic.lstrip("/").startswith("truth/")
+                                        or "/truth/" in c.topic))})
     return found[0] if found else None
 
 
-def read_driveline(path: str | Path) -> DrivelineRecording:
-    """The recording's frames; BagError if a topic is missing, empty or the stamps disagree."""
+def read_driveline(path: str | Path, prefix: str = "") -> DrivelineRecording:
+    """The recording's frames (with ``prefix``: of the outputs under it, e.g. a truth bag's
+    ``truth/``); BagError if a topic is missing, empty or the stamps disagree."""
     path = Path(path)
     arrays: dict[str, tuple[np.ndarray, ...]] = {}
     running: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     with open_bag(path) as reader:
-        topics = {name: _topic(reader, name) for name in (*JOINT_TOPICS, *METRIC_TOPICS)}
+        topics = {name: _topic(reader, name, prefix) for name in (*JOINT_TOPICS, *METRIC_TOPICS)}
         for name in JOINT_TOPICS:
             if topics[name] is None:
                 raise BagError(f"{path}: no topic {name} (not a driveline recording)")

@@ -3,7 +3,9 @@
 
 - ``data/config/``: truck_4dof.yaml (vehicle), table1_targets.yaml (Table 1),
   driveline_estimator.yaml (node parameters);
-- ``data/bags/``: startup_demo/, shutdown_demo/ (synthetic flywheel bags).
+- ``data/bags/``: startup_demo/, shutdown_demo/ (synthetic flywheel bags); truth_a/,
+  truth_b/, truth_c/ (truth bags, ``synth vehicle``: measured flywheel and hub speeds and
+  the true states, each with the truth's parameters in ``truth.yaml``).
 
 The checkout's top-level ``config`` and ``bags/startup_demo``, ``bags/shutdown_demo`` are
 symbolic links to these folders (one copy of the bytes). The functions return file-system
@@ -15,7 +17,8 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
-BUNDLED_BAGS = ("startup_demo", "shutdown_demo")
+BUNDLED_BAGS = ("startup_demo", "shutdown_demo", "truth_a", "truth_b", "truth_c")
+TRUTH_BAGS = ("truth_a", "truth_b", "truth_c")
 
 
 def data_dir() -> Path:

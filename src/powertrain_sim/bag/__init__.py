@@ -3,11 +3,13 @@ through rosbags), summary and recovery. Needs no rclpy."""
 
 from .errors import BagError, SchemaError, UnfinalisedBagError
 from .metadata import RELIABLE, SENSOR_DATA, Qos
-from .reader import FlywheelInput, bag_summary, open_bag, read_flywheel
+from .reader import HUB_JOINT, HUB_TOPIC, FlywheelInput, bag_summary, open_bag, read_flywheel, read_hub
 from .recover import RecoveryReport, recover
 from .writer import BagWriter, Topic, WriteBatch
 
 __all__ = [
+    "HUB_JOINT",
+    "HUB_TOPIC",
     "RELIABLE",
     "SENSOR_DATA",
     "BagError",
@@ -22,5 +24,6 @@ __all__ = [
     "bag_summary",
     "open_bag",
     "read_flywheel",
+    "read_hub",
     "recover",
 ]

@@ -201,3 +201,23 @@ def bag_summary(path: str | Path) -> dict[str, Any]:
         "end_ns": end if count else 0, "messages": count, "topics": topics,
         "custom_data": meta.get("custom_data") or {},
     }
+
+
+HUB_TOPIC = "/clutch_hub/joint_states"
+HUB_JOINT = "clutch_hub_joint"
+
+
+def read_hub(path: str | Path, topic: str | None = None,
+             joint: str = HUB_JOINT) -> FlywheelInput | None:
+    """The measured clutch-hub speed of a bag, read as ``read_flywheel`` reads the flywheel
+    (JointState velocity of ``joint`` by header stamp, or Float64 in rad/s by log time).
+    Without ``topic``: ``/clutch_hub/joint_states`` (under any namespace) if the bag has
+    it, else None: the measured speed is optional. A named topic must exist."""
+    if topic is None:
+        with open_bag(path) as reader:
+            names = sorted({c.topic for c in reader.connections
+                            if c.topic == HUB_TOPIC or c.topic.endswith(HUB_TOPIC)})
+        if not names:
+            return None
+        topic = names[0]
+    return read_flywheel(path, topic, joint)

@@ -18,10 +18,14 @@ from ._common import (
     given,
     json_arg,
     lib,
+    non_negative,
+    non_negative_int,
     out_arg,
     param_default,
     positive,
+    positive_int,
     progress,
+    resolve,
     show_default,
 )
 from .io import MEASUREMENT_HELP, input_bag, measurement_args
@@ -31,12 +35,45 @@ def cmd_synth(args: argparse.Namespace) -> None:
     from ..offline import synth_bag
     from ..signals import shutdown_trace, startup_trace
 
+    if args.kind == "vehicle":
+        cmd_synth_vehicle(args)
+        return
+    for flag in ("truth", "teeth", "noise", "timer_resolution", "seed"):
+        if getattr(args, flag) is not None:
+            raise UsageError(f"synth {args.kind}: --{flag.replace('_', '-')} is for synth vehicle")
     claim_output(args.out, args.force, folder=True)
     make = startup_trace if args.kind == "startup" else shutdown_trace
     trace = make(**given(args, rate_hz="rate_hz", duration_s="duration"))
     with replacing(args.out):
         n = synth_bag(trace, args.out)
     print(f"{args.out}: {n} messages on /flywheel/joint_states")
+
+
+def cmd_synth_vehicle(args: argparse.Namespace) -> None:
+    from ..sensors import ToothSensor
+    from ..truth import synth_vehicle_bag
+
+    if args.truth is None:
+        raise UsageError("synth vehicle: --truth TRUTH.yaml is required (the truth's parameters)")
+    if not args.truth.is_file():
+        raise UsageError(f"--truth {args.truth}: no such file")
+    truth = load_params(args.truth)  # a bad YAML: ParamError, one line
+    claim_output(args.out, args.force, folder=True, inputs=(args.truth,))
+    sensor = ToothSensor(args.teeth or 60,
+                         1e-6 if args.timer_resolution is None else args.timer_resolution,
+                         2e-6 if args.noise is None else args.noise,
+                         0 if args.seed is None else args.seed)
+    duration = 2.0 if args.duration is None else args.duration
+    with replacing(args.out):
+        s = synth_vehicle_bag(truth, args.out, sensor, rate_hz=float(resolve(args.rate_hz)),
+                              duration_s=duration, source=args.truth.name)
+    if args.json:
+        emit(s)
+        return
+    print(f"{args.out}: {s['samples']} samples of /flywheel/joint_states and "
+          f"/clutch_hub/joint_states (tooth sensors: {sensor.teeth} teeth, "
+          f"{sensor.timer_resolution_s:g} s timer, {sensor.jitter_s:g} s rms jitter) and the "
+          f"truth under /truth/driveline/...")
 
 
 def cmd_estimate(args: argparse.Namespace) -> None:
@@ -51,7 +88,8 @@ def cmd_estimate(args: argparse.Namespace) -> None:
         res = estimate_bag(bag, args.out, params, input_topic=args.input_topic,
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
-                           progress=bar)
+                           progress=bar, hub_topic=args.hub_topic, hub_joint=args.hub_joint,
+                           residual_window_s=args.residual_window)
         end_progress(bar)
         s = {**res.summary, "input_bag": str(args.bag)}
         if args.json:
@@ -62,6 +100,10 @@ def cmd_estimate(args: argparse.Namespace) -> None:
             print(f"input: {s['input_counts']}")
             for k, v in s["metrics"].items():
                 print(f"  {k:22s} {v:.6g}")
+            if (hub := s.get("hub")) is not None and hub["residuals"]:
+                print(f"hub {hub['topic']}: {hub['residuals']} residuals on /driveline/residuals, "
+                      f"rms {hub['residual_rms_rad_s']:.3g} rad/s (largest {hub['residual_window_s']:g} s "
+                      f"window rms {hub['residual_window_rms_max_rad_s']:.3g} rad/s)")
         if res.error:
             raise UsageError(res.error)
 
@@ -110,13 +152,25 @@ def cmd_bag_recover(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("synth", help="write a synthetic flywheel bag (as a vehicle publishes it)")
-    p.add_argument("kind", choices=("startup", "shutdown"))
+    p = sub.add_parser("synth", help="write a synthetic flywheel bag (as a vehicle publishes it); "
+                       "vehicle: a truth model seen through tooth-timing speed sensors")
+    p.add_argument("kind", choices=("startup", "shutdown", "vehicle"))
     out_arg(p, "bag directory to create")
     p.add_argument("--rate-hz", type=positive,
                    default=param_default("signals.inputs", "startup_trace", "rate_hz"),
                    help="sample rate (Hz, default %(default)s)")
-    p.add_argument("--duration", type=positive, help="seconds (default: the trace's own)")
+    p.add_argument("--duration", type=positive,
+                   help="seconds (default: the trace's own; vehicle: 2)")
+    p.add_argument("--truth", type=Path, help="vehicle: the truth's parameter YAML (required)")
+    p.add_argument("--teeth", type=positive_int, help="vehicle: teeth per revolution of both "
+                   "speed sensors (default 60)")
+    p.add_argument("--noise", type=non_negative, metavar="JITTER_S",
+                   help="vehicle: tooth-edge jitter of the sensors (s rms, default 2e-6)")
+    p.add_argument("--timer-resolution", type=non_negative, metavar="S",
+                   help="vehicle: capture-timer resolution (s, default 1e-6)")
+    p.add_argument("--seed", type=non_negative_int, help="vehicle: jitter seed (default 0; "
+                   "the hub sensor takes seed + 1)")
+    json_arg(p)
     p.set_defaults(func=cmd_synth)
 
     bag = sub.add_parser("bag", help="inspect or repair rosbag2 bags")
@@ -145,6 +199,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output-filter", choices=("mean", "none"), default="mean",
                    help="mean: average over the substeps of each output interval (anti-alias)")
     p.add_argument("--compression", choices=("", "zstd"), default="", help="MCAP chunk compression")
+    p.add_argument("--hub-topic", help="measured clutch-hub speed topic (default: "
+                   "/clutch_hub/joint_states where the bag has it); residuals on /driveline/residuals")
+    p.add_argument("--hub-joint", default="clutch_hub_joint",
+                   help="joint name of the hub in its JointState (default %(default)s)")
+    p.add_argument("--residual-window", type=positive, default=0.2, metavar="S",
+                   help="window of the residual's running rms (s, default %(default)s)")
     measurement_args(p)
     json_arg(p)
     p.set_defaults(func=cmd_estimate)

@@ -1,0 +1,203 @@
+rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: 2000000000
+  starting_time:
+    nanoseconds_since_epoch: 1767225600000000000
+  message_count: 16008
+  topics_with_message_count:
+  - topic_metadata:
+      name: /flywheel/joint_states
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 5
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 2001
+  - topic_metadata:
+      name: /clutch_hub/joint_states
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 5
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 2001
+  - topic_metadata:
+      name: /truth/driveline/joint_states
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 2001
+  - topic_metadata:
+      name: /truth/driveline/clutch
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 2001
+  - topic_metadata:
+      name: /truth/driveline/gear_mesh
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 2001
+  - topic_metadata:
+      name: /truth/driveline/metrics/theta01_dot_pp
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 2001
+  - topic_metadata:
+      name: /truth/driveline/metrics/rattle_23
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 2001
+  - topic_metadata:
+      name: /truth/driveline/metrics/rattle_34
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 2001
+  compression_format: ''
+  compression_mode: ''
+  relative_file_paths:
+  - truth_b_0.mcap
+  files:
+  - path: truth_b_0.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1767225600000000000
+    duration:
+      nanoseconds: 2000000000
+    message_count: 16008
+  custom_data:
+    powertrain_sim.version: 0.1.0
+    powertrain_sim.synthetic: 'vehicle truth .truth_b.yaml: start-up, 2 s, 1000 Hz'
+    powertrain_sim.truth_params: '{"C01": 0.04, "C12": 0.45, "C23": 1200.0, "C34": 800.0, "H_I": 0.24, "H_II_c": 3.2, "H_II_d": 6.4, "I1": 0.00286385, "I2": 0.00330897, "I3": 0.0099328, "I4": 0.000563604, "K12": 18761.7, "K_I": 91.3995, "K_III": 36000.0, "K_II_c": 720.0, "K_II_d": 1826.5, "Kg": 239397000.0, "T_D1": 0.08, "T_D2": 0.64, "T_D3": 0.4, "Tp": 4.0, "b": 0.0001, "eps_dtheta01": 0.05, "eps_theta01": 0.001, "mesh_damping": "always", "phi_II_c": 0.056, "phi_II_d": 0.112, "phi_I_c": 0.028, "phi_I_d": 0.048, "r_hi": 0.0488121, "r_ho": 0.0503567, "r_ui": 0.0207965, "r_uo": 0.0210206}'
+    powertrain_sim.sensors: '{"clutch_hub": {"jitter_s": 2e-06, "seed": 11, "stamp": "middle", "teeth": 60, "timer_resolution_s": 1e-06}, "flywheel": {"jitter_s": 2e-06, "seed": 10, "stamp": "middle", "teeth": 60, "timer_resolution_s": 1e-06}, "grid_hz": 1000.0}'
+    powertrain_sim.truth_metrics: '{"loss_fraction_23": 0.29465880909842407, "loss_fraction_34": 0.34159089090957573, "n_samples": 37501, "rattle_23_pct": 39.830508805190625, "rattle_34_pct": 33.94848214701514, "t_max_s": 0.46840000000000004, "theta01_dot_max_rpm": 265.3366499765322, "theta01_dot_min_rpm": -235.28967710994132, "theta01_dot_pp_rpm": 500.62632708647357}'
+  ros_distro: jazzy
