@@ -28,7 +28,7 @@ from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
-from .signals.residuals import ResidualTracker, Residuals
+from .signals.residuals import Residuals, ResidualTracker
 
 __all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "model_origin_ns"]
 

@@ -101,6 +101,31 @@ def cmd_analyze(args: argparse.Namespace) -> None:
     print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
 
 
+def cmd_validate(args: argparse.Namespace) -> None:
+    from ..report.validate import TABLE2_KEYS, validate, write_validation
+
+    if not args.bag.exists():
+        raise UsageError(f"{args.bag}: no such bag")
+    claim_output(args.out, args.force, folder=True, inputs=(args.bag,))
+    v = validate(args.bag, load_params(args.config))
+    with replacing(args.out):
+        files = write_validation(v, args.out)
+    out = {**v.to_json(), "files": [str(f) for f in files]}
+    if args.json:
+        emit(out)
+        return
+    cols = list(v.tables)
+    print(f"{args.bag}: window {v.window[0]:.3f}-{v.window[1]:.3f} s ({v.window_source})")
+    print(f"  {'':22s} " + " ".join(f"{c:>10s}" for c in [*cols, "model-meas"]))
+    for k in TABLE2_KEYS:
+        print(f"  {k:22s} " + " ".join(f"{v.tables[c][k]:10.4g}" for c in cols)
+              + f" {v.errors[k]:10.4g}")
+    r = out["residual"]
+    if r["samples"]:
+        print(f"  residual rms {r['rms_rad_s']:.4g} rad/s over {r['samples']} samples")
+    print(f"written: {args.out / 'report.html'} and {len(files) - 1} more files")
+
+
 def cmd_sweep(args: argparse.Namespace) -> None:
     import numpy as np
 
@@ -189,6 +214,15 @@ def cmd_identify(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("validate", help="the model against a measured hub speed: Table 2 "
+                       "measured vs model, residual, its spectrogram, order amplitudes")
+    p.add_argument("bag", type=Path, help="a bag with /flywheel/joint_states and "
+                   "/clutch_hub/joint_states (e.g. bags/truth_a), or an estimate output of one")
+    out_arg(p, "folder for the report and figures")
+    config_arg(p)
+    json_arg(p)
+    p.set_defaults(func=cmd_validate)
+
     p = sub.add_parser("analyze", help="plots, spectrograms, order tracks, metrics and an HTML "
                        "report of a bag")
     p.add_argument("bag", type=Path, help="a driveline recording, a bare flywheel bag, or a "

@@ -45,7 +45,7 @@ class ResidualTracker:
     def __init__(self, window_s: float = 0.2) -> None:
         if not window_s > 0:
             raise ValueError(f"residual window must be > 0 s, got {window_s!r}")
-        self.window_ns = int(round(window_s * 1e9))
+        self.window_ns = round(window_s * 1e9)
         self._est_ns = np.empty(0, np.int64)
         self._est_w = np.empty(0)
         self._meas_ns = np.empty(0, np.int64)  # measured, not yet covered by the estimate
