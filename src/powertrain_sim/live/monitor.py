@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..estimator import Block, Estimator, GateConfig
+from ..estimator import Block, Estimator, GateConfig, Residuals
 from ..params import DrivelineParams
 from ..signals.events import StartupDetector, StartupEvent
 from ..signals.inputs import RPM
@@ -31,11 +31,14 @@ class Thresholds:
     rattle_warn_pct: float = 30.0
     rattle_error_pct: float = 60.0
     stale_after_s: float = 1.0
+    residual_warn_rad_s: float = 10.0  # windowed rms of the hub speed residual
 
     def __post_init__(self) -> None:
         if not (0 < self.pp_warn_rpm <= self.pp_error_rpm and
-                0 < self.rattle_warn_pct <= self.rattle_error_pct and self.stale_after_s > 0):
-            raise ValueError("thresholds: need 0 < warn <= error and stale_after_s > 0")
+                0 < self.rattle_warn_pct <= self.rattle_error_pct and self.stale_after_s > 0
+                and self.residual_warn_rad_s >= 0):
+            raise ValueError("thresholds: need 0 < warn <= error, stale_after_s > 0 and "
+                             "residual_warn_rad_s >= 0")
 
 
 @dataclass(frozen=True)
@@ -52,8 +55,10 @@ class Monitor:
 
     def __init__(self, params: DrivelineParams, thresholds: Thresholds | None = None,
                  gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
-                 event_window_s: float = 1.5, clock=time.monotonic) -> None:
-        self.estimator = Estimator(params, model=model, gate=gate, average=average)
+                 event_window_s: float = 1.5, clock=time.monotonic,
+                 residual_window_s: float = 0.2) -> None:
+        self.estimator = Estimator(params, model=model, gate=gate, average=average,
+                                   residual_window_s=residual_window_s)
         self.events = StartupDetector(params.b, window=event_window_s)
         self.thresholds = thresholds or Thresholds()
         self._clock = clock
@@ -66,6 +71,17 @@ class Monitor:
         self.last_event: StartupEvent | None = None
         self._seen_bad = 0  # rejected + resets at the previous status
         self.last_values = {"theta01_dot_pp": 0.0, "rattle_23": 0.0, "rattle_34": 0.0}
+        self.last_residual_rms: float | None = None  # rad/s, windowed, at the last residual
+
+    def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray) -> Residuals:
+        """Measured hub speeds stamped in int64 ns: the residuals now computable."""
+        res = self.estimator.push_hub_ns(stamps_ns, omega1)
+        self._note(res)
+        return res
+
+    def _note(self, res: Residuals) -> None:
+        if res.size:
+            self.last_residual_rms = float(res.rms[-1])
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[Block, list[StartupEvent]]:
         """Samples in model time (s)."""
@@ -86,6 +102,7 @@ class Monitor:
         t_before = self.estimator.stepper.t
         block = push(t, omega0)
         events = self.events.update(block.frames, block.sub)
+        self._note(block.residuals)
         if events:
             self.last_event = events[-1]
         if block.frames.shape[0]:
@@ -118,11 +135,21 @@ class Monitor:
             # held by the gate as a possible jump in time: neither accepted nor rejected yet
             "input_held": str(self.estimator.gate.held),
         }
+        res = self.estimator.residuals
+        residual = self.last_residual_rms
+        if res.seen:
+            values["hub_residuals"] = str(res.count)
+            values["hub_no_residual"] = str(res.late)
+            if residual is not None:
+                values["hub_residual_rms_rad_s"] = f"{residual:.4g}"
         if self._last_arrival is None or self._clock() - self._last_arrival > th.stale_after_s:
             return Status(STALE, "no flywheel input", values)
         if pp_rpm > th.pp_error_rpm or rattle > th.rattle_error_pct:
             return Status(ERROR, f"severe clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
                                  f"rattle {rattle:.1f} %)", values)
+        if residual is not None and residual > th.residual_warn_rad_s:
+            return Status(WARN, f"hub speed residual rms {residual:.3g} rad/s above "
+                                f"{th.residual_warn_rad_s:g}: a model or sensor fault", values)
         if pp_rpm > th.pp_warn_rpm or rattle > th.rattle_warn_pct:
             return Status(WARN, f"clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
                                 f"rattle {rattle:.1f} %)", values)

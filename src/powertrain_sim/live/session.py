@@ -4,7 +4,9 @@ The node hands in raw input messages with their arrival time and a publish callb
 session holds samples that arrive before simulated time has a clock, decodes them
 (JointState or Float64 CDR, counted when unusable), steps the estimator (through the
 ``Monitor``), hands the output messages to the publisher, keeps the stamp -> publish
-latency window, records input and outputs, and says what to report. Tested without DDS.
+latency window, records input and outputs, and says what to report. An optional measured
+clutch-hub speed (``receive_hub``) goes to the estimator's residual tracker; its residuals
+are handed to ``on_residuals`` and recorded (``driveline/residuals``). Tested without DDS.
 """
 
 from __future__ import annotations
@@ -22,8 +24,17 @@ import numpy as np
 
 from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Qos, Topic, WriteBatch
 from ..bag.cdr import decode_joint_velocity
-from ..outputs import FLOAT64, JOINT_STATE, OUTPUT_TOPICS, OutputMessages, encode_block
+from ..outputs import (
+    FLOAT64,
+    JOINT_STATE,
+    OUTPUT_TOPICS,
+    RESIDUALS_TOPIC,
+    OutputMessages,
+    encode_block,
+    encode_residuals,
+)
 from ..signals.events import StartupEvent
+from ..signals.residuals import Residuals
 from .monitor import Monitor
 
 #: samples behind the stamp -> publish p50/p99 in /diagnostics
@@ -37,6 +48,8 @@ LIVE_CHUNK_S = 0.1
 #: what the session counts besides the estimator's input gate
 SKIPS = ("wrong_joint", "empty_velocity", "undecodable", "wrong_type", "lost_in_dds",
          "no_clock", "late_ticks", "stale_ticks", "internal_errors")
+#: what the session counts of the measured hub speed input (reported as hub_skipped_*)
+HUB_SKIPS = ("wrong_joint", "empty_velocity", "undecodable", "no_clock")
 
 Publish = Callable[[OutputMessages], None]
 Log = Callable[[str, bool], None]  # (text, is_error)
@@ -102,15 +115,25 @@ class RecordingSpec:
     max_duration_s: float = 0.0
     compression: str = ""
     min_free_bytes: int = 0
+    hub_topic: str = ""  # the measured hub speed's resolved name ('' : not recorded)
+    hub_best_effort: bool = True
+    residual_topic: str = ""  # driveline/residuals, resolved
 
 
 class LiveSession:
     """Input -> estimator -> publish and record, with the node's counters and latency."""
 
     def __init__(self, monitor: Monitor, spec: InputSpec, clock_ns: Callable[[], int],
-                 wall: Callable[[], float], log: Log, recording: RecordingSpec | None = None) -> None:
+                 wall: Callable[[], float], log: Log, recording: RecordingSpec | None = None,
+                 hub_spec: InputSpec | None = None) -> None:
         self.monitor = monitor
         self.spec = spec
+        self.hub_spec = hub_spec or InputSpec(joint="clutch_hub_joint")
+        self.hub_skipped = dict.fromkeys(HUB_SKIPS, 0)
+        #: called with the ``driveline/residuals`` messages (rows of CDR bytes) to publish
+        self.on_residuals: Callable[[np.ndarray], None] | None = None
+        self._hub_name = ""
+        self._res_name = ""
         self._clock_ns = clock_ns  # the node's clock (simulated time: 0 before the first /clock)
         self._wall = wall  # steady seconds, for rates and throttling
         self._log = log
@@ -159,6 +182,36 @@ class LiveSession:
         self.pending_ns.append(now_ns)
         self.last_input_wall = self._wall()
 
+    def receive_hub(self, raw: bytes) -> None:
+        """One measured hub speed message: recorded, decoded, its residuals (and any others
+        now computable) handed out. Stamped as the flywheel input is."""
+        now_ns = self._clock_ns()
+        if now_ns == 0:
+            self._count_hub("no_clock", 1)
+            return
+        arrivals = np.array([now_ns], dtype=np.int64)
+        if self.record is not None and self._hub_name:
+            self.record.add([self._hub_name], arrivals, [raw])
+        ns, w = self._decode([raw], arrivals, self.hub_spec, self._count_hub)
+        if ns.size:
+            self._residuals(self.monitor.push_hub_ns(ns, w))
+
+    def _count_hub(self, reason: str, n: int) -> None:
+        if n <= 0:
+            return
+        self.hub_skipped[reason] += n
+        self.warn("hub_" + reason, f"clutch hub input skipped: {reason} "
+                                   f"({self.hub_skipped[reason]} so far)")
+
+    def _residuals(self, res: Residuals) -> None:
+        if res.size == 0:
+            return
+        rows = encode_residuals(res)
+        if self.on_residuals is not None:
+            self.on_residuals(rows)
+        if self.record is not None and self._res_name:
+            self.record.add([self._res_name] * res.size, res.stamps_ns, [bytes(r) for r in rows])
+
     def drain(self, publish: Publish, step: bool = True) -> list[StartupEvent]:
         """Record, decode and (``step``) step every pending message, in arrival order;
         without ``step`` (fixed-rate mode) only the latest speed is kept. The events found."""
@@ -192,23 +245,27 @@ class LiveSession:
         return self._step(np.array([self._clock_ns()], dtype=np.int64), np.array([self.held]),
                           publish)
 
-    def _decode(self, raws: list[bytes], arrivals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Stamps (int64 ns) and speeds (rad/s) of the usable messages; the others counted."""
-        if self.spec.float64:
+    def _decode(self, raws: list[bytes], arrivals: np.ndarray, spec: InputSpec | None = None,
+                count: Callable[[str, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Stamps (int64 ns) and speeds (rad/s) of the usable messages of the input ``spec``
+        (the flywheel's by default); the others counted by ``count``."""
+        spec = spec or self.spec
+        count = count or self.count
+        if spec.float64:
             ok = np.array([len(r) == 12 for r in raws])
-            self.count("undecodable", int((~ok).sum()))
+            count("undecodable", int((~ok).sum()))
             w = np.frombuffer(b"".join(r[4:12] for r, k in zip(raws, ok, strict=True) if k), "<f8")
-            return arrivals[ok], w * self.spec.scale
-        joint = self.spec.joint
+            return arrivals[ok], w * spec.scale
+        joint = spec.joint
         t, w, status = decode_joint_velocity(raws, joint)
         if len(raws) == 1 and status[0] == 0:  # the usual call: nothing to count
             return t, w
-        self.count("wrong_joint", int((status == 1).sum()))
-        self.count("empty_velocity", int((status == 2).sum()))
+        count("wrong_joint", int((status == 1).sum()))
+        count("empty_velocity", int((status == 2).sum()))
         for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
             status[i], t[i], w[i] = _general(raws[i], joint)
-            self.count(("", "wrong_joint", "empty_velocity", "undecodable")[status[i]],
-                       int(status[i] > 0))
+            if status[i] > 0:
+                count(("", "wrong_joint", "empty_velocity", "undecodable")[status[i]], 1)
         keep = status == 0
         return t[keep], w[keep]
 
@@ -219,6 +276,7 @@ class LiveSession:
         counts = self.monitor.estimator.counts
         jumps = counts.time_resets
         block, events = self.monitor.push_ns(ns, w)
+        self._residuals(block.residuals)  # measured hub samples this block's frames covered
         if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
             self._log(f"input time jumped back: the model was re-initialised "
                       f"({counts.time_resets} time resets so far)", False)
@@ -271,6 +329,8 @@ class LiveSession:
     def report(self) -> dict[str, str]:
         """The session's values for /diagnostics (beside the monitor's status)."""
         extra = {f"skipped_{k}": str(v) for k, v in self.skipped.items()}
+        if any(self.hub_skipped.values()):
+            extra.update({f"hub_skipped_{k}": str(v) for k, v in self.hub_skipped.items()})
         if self.stamp_latency:
             p50, p99 = np.percentile(np.fromiter(self.stamp_latency, float), [50, 99]) * 1e3
             extra["stamp_to_publish_p50_ms"] = f"{p50:.3f}"
@@ -335,10 +395,13 @@ class LiveSession:
 
     # --- recording --------------------------------------------------------------------------
     def name_topics(self, input_topic: str, output_topics: dict[str, str],
-                    emitted_topics: dict[str, str]) -> None:
+                    emitted_topics: dict[str, str], hub_topic: str = "",
+                    residual_topic: str = "") -> None:
         """The resolved names that the recording and the taps use (relative topic ->
-        resolved name, for the outputs and the ``EMITTED`` topics); a recording sets them too."""
+        resolved name, for the outputs and the ``EMITTED`` topics; the hub input and the
+        residuals, '' for none); a recording sets them too."""
         self._input_name = input_topic
+        self._hub_name, self._res_name = hub_topic, residual_topic
         self._names = {n: output_topics[n] for n, _ in OUTPUT_TOPICS}
         self._other = {e.topic: emitted_topics.get(e.topic, "/" + e.topic.lstrip("/"))
                        for e in EMITTED}
@@ -346,10 +409,16 @@ class LiveSession:
     def _open(self, rec: RecordingSpec) -> None:
         stamp = dt.datetime.now(tz=dt.UTC).strftime("%Y%m%d_%H%M%S_%f")
         path = rec.folder / f"driveline_{stamp}"
-        self.name_topics(rec.input_topic, rec.output_topics, rec.emitted_topics)
+        self.name_topics(rec.input_topic, rec.output_topics, rec.emitted_topics, rec.hub_topic,
+                         rec.residual_topic)
         topics = [Topic(rec.input_topic, self.spec.msgtype,
                         SENSOR_DATA if rec.best_effort else RELIABLE)]
         topics += [Topic(rec.output_topics[n], t, rec.output_qos) for n, t in OUTPUT_TOPICS]
+        if rec.hub_topic:  # declared always; messages only where a hub speed arrives
+            topics.append(Topic(rec.hub_topic, self.hub_spec.msgtype,
+                                SENSOR_DATA if rec.hub_best_effort else RELIABLE))
+        if rec.residual_topic:
+            topics.append(Topic(rec.residual_topic, RESIDUALS_TOPIC[1], rec.output_qos))
         # everything the node says is recorded: a recording opened in Foxglove shows the
         # Diagnostics panel and the events too
         topics += [Topic(self._other[e.topic], e.type, e.qos) for e in EMITTED]
@@ -379,8 +448,14 @@ class LiveSession:
 
     @property
     def input_counts(self) -> dict[str, int]:
-        """The estimator gate's counts and the session's skips, by name."""
-        return {**self.monitor.estimator.counts.as_dict(), **self.skipped}
+        """The estimator gate's counts and the session's skips, by name (and the hub input's,
+        where one arrived)."""
+        counts = {**self.monitor.estimator.counts.as_dict(), **self.skipped}
+        res = self.monitor.estimator.residuals
+        if res.seen or any(self.hub_skipped.values()):
+            counts.update({f"hub_{k}": v for k, v in self.hub_skipped.items()})
+            counts.update(hub_residuals=res.count, hub_no_residual=res.late)
+        return counts
 
 
 def _general(raw: bytes, joint: str) -> tuple[int, int, float]:

@@ -44,6 +44,16 @@ SPECS: dict[str, Spec] = {
     "input_qos": Spec("sensor_data", "QoS of the input subscription", True,
                       choices=("sensor_data", "reliable")),
     "flywheel_joint": Spec("flywheel", "joint name of the flywheel in the JointState input"),
+    "hub_input_type": Spec("joint_state", "clutch_hub/joint_states (optional measured clutch-hub "
+                           "speed) as sensor_msgs/JointState, or std_msgs/Float64 (stamped by "
+                           "arrival)", True, choices=("joint_state", "float64")),
+    "hub_input_units": Spec("rad_s", "units of a Float64 hub input", True, choices=("rad_s", "rpm")),
+    "hub_joint": Spec("clutch_hub_joint", "joint name of the clutch hub in its JointState input"),
+    "residual_window_s": Spec(0.2, "window of the running rms of the hub speed residual "
+                              "(driveline/residuals) (s)", True, (0.001, 60.0)),
+    "residual_warn_rad_s": Spec(10.0, "WARN when the windowed rms of the hub speed residual "
+                                "(measured - estimated) exceeds this (rad/s): a model or sensor "
+                                "fault", False, (0.0, 1e5)),
     "output_filter": Spec("mean", "published states: mean over the substeps of each output "
                           "interval (anti-aliased) or instantaneous", True, choices=("mean", "none")),
     "max_speed_rpm": Spec(10000.0, "input gate: faster samples are rejected (rpm)", True,
@@ -82,7 +92,8 @@ SPECS: dict[str, Spec] = {
                           "interface; prefer an SSH tunnel, see docs/node.md)", True),
 }
 
-THRESHOLDS = ("pp_warn_rpm", "pp_error_rpm", "rattle_warn_pct", "rattle_error_pct", "stale_after_s")
+THRESHOLDS = ("pp_warn_rpm", "pp_error_rpm", "rattle_warn_pct", "rattle_error_pct", "stale_after_s",
+              "residual_warn_rad_s")
 
 
 def descriptor(name: str, spec: Spec, read_only: bool = True) -> ParameterDescriptor:

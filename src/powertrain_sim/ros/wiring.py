@@ -7,7 +7,10 @@ lifecycle's stages, so that both nodes run the same code:
   compile the kernels, create the publishers and the (paused) timers;
 - ``activate``: a fresh ``LiveSession`` (model state, counters, a new bag) and the input
   subscription (``direct``), served on the calling thread (plain node) or on a thread of
-  its own (managed node, whose main thread serves the lifecycle services); timers run;
+  its own (managed node, whose main thread serves the lifecycle services); the optional
+  measured hub speed (``clutch_hub/joint_states``, a plain subscription served by the
+  executor: a second input at the same rate would need its own wait set to be as cheap);
+  timers run;
 - ``deactivate``: the input stopped and its thread joined before anything is destroyed,
   what was received stepped, the recording finalised; timers paused;
 - ``cleanup``: publishers and timers destroyed.
@@ -46,7 +49,7 @@ from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresh
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.session import DIAGNOSTICS, EMITTED, EVENTS
 from ..offline import provenance
-from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
+from ..outputs import OUTPUT_TOPICS, RESIDUALS_TOPIC, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
 from ..signals.events import StartupEvent
@@ -56,6 +59,7 @@ from .direct import DirectSubscription
 
 NAME = "driveline_estimator"
 INPUT_TOPIC = "flywheel/joint_states"
+HUB_TOPIC = "clutch_hub/joint_states"
 # Start-up events are rare and wanted whole: reliable and latched (transient local, the last
 # 10 kept), so that a subscriber that matches after the start-up, or asks with the same
 # durability later, still gets them.
@@ -80,6 +84,9 @@ class Settings:
     batch_period_s: float
     diagnostics_period_s: float
     record_dir: str
+    hub_float64: bool = False
+    hub_scale: float = 1.0
+    residual_window_s: float = 0.2
 
     @property
     def input_driven(self) -> bool:
@@ -99,7 +106,10 @@ def read_settings(get: Callable[[str], Any]) -> Settings:
         input_qos=str(get("input_qos")), average=get("output_filter") == "mean",
         gate=GateConfig(max_speed=get("max_speed_rpm") * RPM, max_gap=get("max_gap_s")),
         event_window_s=float(get("event_window_s")), batch_period_s=float(get("batch_period_s")),
-        diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")))
+        diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")),
+        hub_float64=get("hub_input_type") == "float64",
+        hub_scale=RPM if get("hub_input_units") == "rpm" else 1.0,
+        residual_window_s=float(get("residual_window_s")))
 
 
 class Wiring:
@@ -116,6 +126,8 @@ class Wiring:
         self.pubs: dict[str, Any] = {}
         self.diag_pub: Any = None
         self.event_pub: Any = None
+        self.res_pub: Any = None
+        self.hub_sub: Any = None
         self.timers: list[Timer] = []
         self.session: LiveSession | None = None
         self.direct: DirectSubscription | None = None
@@ -147,6 +159,7 @@ class Wiring:
                      for name, typ in OUTPUT_TOPICS}
         self.diag_pub = create(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
         self.event_pub = create(DiagnosticStatus, EVENTS[0], EVENTS_QOS, event_callbacks=quiet)
+        self.res_pub = create(JointState, RESIDUALS_TOPIC[0], out_qos, event_callbacks=quiet)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
         # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
         # diagnostics are wall-clock duties. Stamps still come from the node's clock.
@@ -178,13 +191,18 @@ class Wiring:
             qos.durability = qos_profile_sensor_data.durability
         spec = InputSpec(float64=s.float64, joint=str(self._p("flywheel_joint")), scale=s.scale)
         monitor = Monitor(s.params, self.thresholds({}), model=s.model, average=s.average,
-                          gate=s.gate, event_window_s=s.event_window_s)
+                          gate=s.gate, event_window_s=s.event_window_s,
+                          residual_window_s=s.residual_window_s)
+        hub_spec = InputSpec(float64=s.hub_float64, joint=str(self._p("hub_joint")), scale=s.hub_scale)
         with self.lock:
             self.session = LiveSession(monitor, spec, lambda: node.get_clock().now().nanoseconds,
-                                       time.monotonic, self._log, self._recording(s, qos))
+                                       time.monotonic, self._log, self._recording(s, qos),
+                                       hub_spec=hub_spec)
             # the taps see resolved names, recording or not
             self.session.name_topics(node.resolve_topic_name(INPUT_TOPIC), self._output_names(),
-                                     self._emitted_names())
+                                     self._emitted_names(), node.resolve_topic_name(HUB_TOPIC),
+                                     node.resolve_topic_name(RESIDUALS_TOPIC[0]))
+            self.session.on_residuals = self._publish_residuals
             if self.foxglove is not None:
                 self.session.taps.append(self.foxglove.tap)
             self.last_tick = None
@@ -194,6 +212,8 @@ class Wiring:
             use_default_callbacks=False)
         self.direct = DirectSubscription(node, TYPES[spec.msgtype], INPUT_TOPIC,
                                          self.guarded(self._on_input), qos, event_callbacks=events)
+        self.hub_sub = node.create_subscription(TYPES[hub_spec.msgtype], HUB_TOPIC,
+                                                self.guarded(self._on_hub), qos, raw=True)
         if self.threaded_input:
             self._thread = threading.Thread(target=self.direct.spin, name="flywheel-input", daemon=True)
             self._thread.start()
@@ -215,6 +235,9 @@ class Wiring:
             self.direct.destroy()
             self.node.destroy_subscription(self.direct.sub)
             self.direct = None
+        if self.hub_sub is not None:
+            self.node.destroy_subscription(self.hub_sub)
+            self.hub_sub = None
         for t in self.timers:
             t.cancel()
         with self.lock:
@@ -235,14 +258,14 @@ class Wiring:
         node = self.node
         for t in self.timers:
             node.destroy_timer(t)
-        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub]:
+        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub, self.res_pub]:
             if pub is None:
                 continue
             if self.lifecycle:
                 node.destroy_lifecycle_publisher(pub)  # type: ignore[attr-defined]
             else:
                 node.destroy_publisher(pub)
-        self.timers, self.pubs, self.diag_pub, self.event_pub = [], {}, None, None
+        self.timers, self.pubs, self.diag_pub, self.event_pub, self.res_pub = [], {}, None, None, None
         if self.foxglove is not None:  # its threads stop and join here
             self.foxglove.close()
             self.foxglove = None
@@ -288,6 +311,15 @@ class Wiring:
             while (more := direct.take()) is not None:
                 session.receive(more)
             self._drain()
+
+    def _on_hub(self, raw: bytes) -> None:
+        if self.session is not None:
+            self.session.receive_hub(raw)
+
+    def _publish_residuals(self, rows: np.ndarray) -> None:
+        if self.res_pub is not None and self.res_pub.get_subscription_count():
+            for row in rows:
+                self.res_pub.publish(row.tobytes())
 
     def _drain(self) -> None:
         if self.session is not None and self.settings is not None:
@@ -380,6 +412,9 @@ class Wiring:
             if "flywheel_joint" in changes and self.session is not None:  # from the next message on
                 spec_in = self.session.spec
                 self.session.spec = InputSpec(spec_in.float64, spec_in.scale, str(changes["flywheel_joint"]))
+            if "hub_joint" in changes and self.session is not None:
+                hub = self.session.hub_spec
+                self.session.hub_spec = InputSpec(hub.float64, hub.scale, str(changes["hub_joint"]))
             return SetParametersResult(successful=True)
 
     def _output_names(self) -> dict[str, str]:
@@ -412,7 +447,8 @@ class Wiring:
         p = self._p
         return RecordingSpec(
             Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort, names, custom,
-            self._emitted_names(),
+            self._emitted_names(), hub_topic=node.resolve_topic_name(HUB_TOPIC),
+            hub_best_effort=best_effort, residual_topic=node.resolve_topic_name(RESIDUALS_TOPIC[0]),
             output_qos=SENSOR_DATA if p("output_qos") == "sensor_data" else RELIABLE,
             max_bytes=int(p("max_bag_size")), max_duration_s=float(p("max_bag_duration")),
             compression="" if p("record_compression") == "none" else "zstd",

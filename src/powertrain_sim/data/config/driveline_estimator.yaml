@@ -22,6 +22,16 @@ driveline_estimator:
     input_qos: "sensor_data"
     # joint name of the flywheel in the JointState input
     flywheel_joint: "flywheel"
+    # clutch_hub/joint_states (optional measured clutch-hub speed) as sensor_msgs/JointState, or std_msgs/Float64 (stamped by arrival) (joint_state, float64); read-only
+    hub_input_type: "joint_state"
+    # units of a Float64 hub input (rad_s, rpm); read-only
+    hub_input_units: "rad_s"
+    # joint name of the clutch hub in its JointState input
+    hub_joint: "clutch_hub_joint"
+    # window of the running rms of the hub speed residual (driveline/residuals) (s) [0.001, 60]; read-only
+    residual_window_s: 0.2
+    # WARN when the windowed rms of the hub speed residual (measured - estimated) exceeds this (rad/s): a model or sensor fault [0, 100000]
+    residual_warn_rad_s: 10.0
     # published states: mean over the substeps of each output interval (anti-aliased) or instantaneous (mean, none); read-only
     output_filter: "mean"
     # input gate: faster samples are rejected (rpm) [1, 100000]; read-only
