@@ -119,3 +119,33 @@ def test_bundled_truth_bags() -> None:
         assert sum(f.stat().st_size for f in bag.iterdir()) < 2**20
         assert (bag / "truth.yaml").is_file()
         load_params(bag / "truth.yaml")
+
+
+def test_synth_vehicle_cli_and_validate_cli(tmp_path: Path, fine_bag: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from powertrain_sim.bag import read_hub
+
+    out = tmp_path / "short"
+    assert main(["synth", "vehicle", "--truth", str(TRUTH), "--out", str(out), "--duration", "0.3",
+                 "--teeth", "30", "--noise", "0", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["samples"] == 301 and s["sensors"]["flywheel"]["teeth"] == 30
+    hub = read_hub(out)
+    assert hub is not None and hub.stamps_ns.size == 301
+    assert main(["synth", "vehicle", "--truth", str(TRUTH), "--out", str(out), "--duration", "0.3"]) == 2
+    capsys.readouterr()
+
+    assert main(["validate", str(bundled_bag("startup_demo")), "--out", str(tmp_path / "v0")]) == 2
+    assert "no measured clutch-hub speed" in capsys.readouterr().err
+    report = tmp_path / "v"
+    assert main(["validate", str(fine_bag), "--out", str(report), "--config", str(TRUTH),
+                 "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert set(j["table2"]) == {"measured", "model", "truth"}
+    assert j["residual"]["samples"] == 1001
+    for name in ("report.html", "validate.json", "residual.png", "orders.png"):
+        assert (report / name).is_file(), name
+    assert main(["validate", str(fine_bag), "--out", str(report)]) == 2  # exists: --force
+    assert "--force" in capsys.readouterr().err
