@@ -192,6 +192,8 @@ class LiveSession:
         arrivals = np.array([now_ns], dtype=np.int64)
         if self.record is not None and self._hub_name:
             self.record.add([self._hub_name], arrivals, [raw])
+        for tap in self.taps:
+            tap(self._hub_name, self.hub_spec.msgtype, now_ns, raw)
         ns, w = self._decode([raw], arrivals, self.hub_spec, self._count_hub)
         if ns.size:
             self._residuals(self.monitor.push_hub_ns(ns, w))
@@ -209,8 +211,14 @@ class LiveSession:
         rows = encode_residuals(res)
         if self.on_residuals is not None:
             self.on_residuals(rows)
+        if self.record is None and not self.taps:
+            return
+        data = [bytes(r) for r in rows]
         if self.record is not None and self._res_name:
-            self.record.add([self._res_name] * res.size, res.stamps_ns, [bytes(r) for r in rows])
+            self.record.add([self._res_name] * res.size, res.stamps_ns, data)
+        for tap in self.taps:
+            for t_ns, d in zip(res.stamps_ns.tolist(), data, strict=True):
+                tap(self._res_name, RESIDUALS_TOPIC[1], t_ns, d)
 
     def drain(self, publish: Publish, step: bool = True) -> list[StartupEvent]:
         """Record, decode and (``step``) step every pending message, in arrival order;

@@ -431,7 +431,10 @@ class Wiring:
         node = self.node
         outputs = [(node.resolve_topic_name(n), t) for n, t in OUTPUT_TOPICS]
         topics = [(node.resolve_topic_name(INPUT_TOPIC), input_type), *outputs,
-                  *((node.resolve_topic_name(e.topic), e.type) for e in EMITTED)]
+                  *((node.resolve_topic_name(e.topic), e.type) for e in EMITTED),
+                  (node.resolve_topic_name(HUB_TOPIC), InputSpec(
+                      float64=self._p("hub_input_type") == "float64").msgtype),
+                  (node.resolve_topic_name(RESIDUALS_TOPIC[0]), RESIDUALS_TOPIC[1])]
         bridge = FoxgloveBridge(FoxgloveSpec(port, str(self._p("foxglove_host")), node.get_name()),
                                 topics)
         node.get_logger().info(f"foxglove server on {bridge.url} (no authentication)")
