@@ -13,12 +13,17 @@ before the first estimate, get none and are counted (``late``).
 
 from __future__ import annotations
 
+import bisect
+import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 #: how far back (s) estimates are kept for measured samples that arrive after them
 KEEP_S = 1.0
+#: measured samples held while no estimate covers them (beyond: the oldest dropped, counted)
+MAX_PENDING = 100_000
 
 
 @dataclass(frozen=True)
@@ -35,23 +40,23 @@ class Residuals:
         return int(self.stamps_ns.size)
 
 
-def _cat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return b if a.size == 0 else np.concatenate([a, b])
-
-
 class ResidualTracker:
-    """Measured minus estimated speed, and its windowed RMS over ``window_s``."""
+    """Measured minus estimated speed, and its windowed RMS over ``window_s``.
 
-    def __init__(self, window_s: float = 0.2) -> None:
+    Per sample in Python over deques: the node pushes one frame and one measured sample at
+    a time, where numpy's per-call cost would exceed the arithmetic many times over; a
+    block offline costs a few microseconds a sample."""
+
+    def __init__(self, window_s: float = 0.2, keep_s: float = KEEP_S) -> None:
         if not window_s > 0:
             raise ValueError(f"residual window must be > 0 s, got {window_s!r}")
         self.window_ns = round(window_s * 1e9)
-        self._est_ns = np.empty(0, np.int64)
-        self._est_w = np.empty(0)
-        self._meas_ns = np.empty(0, np.int64)  # measured, not yet covered by the estimate
-        self._meas_w = np.empty(0)
-        self._win_ns = np.empty(0, np.int64)  # residuals within the window of the last
-        self._win_sq = np.empty(0)
+        self.keep_ns = round(keep_s * 1e9)
+        self._est: deque[tuple[int, float]] = deque()  # (stamp ns, estimated speed)
+        self._pending: list[tuple[int, float]] = []  # measured, beyond the last estimate
+        self._win: deque[tuple[int, float]] = deque()  # (stamp ns, residual^2) in the window
+        self._sum = 0.0
+        self._adds = 0
         self.seen = False  # a measured sample has arrived
         self.late = 0  # measured samples that got no residual
         self.count = 0  # residuals computed
@@ -59,82 +64,87 @@ class ResidualTracker:
 
     def add_estimates(self, stamps_ns: np.ndarray, omega: np.ndarray) -> Residuals:
         """Estimated speeds at frame stamps (ns, increasing within the call)."""
-        ns = np.asarray(stamps_ns, dtype=np.int64)
-        if ns.size == 0:
+        ns = np.asarray(stamps_ns, dtype=np.int64).tolist()
+        if not ns:
             return Residuals()
-        w = np.asarray(omega, dtype=np.float64)
-        if self._est_ns.size and ns[0] < self._est_ns[-1]:  # time went back: start over
-            self._est_ns, self._est_w = np.empty(0, np.int64), np.empty(0)
-            self.late += self._meas_ns.size
-            self._meas_ns, self._meas_w = np.empty(0, np.int64), np.empty(0)
-        self._est_ns, self._est_w = _cat(self._est_ns, ns), _cat(self._est_w, w)
-        out = self._resolve() if self.seen else Residuals()
-        self._trim()
-        return out
+        w = np.asarray(omega, dtype=np.float64).tolist()
+        est = self._est
+        if est and ns[0] < est[-1][0]:  # time went back: start over
+            est.clear()
+            self.late += len(self._pending)
+            self._pending.clear()
+        est.extend(zip(ns, w, strict=True))
+        cut = ns[-1] - self.keep_ns
+        while len(est) > 1 and est[1][0] <= cut:  # keep one at or before the cut
+            est.popleft()
+        if not self._pending:
+            return Residuals()
+        last = ns[-1]
+        n = bisect.bisect_right(self._pending, (last, math.inf))
+        if n == 0:
+            return Residuals()
+        ready, self._pending = self._pending[:n], self._pending[n:]
+        return self._residuals(ready)
 
     def add_measured(self, stamps_ns: np.ndarray, omega: np.ndarray) -> Residuals:
         """Measured speeds at their stamps (ns)."""
-        ns = np.asarray(stamps_ns, dtype=np.int64)
-        if ns.size == 0:
+        ns = np.asarray(stamps_ns, dtype=np.int64).tolist()
+        if not ns:
             return Residuals()
-        w = np.asarray(omega, dtype=np.float64)
         self.seen = True
-        order = np.argsort(ns, kind="stable")
-        ns, w = ns[order], w[order]
-        ok = np.isfinite(w)
-        self.late += int((~ok).sum())
-        if self._est_ns.size:  # older than every kept estimate: nothing to compare with
-            old = ns < self._est_ns[0]
-            self.late += int((old & ok).sum())
-            ok &= ~old
-        self._meas_ns, self._meas_w = _cat(self._meas_ns, ns[ok]), _cat(self._meas_w, w[ok])
-        order = np.argsort(self._meas_ns, kind="stable")
-        self._meas_ns, self._meas_w = self._meas_ns[order], self._meas_w[order]
-        return self._resolve()
+        w = np.asarray(omega, dtype=np.float64).tolist()
+        now: list[tuple[int, float]] = []
+        est = self._est
+        for m, v in zip(ns, w, strict=True):
+            if not math.isfinite(v) or (est and m < est[0][0]):
+                self.late += 1  # unusable, or older than every kept estimate
+            elif est and m <= est[-1][0]:
+                now.append((m, v))
+            else:
+                bisect.insort(self._pending, (m, v))
+        if len(self._pending) > MAX_PENDING:  # no estimate for a long while: the oldest go
+            drop = len(self._pending) - MAX_PENDING
+            self.late += drop
+            del self._pending[:drop]
+        return self._residuals(now)
 
-    def _resolve(self) -> Residuals:
-        if self._meas_ns.size == 0 or self._est_ns.size == 0:
+    def _residuals(self, samples: list[tuple[int, float]]) -> Residuals:
+        est = self._est
+        out_ns: list[int] = []
+        out_r: list[float] = []
+        out_rms: list[float] = []
+        win = self._win
+        for m, v in samples:
+            if not est or m < est[0][0]:
+                self.late += 1
+                continue
+            j = len(est) - 1
+            while est[j][0] > m:  # from the newest: a measured sample is usually recent
+                j -= 1
+            t0, w0 = est[j]
+            if t0 == m or j == len(est) - 1:
+                e = w0
+            else:
+                t1, w1 = est[j + 1]
+                e = w0 + (w1 - w0) * ((m - t0) / (t1 - t0))
+            r = v - e
+            win.append((m, r * r))
+            self._sum += r * r
+            self._adds += 1
+            while win[0][0] <= m - self.window_ns:
+                self._sum -= win.popleft()[1]
+            if self._adds % 100_000 == 0:  # no drift of the running sum
+                self._sum = math.fsum(sq for _, sq in win)
+            out_ns.append(m)
+            out_r.append(r)
+            out_rms.append(math.sqrt(max(self._sum, 0.0) / len(win)))
+        if not out_ns:
             return Residuals()
-        n = int(np.searchsorted(self._meas_ns, self._est_ns[-1], side="right"))
-        if n == 0:
-            return Residuals()
-        ns, w = self._meas_ns[:n], self._meas_w[:n]
-        self._meas_ns, self._meas_w = self._meas_ns[n:], self._meas_w[n:]
-        keep = ns >= self._est_ns[0]
-        self.late += int((~keep).sum())
-        ns, w = ns[keep], w[keep]
-        if ns.size == 0:
-            return Residuals()
-        base = self._est_ns[0]
-        est = np.interp((ns - base).astype(np.float64), (self._est_ns - base).astype(np.float64),
-                        self._est_w)
-        r = w - est
-        return self._windowed(ns, r)
-
-    def _windowed(self, ns: np.ndarray, r: np.ndarray) -> Residuals:
-        all_ns, all_sq = _cat(self._win_ns, ns), _cat(self._win_sq, r * r)
-        csum = np.concatenate([[0.0], np.cumsum(all_sq)])
-        k0 = self._win_ns.size
-        idx = np.arange(k0, all_ns.size)
-        start = np.searchsorted(all_ns, all_ns[idx] - self.window_ns, side="right")
-        rms = np.sqrt(np.maximum(csum[idx + 1] - csum[start], 0.0) / (idx + 1 - start))
-        first = int(np.searchsorted(all_ns, all_ns[-1] - self.window_ns, side="right"))
-        self._win_ns, self._win_sq = all_ns[first:], all_sq[first:]
-        self.count += int(ns.size)
-        self.last_rms = float(rms[-1])
-        return Residuals(ns, r, rms)
-
-    def _trim(self) -> None:
-        """Keep the estimates of the last ``KEEP_S`` (and the one before the oldest pending
-        measured sample, for its interpolation)."""
-        cut = self._est_ns[-1] - int(KEEP_S * 1e9)
-        if self._meas_ns.size:
-            cut = min(cut, int(self._meas_ns[0]))
-        i = max(0, int(np.searchsorted(self._est_ns, cut, side="right")) - 1)
-        if i > 0:
-            self._est_ns, self._est_w = self._est_ns[i:], self._est_w[i:]
+        self.count += len(out_ns)
+        self.last_rms = out_rms[-1]
+        return Residuals(np.array(out_ns, dtype=np.int64), np.array(out_r), np.array(out_rms))
 
     def finish(self) -> None:
         """The input ended: measured samples beyond the last estimate get no residual."""
-        self.late += self._meas_ns.size
-        self._meas_ns, self._meas_w = np.empty(0, np.int64), np.empty(0)
+        self.late += len(self._pending)
+        self._pending.clear()
