@@ -46,6 +46,9 @@ def cmd_synth(args: argparse.Namespace) -> None:
     trace = make(**given(args, rate_hz="rate_hz", duration_s="duration"))
     with replacing(args.out):
         n = synth_bag(trace, args.out)
+    if args.json:
+        emit({"bag": str(args.out), "messages": n, "topic": "/flywheel/joint_states"})
+        return
     print(f"{args.out}: {n} messages on /flywheel/joint_states")
 
 
