@@ -77,7 +77,11 @@ def test_synth_and_estimate_on_the_bundled_bag(installed: dict) -> None:
     assert info.returncode == 0 and "/flywheel/joint_states" in info.stdout, info.stderr
     # nothing written next to the installed package
     data = Path(installed["target"]) / "powertrain_sim" / "data" / "bags"
-    assert sorted(p.name for p in data.iterdir()) == ["shutdown_demo", "startup_demo"]
+    assert sorted(p.name for p in data.iterdir()) == ["shutdown_demo", "startup_demo", "truth_a",
+                                                      "truth_b", "truth_c"]
+    for name in ("truth_a", "truth_b", "truth_c"):  # the truth bags ship with their truth
+        assert {p.name for p in (data / name).iterdir()} == {"metadata.yaml", f"{name}_0.mcap",
+                                                             "truth.yaml"}
 
 
 def test_demo_default_output_is_relative_to_the_working_directory() -> None:
