@@ -25,6 +25,7 @@ import numpy as np
 from .. import __version__
 from ..bag import BagError, read_flywheel, read_hub
 from ..models import frame as F
+from ..models.fourdof import modes
 from ..outputs import DrivelineRecording, has_driveline, read_driveline, read_residuals
 from ..params import DrivelineParams
 from ..signals.events import StartupDetector
@@ -61,6 +62,8 @@ class Validation:
     tables: dict[str, dict[str, float]]  # measured, model, truth (if any)
     errors: dict[str, float]  # model - measured
     residual_spectrum: Spectrogram | None
+    residual_speed_rpm: np.ndarray  # the engine speed at the spectrum's slices (rpm)
+    natural_hz: dict[str, tuple[float, ...]]  # the model's, stages I and II drive
     orders_measured: tuple[OrderTrack, ...]
     orders_model: tuple[OrderTrack, ...]
 
@@ -132,6 +135,7 @@ def validate(bag: str | Path, params: DrivelineParams) -> Validation:
     res = residuals or Residuals()
     rt = (res.stamps_ns - rec.t0_ns) * 1e-9
     spec = None
+    speed_rpm = np.empty(0)
     orders_m: tuple[OrderTrack, ...] = ()
     orders_e: tuple[OrderTrack, ...] = ()
     dt = float(np.median(np.diff(t))) if t.size > 2 else 0.0
@@ -146,10 +150,12 @@ def validate(bag: str | Path, params: DrivelineParams) -> Validation:
             if res.size > 2:
                 spec = spectrogram(np.interp(grid, rt, res.residual), 1 / dt, t0=grid[0],
                                    unit="rad/s")
+                speed_rpm = order_tracks(spec, grid, speed, (2.0,))[0].speed_rpm
         except ValueError:  # shorter than an STFT window: spectra left out
             pass
     return Validation(str(bag), (float(window[0]), float(window[1])), source, t, meas, tm, model,
-                      res, rt, tables, errors, spec, orders_m, orders_e)
+                      res, rt, tables, errors, spec, speed_rpm,
+                      {s: modes(params, s).frequencies_hz for s in ("I", "II_d")}, orders_m, orders_e)
 
 
 def write_validation(v: Validation, out: str | Path) -> list[Path]:
@@ -170,14 +176,17 @@ def write_validation(v: Validation, out: str | Path) -> list[Path]:
              "windowed rms": (v.residual_t, v.residuals.rms)},
             "rad/s", "Hub speed residual, measured - estimated")
     if v.residual_spectrum is not None:
-        speed = np.interp(v.residual_spectrum.t, v.t, v.measured_dtheta01 * 0)  # no order lines
         files["residual_spectrogram.png"] = plots.spectrogram_plot(
-            v.residual_spectrum, "Residual spectrogram", speed, {}, v.window, orders=())
+            v.residual_spectrum, "Hub speed residual (measured - estimated)", v.residual_speed_rpm,
+            v.natural_hz, v.window)
     if v.orders_measured:
         files["orders.png"] = _overlay(
             {f"order {tr.order:g} {name}": (tr.t, tr.amplitude / RPM)
              for name, tracks in (("measured", v.orders_measured), ("model", v.orders_model))
-             for tr in tracks}, "amplitude (rpm)", "dtheta01 engine orders, measured and model")
+             for tr in tracks}, "amplitude (rpm)",
+            "dtheta01 engine orders, measured (solid) and model (dashed)",
+            styles=[{"color": f"C{i}", "ls": ls} for ls in ("-", "--")
+                    for i in range(len(v.orders_measured))])
     j = v.to_json()
     cols = [c for c in ("measured", "model", "truth") if c in v.tables]
     rows = [(k, *(v.tables[c][k] for c in cols), v.errors[k]) for k in TABLE2_KEYS]
@@ -200,12 +209,13 @@ def write_validation(v: Validation, out: str | Path) -> list[Path]:
     return [out / n for n in files]
 
 
-def _overlay(series: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, title: str) -> bytes:
+def _overlay(series: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, title: str,
+             styles: list[dict[str, Any]] | None = None) -> bytes:
     from . import plots  # first: it selects the Agg backend
 
     fig, ax = plots.plt.subplots(figsize=plots.SIZE, layout="constrained")
-    for name, (x, y) in series.items():
-        ax.plot(x, y, lw=0.8, label=name)
+    for i, (name, (x, y)) in enumerate(series.items()):
+        ax.plot(x, y, lw=0.8, label=name, **(styles[i] if styles else {}))
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
