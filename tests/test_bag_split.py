@@ -196,7 +196,8 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
                               timeout=300, cwd=ROOT)
         assert proc.returncode == 0, proc.stderr
         outs[name] = yaml.safe_load(proc.stdout)
-    assert outs["split"]["metrics"] == outs["whole"]["metrics"]
+    assert outs["split"]["metrics_since_start"] == outs["whole"]["metrics_since_start"]
+    assert outs["split"]["metrics_last_window"] == outs["whole"]["metrics_last_window"]
     assert outs["split"]["samples"] == outs["whole"]["samples"]
     outputs = tmp_path / "outputs_split"
     _split_copy_all(tmp_path / "est_whole", outputs, 1.0)
@@ -206,6 +207,10 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
                                str(tmp_path / f"report_{name}")], capture_output=True, text=True,
                               timeout=600, cwd=ROOT)
         assert proc.returncode == 0, proc.stderr
+        # the demo's one start-up, and the rattle episodes after it (counted by kind)
+        events = next(ln.split(None, 1)[1] for ln in proc.stdout.splitlines()
+                      if ln.split()[:1] == ["events"])
+        assert events.startswith("1 start-up, ") and "rattle episode" in events, proc.stdout
     reports = [json.loads((tmp_path / f"report_{n}" / "metrics.json").read_text())
                for n in ("whole", "split")]
     for r in reports:

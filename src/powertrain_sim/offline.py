@@ -3,10 +3,13 @@
 ``estimate_bag`` reads flywheel samples from a bag, drives the same ``Estimator`` the node
 uses, block by block, and writes a rosbag2 bag with the input topic (raw bytes, original
 log times) and every output topic of ``messages`` stamped with the model time of the
-sample. Where the bag has a measured clutch-hub speed (``/clutch_hub/joint_states``,
-``bag.read_hub``) it is copied too, pushed to the estimator after each block, and its
-residuals are written on ``/driveline/residuals``. Deterministic: two runs on one bag give
-the same message data.
+sample (the metric topics: the sliding window of ``metrics_window_s``), and the order
+tracks on ``driveline/orders`` (``signals.orders``, as the node publishes them; off with
+``orders_rate_hz`` 0). Where the bag has a measured clutch-hub speed
+(``/clutch_hub/joint_states``, ``bag.read_hub``) it is copied too, pushed to the estimator
+after each block, and its residuals are written on ``/driveline/residuals`` (open loop;
+the observer consumes the hub speed instead). Deterministic: two runs on one bag give the
+same message data.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -23,16 +26,32 @@ from typing import Any
 import numpy as np
 
 from . import __version__, interrupt
-from .bag import HUB_JOINT, SENSOR_DATA, BagError, BagWriter, Qos, Topic, read_flywheel, read_hub
+from .bag import (
+    HUB_JOINT,
+    HUB_TOPIC,
+    SENSOR_DATA,
+    BagError,
+    BagWriter,
+    Qos,
+    Topic,
+    bag_summary,
+    read_flywheel,
+    read_hub,
+)
 from .bag.cdr import JointStateLayout
 from .estimator import Estimator, Residuals
+from .models import frame as F
+from .observe import Observer, ObserverConfig
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, RESIDUALS_TOPIC, encode_block, encode_residuals, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
+from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
 
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
 INPUT_TOPIC = "/flywheel/joint_states"
+#: ``estimate --mode``: the model driven by the flywheel speed, or the observer (issue 14)
+MODES = ("open-loop", "observer")
 
 
 def provenance(params: DrivelineParams, extra: dict[str, Any] | None = None) -> dict[str, str]:
@@ -87,9 +106,24 @@ def estimate_bag(
     hub_topic: str | None = None,
     hub_joint: str = HUB_JOINT,
     residual_window_s: float = 0.2,
+    metrics_window_s: float = 1.5,
+    orders_rate_hz: float = 15.0,
+    mode: str = "open-loop",
+    observer: ObserverConfig | None = None,
 ) -> EstimateResult:
-    """Run the estimator over a bag and record input and outputs; see the module doc."""
+    """Run the estimator over a bag and record input and outputs; see the module doc.
+
+    ``mode`` "observer": the ``Observer`` fed the measured hub speed of the bag's
+    ``HUB_TOPIC`` (a bag without one is refused in one line); its frames are the
+    posterior means at the input stamps (no substep averaging, one frame per sample)."""
     t_wall = time.perf_counter()
+    if mode not in MODES:
+        raise BagError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if mode == "observer":
+        topics_in = {t["topic"]: t["count"] for t in bag_summary(bag)["topics"]}
+        if not topics_in.get(HUB_TOPIC):
+            raise BagError(f"{bag}: --mode observer needs a measured hub speed on {HUB_TOPIC}; "
+                           "the bag has none (use --mode open-loop)")
     src = read_flywheel(bag, input_topic, joint)
     hub = read_hub(bag, hub_topic, hub_joint)
     ns = src.stamps_ns
@@ -104,10 +138,24 @@ def estimate_bag(
         if n_out < 1 or abs(ratio - n_out) > 0.01 * ratio:
             raise BagError(f"--output-rate-hz {output_rate_hz:g}: must be a whole multiple of the "
                            f"input rate ({rate_in:.6g} Hz)")
-    est = Estimator(params, n_out=n_out, average=average, residual_window_s=residual_window_s)
+    est: Estimator | Observer
+    hub_at: np.ndarray | None = None
+    if mode == "observer":
+        if n_out != 1:
+            raise BagError("--output-rate-hz: the observer outputs at the input rate only")
+        est = Observer(params, observer, metrics_window_s=metrics_window_s)
+        hub_at = hub_at_stamps(read_flywheel(bag, HUB_TOPIC, HUB_JOINT), ns)
+        average = False
+        hub = None  # the observer consumes it: no open-loop residuals
+    else:
+        est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s,
+                        residual_window_s=residual_window_s)
+    tracker = OrderTracker(clutch_band_hz(params), rate_hz=orders_rate_hz) if orders_rate_hz else None
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]
     topics += [Topic("/" + name, typ) for name, typ in OUTPUT_TOPICS]
+    if tracker is not None:
+        topics.append(Topic("/" + ORDERS_TOPIC, JOINT_STATE))
     if hub is not None:
         topics += [Topic(hub.topic, hub.msgtype, Qos(**_qos_args(hub.qos)) if hub.qos else SENSOR_DATA),
                    Topic("/" + RESIDUALS_TOPIC[0], RESIDUALS_TOPIC[1])]
@@ -118,7 +166,10 @@ def estimate_bag(
     hub_sorted = hub is None or _sorted(hub.stamps_ns)  # else all at once: the tracker sorts
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
-                                 "mean over substeps" if average else "none"})
+                                 "mean over substeps" if average else "none",
+                                 "metrics_window_s": est.window.window_s, "mode": mode})
+    if isinstance(est, Observer):
+        custom["powertrain_sim.observer"] = json.dumps(asdict(est.config), sort_keys=True)
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
     # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
     edges = np.unique(np.concatenate([[0], np.flatnonzero(
@@ -128,7 +179,12 @@ def estimate_bag(
     try:
         for a, b in pairwise(edges):
             interrupt.check()  # a signal stops between two blocks: the bag is closed below
-            block = est.push_ns(ns[a:b], src.omega0[a:b])
+            if hub_at is None:
+                assert isinstance(est, Estimator)
+                block = est.push_ns(ns[a:b], src.omega0[a:b])
+            else:
+                assert isinstance(est, Observer)
+                block = est.push_ns(ns[a:b], src.omega0[a:b], hub_at[a:b])
             if b == ns.size:
                 est.finish()
             msgs = encode_block(block, params)
@@ -138,6 +194,7 @@ def estimate_bag(
                 raw_end = len(src.raw)
             _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
             if hub is not None:  # the hub samples up to this block's last frame (all at the end)
+                assert isinstance(est, Estimator)  # open loop: the observer has no residuals
                 last = b == ns.size
                 h_end = hub.stamps_ns.size if last or not hub_sorted else int(np.searchsorted(
                     hub.stamps_ns, end_ns, side="right"))
@@ -154,6 +211,12 @@ def estimate_bag(
                     res_sq += float(np.sum(res.residual ** 2))
                     res_n += res.size
                     res_max_rms = max(res_max_rms, float(res.rms.max()))
+            if tracker is not None and block.frames.shape[0]:
+                cols = tracker.update(block.frames[:, 0], block.published[:, F.OMEGA0]
+                                      - block.published[:, F.OMEGA1], block.published[:, F.OMEGA0])
+                if cols:
+                    ons, rows = encode_columns(cols, est.origin_ns or 0)
+                    writer.write_many(["/" + ORDERS_TOPIC], ons, rows)
             writer.flush()  # one chunk per block
             raw_cut = raw_end
             if progress is not None:
@@ -165,23 +228,26 @@ def estimate_bag(
     wall = time.perf_counter() - t_wall
     duration = float(ns.max() - ns.min()) * 1e-9
     try:
-        metrics = est.window_metrics().to_json()
+        metrics, last = est.since_start_metrics().to_json(), est.windowed_metrics().to_json()
     except ValueError:
-        metrics = {}
+        metrics, last = {}, {}
     summary = {
-        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic,
+        "input_bag": str(bag), "output_bag": str(out), "input_topic": src.topic, "mode": mode,
         "samples": int(ns.size), "duration_s": duration,
         "input_counts": {**est.counts.as_dict(), **src.skipped},
         "resets": est.counts.resets, "messages_written": sum(writer.counts.values()),
-        "messages_dropped": writer.dropped, "metrics": metrics,
+        "messages_dropped": writer.dropped, "metrics_since_start": metrics,
+        "metrics_last_window": last, "metrics_window_s": est.window.window_s,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
-    if hub is not None:
+    if hub is not None and isinstance(est, Estimator):
         summary["hub"] = {"topic": hub.topic, "samples": int(hub.stamps_ns.size),
                           "residuals": res_n, "no_residual": est.residuals.late,
                           "residual_rms_rad_s": (res_sq / res_n) ** 0.5 if res_n else None,
                           "residual_window_rms_max_rad_s": res_max_rms if res_n else None,
                           "residual_window_s": residual_window_s, "skipped": hub.skipped}
+    if isinstance(est, Observer):
+        summary["observer"] = {**asdict(est.config), "member_resets": est.member_resets}
     return EstimateResult(summary, writer.error)
 
 
@@ -197,6 +263,27 @@ def _joined_residuals(a: Residuals, b: Residuals) -> Residuals:
         return a
     return Residuals(*(np.concatenate([x, y]) for x, y in ((a.stamps_ns, b.stamps_ns),
                                                            (a.residual, b.residual), (a.rms, b.rms))))
+
+
+def hub_at_stamps(hub: Any, stamps_ns: np.ndarray) -> np.ndarray:
+    """The measured hub speed at the flywheel stamps: its own value where a stamp matches,
+    linear between its samples, NaN outside their span or across a gap of > 5 intervals."""
+    hs, hw = hub.stamps_ns, hub.omega0
+    order = np.argsort(hs, kind="stable")
+    hs, hw = hs[order], hw[order]
+    out = np.full(stamps_ns.shape, np.nan)
+    if hs.size == 0:
+        return out
+    t0 = int(hs[0])
+    x, xs = (stamps_ns - t0).astype(np.float64), (hs - t0).astype(np.float64)
+    inside = (stamps_ns >= hs[0]) & (stamps_ns <= hs[-1])
+    out[inside] = np.interp(x[inside], xs, hw)
+    if hs.size > 1:
+        step = float(np.median(np.diff(xs)))
+        j = np.clip(np.searchsorted(xs, x, side="right"), 1, xs.size - 1)
+        gap = (xs[j] - xs[j - 1]) > 5.0 * step
+        out[inside & gap & (x != xs[j - 1])] = np.nan
+    return out
 
 
 def _qos_args(qos: list[dict[str, Any]]) -> dict[str, Any]:
@@ -215,4 +302,4 @@ def _write_block(writer: BagWriter, src: Any, a: int, b: int, msgs: Any,
     """Input messages a:b, then each output topic of the block (one batch per topic)."""
     writer.write_many([src.topic], src.log_ns[a:b], src.raw[a:b])
     for name in out_names:
-        writer.write_many([name], msgs.stamps_ns, msgs.rows[name.lstrip("/")])
+        writer.write_many([name], msgs.stamps_ns, msgs.topic_rows(name.lstrip("/")))

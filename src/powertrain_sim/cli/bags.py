@@ -18,6 +18,7 @@ from ._common import (
     given,
     json_arg,
     lib,
+    metrics_window_arg,
     non_negative,
     non_negative_int,
     out_arg,
@@ -92,7 +93,9 @@ def cmd_estimate(args: argparse.Namespace) -> None:
                            **given(args, joint="joint"), output_rate_hz=args.output_rate_hz,
                            average=args.output_filter == "mean", compression=args.compression,
                            progress=bar, hub_topic=args.hub_topic, hub_joint=args.hub_joint,
-                           residual_window_s=args.residual_window)
+                           residual_window_s=args.residual_window,
+                           metrics_window_s=args.metrics_window,
+                           orders_rate_hz=args.orders_rate_hz, mode=args.mode)
         end_progress(bar)
         s = {**res.summary, "input_bag": str(args.bag)}
         if args.json:
@@ -101,8 +104,9 @@ def cmd_estimate(args: argparse.Namespace) -> None:
             print(f"{s['output_bag']}: {s['messages_written']} messages, {s['duration_s']:.3f} s "
                   f"of input in {s['wall_s']:.2f} s ({s['real_time_factor']:.0f}x real time)")
             print(f"input: {s['input_counts']}")
-            for k, v in s["metrics"].items():
-                print(f"  {k:22s} {v:.6g}")
+            print(f"{'metric':22s} {'since start':>12s} {'last window':>12s}")
+            for k, v in s["metrics_since_start"].items():
+                print(f"  {k:20s} {v:12.6g} {s['metrics_last_window'].get(k, float('nan')):12.6g}")
             if (hub := s.get("hub")) is not None and hub["residuals"]:
                 print(f"hub {hub['topic']}: {hub['residuals']} residuals on /driveline/residuals, "
                       f"rms {hub['residual_rms_rad_s']:.3g} rad/s (largest {hub['residual_window_s']:g} s "
@@ -208,6 +212,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="joint name of the hub in its JointState (default %(default)s)")
     p.add_argument("--residual-window", type=positive, default=0.2, metavar="S",
                    help="window of the residual's running rms (s, default %(default)s)")
+    p.add_argument("--mode", choices=("open-loop", "observer"), default="open-loop",
+                   help="open-loop: the model driven by the flywheel speed; observer: corrected "
+                        "by the measured hub speed /clutch_hub/joint_states (docs/model.md)")
     measurement_args(p)
+    metrics_window_arg(p)
+    p.add_argument("--orders-rate-hz", type=non_negative, default=15.0,
+                   help="order tracks on driveline/orders about this often (Hz; 0: none; "
+                        "default %(default)s)")
     json_arg(p)
     p.set_defaults(func=cmd_estimate)
