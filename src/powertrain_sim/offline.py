@@ -5,7 +5,11 @@ uses, block by block, and writes a rosbag2 bag with the input topic (raw bytes, 
 log times) and every output topic of ``messages`` stamped with the model time of the
 sample (the metric topics: the sliding window of ``metrics_window_s``), and the order
 tracks on ``driveline/orders`` (``signals.orders``, as the node publishes them; off with
-``orders_rate_hz`` 0). Deterministic: two runs on one bag give the same message data.
+``orders_rate_hz`` 0). Where the bag has a measured clutch-hub speed
+(``/clutch_hub/joint_states``, ``bag.read_hub``) it is copied too, pushed to the estimator
+after each block, and its residuals are written on ``/driveline/residuals`` (open loop;
+the observer consumes the hub speed instead). Deterministic: two runs on one bag give the
+same message data.
 """
 
 from __future__ import annotations
@@ -22,12 +26,23 @@ from typing import Any
 import numpy as np
 
 from . import __version__, interrupt
-from .bag import SENSOR_DATA, BagError, BagWriter, Qos, Topic, bag_summary, read_flywheel
+from .bag import (
+    HUB_JOINT,
+    HUB_TOPIC,
+    SENSOR_DATA,
+    BagError,
+    BagWriter,
+    Qos,
+    Topic,
+    bag_summary,
+    read_flywheel,
+    read_hub,
+)
 from .bag.cdr import JointStateLayout
-from .estimator import Estimator
+from .estimator import Estimator, Residuals
 from .models import frame as F
 from .observe import Observer, ObserverConfig
-from .outputs import JOINT_STATE, OUTPUT_TOPICS, encode_block, stamps_ns
+from .outputs import JOINT_STATE, OUTPUT_TOPICS, RESIDUALS_TOPIC, encode_block, encode_residuals, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
 from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
@@ -35,8 +50,7 @@ from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_c
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
 INPUT_TOPIC = "/flywheel/joint_states"
-#: The measured clutch-hub speed (issue 14; also what ``import`` writes, io/importer.py).
-HUB_TOPIC, HUB_JOINT = "/clutch_hub/joint_states", "clutch_hub_joint"
+#: ``estimate --mode``: the model driven by the flywheel speed, or the observer (issue 14)
 MODES = ("open-loop", "observer")
 
 
@@ -89,6 +103,9 @@ def estimate_bag(
     block_s: float = 0.5,
     compression: str = "",
     progress: Callable[[float, float], None] | None = None,
+    hub_topic: str | None = None,
+    hub_joint: str = HUB_JOINT,
+    residual_window_s: float = 0.2,
     metrics_window_s: float = 1.5,
     orders_rate_hz: float = 15.0,
     mode: str = "open-loop",
@@ -108,6 +125,7 @@ def estimate_bag(
             raise BagError(f"{bag}: --mode observer needs a measured hub speed on {HUB_TOPIC}; "
                            "the bag has none (use --mode open-loop)")
     src = read_flywheel(bag, input_topic, joint)
+    hub = read_hub(bag, hub_topic, hub_joint)
     ns = src.stamps_ns
     if ns.size < 2:
         raise BagError(f"{bag}: fewer than two usable samples on {src.topic}")
@@ -128,14 +146,24 @@ def estimate_bag(
         est = Observer(params, observer, metrics_window_s=metrics_window_s)
         hub_at = hub_at_stamps(read_flywheel(bag, HUB_TOPIC, HUB_JOINT), ns)
         average = False
+        hub = None  # the observer consumes it: no open-loop residuals
     else:
-        est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s)
+        est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s,
+                        residual_window_s=residual_window_s)
     tracker = OrderTracker(clutch_band_hz(params), rate_hz=orders_rate_hz) if orders_rate_hz else None
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]
     topics += [Topic("/" + name, typ) for name, typ in OUTPUT_TOPICS]
     if tracker is not None:
         topics.append(Topic("/" + ORDERS_TOPIC, JOINT_STATE))
+    if hub is not None:
+        topics += [Topic(hub.topic, hub.msgtype, Qos(**_qos_args(hub.qos)) if hub.qos else SENSOR_DATA),
+                   Topic("/" + RESIDUALS_TOPIC[0], RESIDUALS_TOPIC[1])]
+    hub_cut = 0  # hub samples pushed (by stamp order) and raw messages copied so far
+    hub_raw_cut = 0
+    res_sq, res_n = 0.0, 0
+    res_max_rms = 0.0
+    hub_sorted = hub is None or _sorted(hub.stamps_ns)  # else all at once: the tracker sorts
     custom = provenance(params, {"input_bag": str(Path(bag).name), "input_topic": src.topic,
                                  "output_rate_hz": rate_in * n_out, "output_filter":
                                  "mean over substeps" if average else "none",
@@ -165,6 +193,24 @@ def estimate_bag(
             if b == ns.size:
                 raw_end = len(src.raw)
             _write_block(writer, src, raw_cut, raw_end, msgs, out_names)
+            if hub is not None:  # the hub samples up to this block's last frame (all at the end)
+                assert isinstance(est, Estimator)  # open loop: the observer has no residuals
+                last = b == ns.size
+                h_end = hub.stamps_ns.size if last or not hub_sorted else int(np.searchsorted(
+                    hub.stamps_ns, end_ns, side="right"))
+                res = est.push_hub_ns(hub.stamps_ns[hub_cut:h_end], hub.omega0[hub_cut:h_end])
+                hub_cut = max(hub_cut, h_end)
+                if last:
+                    est.residuals.finish()
+                res = _joined_residuals(block.residuals, res)
+                h_raw = len(hub.raw) if last else int(np.searchsorted(hub.log_ns, end_ns, side="right"))
+                writer.write_many([hub.topic], hub.log_ns[hub_raw_cut:h_raw], hub.raw[hub_raw_cut:h_raw])
+                hub_raw_cut = max(hub_raw_cut, h_raw)
+                if res.size:
+                    writer.write_many(["/" + RESIDUALS_TOPIC[0]], res.stamps_ns, encode_residuals(res))
+                    res_sq += float(np.sum(res.residual ** 2))
+                    res_n += res.size
+                    res_max_rms = max(res_max_rms, float(res.rms.max()))
             if tracker is not None and block.frames.shape[0]:
                 cols = tracker.update(block.frames[:, 0], block.published[:, F.OMEGA0]
                                       - block.published[:, F.OMEGA1], block.published[:, F.OMEGA0])
@@ -194,9 +240,29 @@ def estimate_bag(
         "metrics_last_window": last, "metrics_window_s": est.window.window_s,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
     }
+    if hub is not None and isinstance(est, Estimator):
+        summary["hub"] = {"topic": hub.topic, "samples": int(hub.stamps_ns.size),
+                          "residuals": res_n, "no_residual": est.residuals.late,
+                          "residual_rms_rad_s": (res_sq / res_n) ** 0.5 if res_n else None,
+                          "residual_window_rms_max_rad_s": res_max_rms if res_n else None,
+                          "residual_window_s": residual_window_s, "skipped": hub.skipped}
     if isinstance(est, Observer):
         summary["observer"] = {**asdict(est.config), "member_resets": est.member_resets}
     return EstimateResult(summary, writer.error)
+
+
+def _sorted(a: np.ndarray) -> bool:
+    return bool(np.all(np.diff(a) >= 0))
+
+
+def _joined_residuals(a: Residuals, b: Residuals) -> Residuals:
+    """Two sets of residuals in stamp order (those a block covered, then those pushed)."""
+    if a.size == 0:
+        return b
+    if b.size == 0:
+        return a
+    return Residuals(*(np.concatenate([x, y]) for x, y in ((a.stamps_ns, b.stamps_ns),
+                                                           (a.residual, b.residual), (a.rms, b.rms))))
 
 
 def hub_at_stamps(hub: Any, stamps_ns: np.ndarray) -> np.ndarray:

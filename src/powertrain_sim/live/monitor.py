@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..estimator import Block, Estimator, GateConfig
+from ..estimator import Block, Estimator, GateConfig, Residuals
 from ..models import frame as F
 from ..params import DrivelineParams
 from ..signals.episodes import RELEASE, EpisodeDetector, EpisodeEvent
@@ -54,11 +54,14 @@ class Thresholds:
     rattle_warn_pct: float = 30.0
     rattle_error_pct: float = 60.0
     stale_after_s: float = 1.0
+    residual_warn_rad_s: float = 10.0  # windowed rms of the hub speed residual
 
     def __post_init__(self) -> None:
         if not (0 < self.pp_warn_rpm <= self.pp_error_rpm and
-                0 < self.rattle_warn_pct <= self.rattle_error_pct and self.stale_after_s > 0):
-            raise ValueError("thresholds: need 0 < warn <= error and stale_after_s > 0")
+                0 < self.rattle_warn_pct <= self.rattle_error_pct and self.stale_after_s > 0
+                and self.residual_warn_rad_s >= 0):
+            raise ValueError("thresholds: need 0 < warn <= error, stale_after_s > 0 and "
+                             "residual_warn_rad_s >= 0")
 
 
 @dataclass(frozen=True)
@@ -76,9 +79,11 @@ class Monitor:
     def __init__(self, params: DrivelineParams, thresholds: Thresholds | None = None,
                  gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
                  event_window_s: float = 1.5, clock=time.monotonic, metrics_window_s: float = 1.5,
-                 episode_min_s: float = 0.5, orders_rate_hz: float = 15.0) -> None:
+                 episode_min_s: float = 0.5, orders_rate_hz: float = 15.0,
+                 residual_window_s: float = 0.2) -> None:
         self.estimator = Estimator(params, model=model, gate=gate, average=average,
-                                   metrics_window_s=metrics_window_s)
+                                   metrics_window_s=metrics_window_s,
+                                   residual_window_s=residual_window_s)
         self.events = StartupDetector(params.b, window=event_window_s)
         self.shutdowns = ShutdownDetector(params.b)
         self._thresholds = thresholds or Thresholds()
@@ -99,6 +104,17 @@ class Monitor:
         self.last_event: Event | None = None
         self._seen_bad = 0  # rejected + resets at the previous status
         self.last_values = {"theta01_dot_pp": 0.0, "rattle_23": 0.0, "rattle_34": 0.0}
+        self.last_residual_rms: float | None = None  # rad/s, windowed, at the last residual
+
+    def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray) -> Residuals:
+        """Measured hub speeds stamped in int64 ns: the residuals now computable."""
+        res = self.estimator.push_hub_ns(stamps_ns, omega1)
+        self._note(res)
+        return res
+
+    def _note(self, res: Residuals) -> None:
+        if res.size:
+            self.last_residual_rms = float(res.rms[-1])
 
     @property
     def thresholds(self) -> Thresholds:
@@ -137,6 +153,7 @@ class Monitor:
         block = push(t, omega0)
         events: list[Event] = [*self.events.update(block.frames, block.sub),
                                *self.shutdowns.update(block.frames, block.sub)]
+        self._note(block.residuals)
         fr = block.frames
         if fr.shape[0]:
             pub = block.published
@@ -191,12 +208,22 @@ class Monitor:
             # held by the gate as a possible jump in time: neither accepted nor rejected yet
             "input_held": str(self.estimator.gate.held),
         }
+        res = self.estimator.residuals
+        residual = self.last_residual_rms
+        if res.seen:
+            values["hub_residuals"] = str(res.count)
+            values["hub_no_residual"] = str(res.late)
+            if residual is not None:
+                values["hub_residual_rms_rad_s"] = f"{residual:.4g}"
         if self._last_arrival is None or self._clock() - self._last_arrival > th.stale_after_s:
             return Status(STALE, "no flywheel input", values)
         level = max(self._levels.values())
         if level == ERROR:
             return Status(ERROR, f"severe clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
                                  f"rattle {rattle:.1f} %)", values)
+        if residual is not None and residual > th.residual_warn_rad_s:
+            return Status(WARN, f"hub speed residual rms {residual:.3g} rad/s above "
+                                f"{th.residual_warn_rad_s:g}: a model or sensor fault", values)
         if level == WARN:
             return Status(WARN, f"clutch vibration or gear rattle (pp {pp_rpm:.0f} rpm, "
                                 f"rattle {rattle:.1f} %)", values)

@@ -8,7 +8,10 @@ lifecycle's stages, so that both nodes run the same code:
   (std_srvs/Trigger) and the (paused) timers;
 - ``activate``: a fresh ``LiveSession`` (model state, counters, a new bag) and the input
   subscription (``direct``), served on the calling thread (plain node) or on a thread of
-  its own (managed node, whose main thread serves the lifecycle services); timers run;
+  its own (managed node, whose main thread serves the lifecycle services); the optional
+  measured hub speed (``clutch_hub/joint_states``, a plain subscription served by the
+  executor: a second input at the same rate would need its own wait set to be as cheap);
+  timers run;
 - ``deactivate``: the input stopped and its thread joined before anything is destroyed,
   what was received stepped, the recording finalised; timers paused;
 - ``cleanup``: publishers, the service and timers destroyed.
@@ -49,7 +52,7 @@ from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.monitor import Event
 from ..live.session import DIAGNOSTICS, EMITTED, EVENTS, ORDERS
 from ..offline import provenance
-from ..outputs import OUTPUT_TOPICS, OutputMessages, encode_block
+from ..outputs import OUTPUT_TOPICS, RESIDUALS_TOPIC, OutputMessages, encode_block
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
 from ..signals.inputs import RPM
@@ -59,6 +62,7 @@ from .direct import DirectSubscription
 
 NAME = "driveline_estimator"
 INPUT_TOPIC = "flywheel/joint_states"
+HUB_TOPIC = "clutch_hub/joint_states"
 # Events (start-ups, shut-downs, rattle episodes) are rare and wanted whole: reliable and
 # latched (transient local, the last 10 kept), so that a subscriber that matches after the
 # event, or asks with the same durability later, still gets them.
@@ -86,6 +90,9 @@ class Settings:
     batch_period_s: float
     diagnostics_period_s: float
     record_dir: str
+    hub_float64: bool = False
+    hub_scale: float = 1.0
+    residual_window_s: float = 0.2
 
     @property
     def input_driven(self) -> bool:
@@ -107,7 +114,10 @@ def read_settings(get: Callable[[str], Any]) -> Settings:
         event_window_s=float(get("event_window_s")),
         metrics_window_s=float(get("metrics_window_s")), episode_min_s=float(get("episode_min_s")),
         orders_rate_hz=float(get("orders_rate_hz")), batch_period_s=float(get("batch_period_s")),
-        diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")))
+        diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")),
+        hub_float64=get("hub_input_type") == "float64",
+        hub_scale=RPM if get("hub_input_units") == "rpm" else 1.0,
+        residual_window_s=float(get("residual_window_s")))
 
 
 class Wiring:
@@ -124,6 +134,8 @@ class Wiring:
         self.pubs: dict[str, Any] = {}
         self.diag_pub: Any = None
         self.event_pub: Any = None
+        self.res_pub: Any = None
+        self.hub_sub: Any = None
         self.orders_pub: Any = None
         self.reset_srv: Any = None
         self.timers: list[Timer] = []
@@ -157,6 +169,7 @@ class Wiring:
                      for name, typ in OUTPUT_TOPICS}
         self.diag_pub = create(DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet)
         self.event_pub = create(DiagnosticStatus, EVENTS[0], EVENTS_QOS, event_callbacks=quiet)
+        self.res_pub = create(JointState, RESIDUALS_TOPIC[0], out_qos, event_callbacks=quiet)
         self.orders_pub = create(JointState, ORDERS[0], 10, event_callbacks=quiet)
         self.reset_srv = node.create_service(Trigger, "~/reset_metrics", self._on_reset)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
@@ -192,13 +205,17 @@ class Wiring:
         monitor = Monitor(s.params, self.thresholds({}), model=s.model, average=s.average,
                           gate=s.gate, event_window_s=s.event_window_s,
                           metrics_window_s=s.metrics_window_s, episode_min_s=s.episode_min_s,
-                          orders_rate_hz=s.orders_rate_hz)
+                          orders_rate_hz=s.orders_rate_hz, residual_window_s=s.residual_window_s)
+        hub_spec = InputSpec(float64=s.hub_float64, joint=str(self._p("hub_joint")), scale=s.hub_scale)
         with self.lock:
             self.session = LiveSession(monitor, spec, lambda: node.get_clock().now().nanoseconds,
-                                       time.monotonic, self._log, self._recording(s, qos))
+                                       time.monotonic, self._log, self._recording(s, qos),
+                                       hub_spec=hub_spec)
             # the taps see resolved names, recording or not
             self.session.name_topics(node.resolve_topic_name(INPUT_TOPIC), self._output_names(),
-                                     self._emitted_names())
+                                     self._emitted_names(), node.resolve_topic_name(HUB_TOPIC),
+                                     node.resolve_topic_name(RESIDUALS_TOPIC[0]))
+            self.session.on_residuals = self._publish_residuals
             if self.foxglove is not None:
                 self.session.taps.append(self.foxglove.tap)
             self.last_tick = None
@@ -210,6 +227,8 @@ class Wiring:
         self.direct = DirectSubscription(node, TYPES[spec.msgtype], INPUT_TOPIC,
                                          lambda raw: on_input([raw]), qos, on_batch=on_input,
                                          event_callbacks=events)
+        self.hub_sub = node.create_subscription(TYPES[hub_spec.msgtype], HUB_TOPIC,
+                                                self.guarded(self._on_hub), qos, raw=True)
         if self.threaded_input:
             self._thread = threading.Thread(target=self.direct.spin, name="flywheel-input", daemon=True)
             self._thread.start()
@@ -231,6 +250,9 @@ class Wiring:
             self.direct.destroy()
             self.node.destroy_subscription(self.direct.sub)
             self.direct = None
+        if self.hub_sub is not None:
+            self.node.destroy_subscription(self.hub_sub)
+            self.hub_sub = None
         for t in self.timers:
             t.cancel()
         with self.lock:
@@ -251,14 +273,14 @@ class Wiring:
         node = self.node
         for t in self.timers:
             node.destroy_timer(t)
-        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub, self.orders_pub]:
+        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub, self.res_pub, self.orders_pub]:
             if pub is None:
                 continue
             if self.lifecycle:
                 node.destroy_lifecycle_publisher(pub)  # type: ignore[attr-defined]
             else:
                 node.destroy_publisher(pub)
-        self.timers, self.pubs, self.diag_pub, self.event_pub = [], {}, None, None
+        self.timers, self.pubs, self.diag_pub, self.event_pub, self.res_pub = [], {}, None, None, None
         self.orders_pub = None
         if self.reset_srv is not None:
             node.destroy_service(self.reset_srv)
@@ -307,6 +329,15 @@ class Wiring:
             session.receive(raw)
         if s.input_driven and s.batch_period_s == 0:
             self._drain()
+
+    def _on_hub(self, raw: bytes) -> None:
+        if self.session is not None:
+            self.session.receive_hub(raw)
+
+    def _publish_residuals(self, rows: np.ndarray) -> None:
+        if self.res_pub is not None and self.res_pub.get_subscription_count():
+            for row in rows:
+                self.res_pub.publish(row.tobytes())
 
     def _drain(self) -> None:
         if self.session is not None and self.settings is not None:
@@ -423,6 +454,9 @@ class Wiring:
             if "flywheel_joint" in changes and self.session is not None:  # from the next message on
                 spec_in = self.session.spec
                 self.session.spec = InputSpec(spec_in.float64, spec_in.scale, str(changes["flywheel_joint"]))
+            if "hub_joint" in changes and self.session is not None:
+                hub = self.session.hub_spec
+                self.session.hub_spec = InputSpec(hub.float64, hub.scale, str(changes["hub_joint"]))
             return SetParametersResult(successful=True)
 
     def _output_names(self) -> dict[str, str]:
@@ -439,7 +473,10 @@ class Wiring:
         node = self.node
         outputs = [(node.resolve_topic_name(n), t) for n, t in OUTPUT_TOPICS]
         topics = [(node.resolve_topic_name(INPUT_TOPIC), input_type), *outputs,
-                  *((node.resolve_topic_name(e.topic), e.type) for e in EMITTED)]
+                  *((node.resolve_topic_name(e.topic), e.type) for e in EMITTED),
+                  (node.resolve_topic_name(HUB_TOPIC), InputSpec(
+                      float64=self._p("hub_input_type") == "float64").msgtype),
+                  (node.resolve_topic_name(RESIDUALS_TOPIC[0]), RESIDUALS_TOPIC[1])]
         bridge = FoxgloveBridge(FoxgloveSpec(port, str(self._p("foxglove_host")), node.get_name()),
                                 topics)
         node.get_logger().info(f"foxglove server on {bridge.url} (no authentication)")
@@ -456,7 +493,8 @@ class Wiring:
         p = self._p
         return RecordingSpec(
             Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort, names, custom,
-            self._emitted_names(),
+            self._emitted_names(), hub_topic=node.resolve_topic_name(HUB_TOPIC),
+            hub_best_effort=best_effort, residual_topic=node.resolve_topic_name(RESIDUALS_TOPIC[0]),
             output_qos=SENSOR_DATA if p("output_qos") == "sensor_data" else RELIABLE,
             max_bytes=int(p("max_bag_size")), max_duration_s=float(p("max_bag_duration")),
             compression="" if p("record_compression") == "none" else "zstd",
