@@ -13,12 +13,14 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import yaml
 
 from .resources import config_path
+
+if TYPE_CHECKING:  # numpy only where the kernels' array is made: `params` needs none
+    import numpy as np
 
 POSITIVE = "> 0"
 NON_NEGATIVE = ">= 0"
@@ -117,6 +119,8 @@ class DrivelineParams:
 
     def as_array(self) -> np.ndarray:
         """Packed for the compiled kernels, in the order of ``FIELDS``."""
+        import numpy as np
+
         return np.array([_numeric(self, n) for n in FIELDS], dtype=np.float64)
 
     def replace(self, **changes: float | str) -> DrivelineParams:

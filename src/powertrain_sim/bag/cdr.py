@@ -8,6 +8,9 @@ a tiled copy of that template with the fields written as numpy columns. The byte
 ``rclpy.serialization.serialize_message`` of the same message except in the padding
 bytes, which Fast CDR leaves uninitialised and this writes as zeros (deterministic
 output); ``deserialize_message`` reads them back field for field (tested).
+
+The compiled row filler lives in ``cdr_kernels`` and is imported on first encode, so that
+reading a bag (and the CLI's start) does not import numba.
 """
 
 from __future__ import annotations
@@ -17,9 +20,9 @@ import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
-from numba import njit
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little-endian
 _ENCAPSULATION_ARRAY = np.frombuffer(ENCAPSULATION, dtype=np.uint8)
@@ -95,8 +98,10 @@ class JointStateLayout:
 
     def rows_from_values(self, stamps_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Rows from the (m, k n) values of this layout's arrays side by side, in field order."""
+        from .cdr_kernels import fill_rows
+
         out = np.empty((stamps_ns.shape[0], len(self.template)), dtype=np.uint8)
-        _fill_rows(self._template_array, np.ascontiguousarray(stamps_ns, dtype=np.int64),
+        fill_rows(self._template_array, np.ascontiguousarray(stamps_ns, dtype=np.int64),
                    self._offsets, np.ascontiguousarray(values, dtype=np.float64), self.n, out)
         return out
 
@@ -107,30 +112,6 @@ class JointStateLayout:
     @cached_property
     def _template_array(self) -> np.ndarray:
         return np.frombuffer(self.template, dtype=np.uint8)
-
-
-@njit(cache=True)
-def write_stamp(row: np.ndarray, at: int, stamp_ns: int) -> None:
-    """A builtin_interfaces/Time at byte ``at`` of ``row``: int32 sec, uint32 nanosec (LE)."""
-    sec = stamp_ns // 1_000_000_000
-    nsec = stamp_ns - sec * 1_000_000_000
-    for k in range(4):
-        row[at + k] = (sec >> (8 * k)) & 0xFF
-        row[at + 4 + k] = (nsec >> (8 * k)) & 0xFF
-
-
-@njit(cache=True)
-def _fill_rows(template: np.ndarray, stamps_ns: np.ndarray, offsets: np.ndarray,
-               values: np.ndarray, n: int, out: np.ndarray) -> None:
-    """Rows = template with the stamp (int32 sec, uint32 nanosec, little-endian) and blocks
-    of n float64 from ``values`` written at ``offsets``."""
-    for i in range(out.shape[0]):
-        out[i, :] = template
-        write_stamp(out[i], 4, stamps_ns[i])
-        raw = values[i].view(np.uint8)
-        for f in range(offsets.shape[0]):
-            a = offsets[f]
-            out[i, a: a + 8 * n] = raw[8 * n * f: 8 * n * (f + 1)]
 
 
 def encode_float64(values: np.ndarray) -> list[bytes]:
@@ -321,3 +302,13 @@ def decode_joint_states(raws: Sequence[bytes], names: Sequence[str]) -> JointSta
         ok[rows] = True
     position, velocity, effort = arrays
     return JointStateArrays(tuple(names), ns, position, velocity, effort, ok)
+
+
+def __getattr__(name: str) -> Any:
+    # the compiled helpers, importable from here as before they moved (outputs.py inlines
+    # write_stamp in its own kernel)
+    if name == "write_stamp":
+        from .cdr_kernels import write_stamp
+
+        return write_stamp
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -4,18 +4,24 @@ One module per group of commands, each with a ``register(subparsers)``: ``model`
 eig, simulate), ``bags`` (synth, estimate, bag), ``analysis`` (analyze, sweep, compare,
 identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``, ``io``
 (import, export).
+
+Building the parser imports no command's machinery (numba, scipy, matplotlib, rclpy, the
+bag reader): each command imports what it runs when it runs, and library defaults shown
+in a subcommand's --help are imported only then (``LibDefault``).
 """
 
 from __future__ import annotations
 
+import argparse
 import errno
 import gc
 import os
 import sys
 from collections.abc import Sequence
+from typing import Any
 
-from .. import __version__, interrupt
-from ..bag.writer import BagError
+from .. import interrupt
+from ..bag.errors import BagError
 from ..params import ParamError
 from . import analysis, bags, bench, io, model, ros, sdof
 from ._common import PROG, Parser, UsageError
@@ -27,9 +33,20 @@ __all__ = ["PROG", "UsageError", "build_parser", "main"]
 EXIT_BROKEN_PIPE = 128 + 13
 
 
+class _Version(argparse._VersionAction):
+    """--version, with the version looked up (importlib.metadata) only when it is asked for."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        from .. import __version__
+
+        self.version = f"%(prog)s {__version__}"
+        super().__call__(parser, namespace, values, option_string)
+
+
 def build_parser() -> Parser:
     ap = Parser(prog=PROG, description=__doc__.split("\n", 1)[0])
-    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    ap.add_argument("--version", action=_Version)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for group in (model, bench, analysis, bags, io, sdof, ros):
         group.register(sub)

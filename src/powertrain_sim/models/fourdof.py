@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.linalg import eigh
 
 from ..elements.modes import (
     BIG,
@@ -243,9 +242,18 @@ def stable_step(p: DrivelineParams) -> float:
     oscillation is the highest linear mode with the stiffest clutch stage (the stopper
     K_III). The dry friction is exact (stick-slip by events), so it adds no stiffness.
     """
-    omega = 2.0 * np.pi * max(modes(p.replace(K_I=k), "I").frequencies_hz[-1]
-                              for k in (p.K_I, p.K_II_c, p.K_II_d, p.K_III))
+    omega = max(_highest_omega(p.replace(K_I=k)) for k in (p.K_I, p.K_II_c, p.K_II_d, p.K_III))
     return 1.4 / omega
+
+
+def _highest_omega(p: DrivelineParams) -> float:
+    """The highest linear natural frequency (rad/s) of stage I, by numpy alone: the mass
+    matrix is diagonal, so K v = w^2 M v is the symmetric M^-1/2 K M^-1/2 (the same
+    eigenvalue as ``modes`` finds with scipy, to the last digit or one ulp; the stepper so
+    imports no scipy)."""
+    m, k = linear_matrices(p, "I")
+    s = 1.0 / np.sqrt(np.diag(m))
+    return float(np.sqrt(max(np.linalg.eigvalsh(k * s[:, None] * s[None, :])[-1], 0.0)))
 
 
 def equilibrium(p: DrivelineParams, omega0: float) -> np.ndarray:
@@ -329,6 +337,8 @@ class Modes:
 
 def modes(p: DrivelineParams, stage: str = "I") -> Modes:
     """Eigen-solution of the linearised model (Table 1)."""
+    from scipy.linalg import eigh  # here: the stepper and estimate need no scipy
+
     m, k = linear_matrices(p, stage)
     lam, vec = eigh(k, m)
     freqs = np.sqrt(np.clip(lam, 0.0, None)) / (2.0 * np.pi)
