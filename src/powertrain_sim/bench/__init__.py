@@ -1,8 +1,9 @@
 """Benchmarks, one module per ``powertrain-sim bench`` subcommand.
 
 ``stepper`` (real-time factor, speed-up over solve_ivp), ``estimate`` (bag in, bag out),
-``analyze`` (the report of a recording), ``io`` (import and export) and ``node`` (the live
-node over DDS; the only one that imports rclpy). Each module has a ``run_*`` function
+``analyze`` (the report of a recording), ``io`` (import and export), ``startup`` (whole
+commands as new processes) and ``node`` (the live node over DDS; the only one that
+imports rclpy). Each module has a ``run_*`` function
 returning JSON-ready figures and a ``DURATION_S`` default; ``cli.bench`` lists them.
 """
 

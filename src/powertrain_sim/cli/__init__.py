@@ -3,7 +3,7 @@
 One module per group of commands, each with a ``register(subparsers)``: ``model`` (params,
 eig, simulate), ``bags`` (synth, estimate, bag), ``analysis`` (analyze, sweep, compare,
 identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``, ``io``
-(import, export).
+(import, export), ``warmup``.
 
 Building the parser imports no command's machinery (numba, scipy, matplotlib, rclpy, the
 bag reader): each command imports what it runs when it runs, and library defaults shown
@@ -23,7 +23,7 @@ from typing import Any
 from .. import interrupt
 from ..bag.errors import BagError
 from ..params import ParamError
-from . import analysis, bags, bench, io, model, ros, sdof
+from . import analysis, bags, bench, io, model, ros, sdof, warmup
 from ._common import PROG, Parser, UsageError
 
 __all__ = ["PROG", "UsageError", "build_parser", "main"]
@@ -48,7 +48,7 @@ def build_parser() -> Parser:
     ap = Parser(prog=PROG, description=__doc__.split("\n", 1)[0])
     ap.add_argument("--version", action=_Version)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for group in (model, bench, analysis, bags, io, sdof, ros):
+    for group in (model, bench, analysis, bags, io, sdof, ros, warmup):
         group.register(sub)
     return ap
 

@@ -24,6 +24,7 @@ from ._common import (
     lib,
     non_negative,
     positive,
+    positive_int,
     table,
 )
 
@@ -45,6 +46,20 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--foxglove", action="store_true",
                    help="then measure the node again with its Foxglove server on "
                         "(foxglove_port) and one client subscribed to everything")
+
+
+def _startup_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--repeats", type=positive_int,
+                   default=LibDefault(lambda: lib("bench.startup", "REPEATS")),
+                   help="timed runs of each command after its untimed warm run (median; "
+                        "default %(default)s)")
+    p.add_argument("--cold", action="store_true",
+                   help="also time `warmup` in an empty numba cache (a fresh machine's first "
+                        "run, tens of seconds), then the first estimate there")
+
+
+def _startup_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {**given(args, repeats="repeats"), "cold": args.cold}
 
 
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
@@ -95,6 +110,10 @@ BENCHMARKS = (
               duration="cycles", duration_help="activate/deactivate cycles"),
     Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
               "Parquet, CSV and MDF4", "run_io_bench"),
+    Benchmark("startup", "whole commands, each a new process: --help, params --json, estimate "
+              "of a 10 s and a long bag (median of warm runs)", "run_startup_bench", width=40,
+              vehicle=False, duration_help="seconds of the long estimate bag",
+              options=_startup_options, extra=_startup_kwargs),
 )
 
 
@@ -112,7 +131,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle, io")
+                           "lifecycle, io, startup")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)

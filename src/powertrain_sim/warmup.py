@@ -1,0 +1,93 @@
+"""Compile, or load from numba's cache, every kernel the estimator's commands and the node
+run, ahead of the first real input: ``powertrain-sim warmup`` (``make`` runs it after the
+installation), so that a user's first ``estimate`` or live stream does not stop for a
+compile of seconds (tens of seconds on a loaded machine).
+
+It drives the code the commands run, on inputs of a few samples: the live path as the node
+warms it before it reports ready (a block, then a single sample, their encoding and the
+decoding of an output), then ``synth`` and ``estimate`` on a 50 ms bag in a temporary
+folder, with both output filters. The cache is the folder ``_jitcache`` names (a hash of the
+package source), so a warm-up holds until the source changes. Not covered: the SDOF study's
+kernels (``sdof``, ``hbm``, ``paper``), compiled at their first run.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .params import DrivelineParams
+
+
+def warm_live(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
+    """The live node's kernels, for the layouts a stream uses: a block, then a single sample."""
+    from .bag.cdr import decode_joint_velocity
+    from .live.monitor import Monitor
+    from .outputs import encode_block
+
+    monitor = Monitor(params, model=model, average=average)
+    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0])):
+        block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
+        msgs = encode_block(block, params)
+        decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
+
+
+def warm_offline(params: DrivelineParams) -> None:
+    """``synth`` and ``estimate`` (both output filters) on a 50 ms start-up bag."""
+    from .offline import estimate_bag, synth_bag
+    from .signals import startup_trace
+
+    with tempfile.TemporaryDirectory(prefix="ptsim-warmup-") as tmp:
+        bag = Path(tmp) / "in"
+        synth_bag(startup_trace(duration_s=0.05), bag)
+        for average in (True, False):
+            estimate_bag(bag, Path(tmp) / f"out_{average}", params, average=average)
+
+
+def kernels() -> list[Any]:
+    """The package's numba dispatchers that hold a compiled (or cache-loaded) version."""
+    if "numba" not in sys.modules:
+        return []
+    from numba.core.registry import CPUDispatcher
+
+    found: dict[int, Any] = {}
+    for name, module in list(sys.modules.items()):
+        if name.startswith("powertrain_sim") and module is not None:
+            for value in vars(module).values():
+                if isinstance(value, CPUDispatcher) and value.signatures:
+                    found[id(value)] = value
+    return list(found.values())
+
+
+def cache_counts() -> tuple[int, int]:
+    """(versions compiled in this process, versions loaded from the cache), over the
+    dispatchers Python called directly (the kernels they call are inlined in them)."""
+    compiled = loaded = 0
+    for d in kernels():
+        compiled += sum(d.stats.cache_misses.values())
+        loaded += sum(d.stats.cache_hits.values())
+    return compiled, loaded
+
+
+def warm_up(params: DrivelineParams, stop: Callable[[], bool] = lambda: False) -> dict[str, Any]:
+    """Every stage in turn (``stop`` may end it between stages); what it did, as JSON."""
+    t0 = time.perf_counter()
+    stages = (lambda: warm_live(params), lambda: warm_live(params, average=False),
+              lambda: warm_offline(params))
+    done = 0
+    for stage in stages:
+        if stop():
+            break
+        stage()
+        done += 1
+    compiled, loaded = cache_counts()
+    return {"wall_s": time.perf_counter() - t0, "complete": done == len(stages),
+            "compiled": compiled, "loaded_from_cache": loaded,
+            "cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
