@@ -1,5 +1,7 @@
 # Two entry points for a fresh clone (see README): `make demo` and `make test`.
-# Both create .venv with Python 3.11 and install the package with everything it needs.
+# Both create .venv with Python 3.11, install the package with everything it needs and
+# compile its kernels into numba's cache (`powertrain-sim warmup`: the one wait of a fresh
+# machine, here and not in the middle of the first estimate or live stream).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -11,6 +13,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[ros,plot,foxglove,test,io]"
+	$(BIN)/powertrain-sim warmup
 	touch $(STAMP)
 
 demo: $(STAMP)
