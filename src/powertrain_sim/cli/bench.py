@@ -24,6 +24,7 @@ from ._common import (
     lib,
     non_negative,
     positive,
+    positive_int,
     table,
 )
 
@@ -48,6 +49,20 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--orders", choices=("on", "off", "both"), default="on",
                    help="the node's order tracking (orders_rate_hz default, or 0); both: "
                         "measure the node with it, then without it, in one run (default on)")
+
+
+def _startup_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--repeats", type=positive_int,
+                   default=LibDefault(lambda: lib("bench.startup", "REPEATS")),
+                   help="timed runs of each command after its untimed warm run (median; "
+                        "default %(default)s)")
+    p.add_argument("--cold", action="store_true",
+                   help="also time `warmup` in an empty numba cache (a fresh machine's first "
+                        "run, tens of seconds), then the first estimate there")
+
+
+def _startup_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {**given(args, repeats="repeats"), "cold": args.cold}
 
 
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
@@ -104,6 +119,10 @@ BENCHMARKS = (
               duration_help="seconds of each truth case"),
     Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
               "Parquet, CSV and MDF4", "run_io_bench"),
+    Benchmark("startup", "whole commands, each a new process: --help, params --json, estimate "
+              "of a 10 s and a long bag (median of warm runs)", "run_startup_bench", width=40,
+              vehicle=False, duration_help="seconds of the long estimate bag",
+              options=_startup_options, extra=_startup_kwargs),
 )
 
 
@@ -121,7 +140,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle, io, observer")
+                           "lifecycle, io, observer, startup")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)
