@@ -13,12 +13,6 @@ import time here, for kernels that call no BLAS. Before that probe, the probe's 
 sys.modules, so that the probe finds it without importing its package; numba's BLAS
 calls, should a kernel make any, reach the same module. Anything unexpected (no scipy,
 another layout) leaves numba to import as it always does.
-
-Loading a cached kernel, numba first "refreshes" its target context: it imports and
-installs every typing and lowering registry (numba.cpython.*, numba.np.*, ~0.2-0.4 s here),
-which only compiling needs; what a loaded kernel needs of it is the runtime (NRT) being
-initialised. ``FunctionCache.load_overload`` is therefore wrapped to initialise the NRT and
-load; a cache miss compiles as before, and numba's compiler refreshes the context itself.
 """
 
 from __future__ import annotations
@@ -47,58 +41,12 @@ def configure() -> None:
 
 
 class _BlasProbeFirst:
-    """A meta path finder for two of numba's modules: it loads cython_blas alone the moment
-    numba.np.arraymath is about to be imported, and has numba.core.caching patched once it
-    is loaded (for every other name it finds nothing)."""
+    """A meta path finder that finds nothing: it loads cython_blas alone the moment
+    numba.np.arraymath is about to be imported."""
 
-    def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> None:
         if name == "numba.np.arraymath":
             load_cython_blas_alone()
-        elif name == "numba.core.caching":
-            from importlib.machinery import PathFinder
-
-            spec = PathFinder.find_spec(name, path)
-            if spec is not None and spec.loader is not None:
-                patched: Any = _ThenPatch(spec.loader)  # a Loader by duck typing
-                spec.loader = patched
-            return spec
-        return None
-
-
-class _ThenPatch:
-    """numba.core.caching's own loader, then ``load_with_runtime_only`` on the module."""
-
-    def __init__(self, loader: Any) -> None:
-        self.loader = loader
-
-    def create_module(self, spec: Any) -> Any:
-        return self.loader.create_module(spec)
-
-    def exec_module(self, module: Any) -> None:
-        self.loader.exec_module(module)
-        load_with_runtime_only(module)
-
-
-def load_with_runtime_only(caching: Any) -> bool:
-    """Wrap ``FunctionCache.load_overload`` to initialise numba's runtime instead of
-    refreshing the whole target context; False where numba's code is not the shape this
-    knows (nothing changes then)."""
-    cls = getattr(caching, "FunctionCache", None)
-    if cls is None or not all(hasattr(cls, a) for a in
-                              ("load_overload", "_load_overload",
-                               "_guard_against_spurious_io_errors")):
-        return False
-
-    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
-        from numba.core.runtime import rtsys
-
-        rtsys.initialize(target_context)
-        with self._guard_against_spurious_io_errors():
-            return self._load_overload(sig, target_context)
-
-    load_overload.__doc__ = cls.load_overload.__doc__
-    cls.load_overload = load_overload
-    return True
 
 
 def load_cython_blas_alone() -> bool:

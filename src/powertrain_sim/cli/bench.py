@@ -113,7 +113,7 @@ BENCHMARKS = (
     Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
               "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
               duration="cycles", duration_help="activate/deactivate cycles"),
-    Benchmark("observer", "state observer vs open loop on in-memory truth cases (20 % off "
+    Benchmark("observer", "state observer vs open loop on in-memory truth cases (20 %% off "
               "parameters, noisy hub speed): dtheta01 rms error ratio, 2-sigma coverage, cost "
               "per sample", "run_observer_bench", width=28,
               duration_help="seconds of each truth case"),
