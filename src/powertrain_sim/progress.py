@@ -93,3 +93,27 @@ class Stages:
 def bar(enabled: bool | None = None, desc: str = "") -> Stages:
     """A one-stage bar; its ``part`` callback is the (done, total) progress of the work."""
     return Stages([(desc or "running", 1.0)], enabled)
+
+
+class Count:
+    """A bar over whole units (bags): done / total, rate and ETA; a no-op where disabled."""
+
+    def __init__(self, total: int, unit: str, enabled: bool | None = None, desc: str = "") -> None:
+        self.bar: Any = None
+        if on_terminal() if enabled is None else enabled:
+            from tqdm import tqdm
+
+            cols, rows = _size()
+            self.bar = tqdm(total=total, file=sys.stderr, desc=desc, unit=f" {unit}",
+                            leave=False, dynamic_ncols=cols > 0, ncols=cols or 80,
+                            nrows=rows or 24, smoothing=0.1)
+
+    def update(self, n: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.refresh()
+            self.bar.close()
+            self.bar = None

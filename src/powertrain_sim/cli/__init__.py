@@ -3,7 +3,7 @@
 One module per group of commands, each with a ``register(subparsers)``: ``model`` (params,
 eig, simulate), ``bags`` (synth, estimate, bag), ``analysis`` (analyze, sweep, compare,
 identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``, ``io``
-(import, export).
+(import, export), ``fleet``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from .. import __version__, interrupt
 from ..bag.writer import BagError
 from ..params import ParamError
-from . import analysis, bags, bench, io, model, ros, sdof
+from . import analysis, bags, bench, fleet, io, model, ros, sdof
 from ._common import PROG, Parser, UsageError
 
 __all__ = ["PROG", "UsageError", "build_parser", "main"]
@@ -31,7 +31,7 @@ def build_parser() -> Parser:
     ap = Parser(prog=PROG, description=__doc__.split("\n", 1)[0])
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for group in (model, bench, analysis, bags, io, sdof, ros):
+    for group in (model, bench, analysis, fleet, bags, io, sdof, ros):
         group.register(sub)
     return ap
 

@@ -91,12 +91,19 @@ class Analysis:
         }
 
 
-def load_recording(bag: str | Path, params: DrivelineParams) -> tuple[DrivelineRecording, bool]:
-    """The driveline frames of a bag; a bare flywheel bag is run through the model first."""
+def load_recording(bag: str | Path, params: DrivelineParams,
+                   keep: Path | None = None) -> tuple[DrivelineRecording, bool]:
+    """The driveline frames of a bag; a bare flywheel bag is run through the model first
+    (into ``keep``, a new bag directory, where given; else a temporary one)."""
     from ..offline import estimate_bag
 
     if has_driveline(bag):
         return read_driveline(bag), False
+    if keep is not None:
+        res = estimate_bag(bag, keep, params, average=False)
+        if res.error:
+            raise OSError(res.error)
+        return read_driveline(keep), True
     with tempfile.TemporaryDirectory(prefix="ptsim-analyze-") as tmp:
         res = estimate_bag(bag, Path(tmp) / "estimated", params, average=False)
         if res.error:
@@ -105,9 +112,10 @@ def load_recording(bag: str | Path, params: DrivelineParams) -> tuple[DrivelineR
 
 
 def analyze(bag: str | Path, params: DrivelineParams, window: tuple[float, float] | None = None,
-            stft: StftSettings | None = None) -> Analysis:
-    """Analyse a recording; ``params`` are used where the bag does not record its own."""
-    rec, estimated = load_recording(bag, params)
+            stft: StftSettings | None = None, keep: Path | None = None) -> Analysis:
+    """Analyse a recording; ``params`` are used where the bag does not record its own;
+    ``keep``: where to keep the model run of a bare flywheel bag (``load_recording``)."""
+    rec, estimated = load_recording(bag, params, keep)
     custom = dict(rec.custom_data)
     if estimated:  # keep the bare bag's own provenance next to that of the model run
         custom.update({f"input bag: {k}": v for k, v in bag_summary(bag)["custom_data"].items()})

@@ -28,14 +28,18 @@ CONFIG = {"displaylogo": False, "responsive": True, "scrollZoom": True}
 
 
 class Embedder:
-    """Figures to HTML fragments; the first carries plotly.js (inline, ~4.5 MB)."""
+    """Figures to HTML fragments; the first carries plotly.js (inline, ~4.5 MB), or, with
+    ``plotlyjs`` a path ending in .js, a script tag loading it from there (many pages that
+    share one copy: the fleet's per-bag reports)."""
 
-    def __init__(self) -> None:
+    def __init__(self, plotlyjs: bool | str = True) -> None:
         self.count = 0
+        self.plotlyjs = plotlyjs
 
     def __call__(self, fig: go.Figure) -> str:
         self.count += 1
-        return pio.to_html(fig, full_html=False, include_plotlyjs=self.count == 1,
+        return pio.to_html(fig, full_html=False,
+                           include_plotlyjs=self.plotlyjs if self.count == 1 else False,
                            config=CONFIG, default_width="100%")
 
 

@@ -87,14 +87,16 @@ def figures(a: Analysis, v: Views | None = None) -> dict[str, bytes]:
 
 
 def write_analysis(a: Analysis, out: str | Path, view: SpectrumView | None = None,
-                   progress: Callable[[], None] | None = None) -> list[Path]:
+                   progress: Callable[[], None] | None = None, pngs: bool = True,
+                   plotlyjs: bool | str = True) -> list[Path]:
     """Write everything into ``out`` (created; files of the same names are replaced);
-    ``progress()`` after the figures and after the page."""
+    ``progress()`` after the figures and after the page. ``pngs`` False: the page and
+    metrics.json only (the PNGs cost most of the time); ``plotlyjs``: ``ia.Embedder``'s."""
     v = Views(a, view)
-    figs = figures(a, v)
+    figs = figures(a, v) if pngs else {}
     if progress is not None:
         progress()
-    html = report_html(a, figs, v)
+    html = report_html(a, figs, v, plotlyjs)
     if progress is not None:
         progress()
     return _write(Path(out), {**figs, "metrics.json": _json(analysis_json(a, v)),
@@ -106,9 +108,10 @@ def analysis_json(a: Analysis, v: Views) -> dict[str, Any]:
     return {**a.to_json(), "report": v.to_json()}
 
 
-def report_html(a: Analysis, figs: dict[str, bytes], v: Views | None = None) -> str:
+def report_html(a: Analysis, figs: dict[str, bytes], v: Views | None = None,
+                plotlyjs: bool | str = True) -> str:
     v = v or Views(a)
-    embed = ia.Embedder()  # plotly.js goes with the first figure: embed in page order
+    embed = ia.Embedder(plotlyjs)  # plotly.js goes with the first figure: embed in page order
     env = a.envelope
     time_html = embed(ia.time_figure(a.view, a.params, a.metrics.t_max, env))
     j = a.to_json()
@@ -132,8 +135,9 @@ def report_html(a: Analysis, figs: dict[str, bytes], v: Views | None = None) -> 
         f"{m['n_samples']} samples. Time axis: seconds from the whole second of the first "
         "output stamp (the model time of <code>estimate</code>).</p>"
         "<p class=\"note\">Figures: drag to zoom, double-click to reset, hover for values; "
-        "the time histories share one time axis. The same figures as PNG (for slides) lie "
-        "beside this file: " + ", ".join(f"<code>{esc(n)}</code>" for n in figs) + ".</p>")
+        "the time histories share one time axis."
+        + (" The same figures as PNG (for slides) lie beside this file: "
+           + ", ".join(f"<code>{esc(n)}</code>" for n in figs) + "." if figs else "") + "</p>")
     metrics = (table(("quantity", "this recording", "running-metric topics", "paper, experiment",
                       "paper, model"), rows)
                + "<p class=\"note\">Eqs. (8)-(9) over the window on the recorded states. The "
