@@ -24,6 +24,7 @@ from ._common import (
     lib,
     non_negative,
     positive,
+    positive_int,
     table,
 )
 
@@ -49,6 +50,12 @@ def _node_options(p: argparse.ArgumentParser) -> None:
 
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", type=Path, help="also write the curve's figure (PNG) here")
+
+
+def _fleet_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bags", type=positive_int,
+                   default=LibDefault(lambda: lib("bench.fleet", "BAGS")),
+                   help="synthetic bags (default %(default)s)")
 
 
 def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
@@ -95,6 +102,10 @@ BENCHMARKS = (
               duration="cycles", duration_help="activate/deactivate cycles"),
     Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
               "Parquet, CSV and MDF4", "run_io_bench"),
+    Benchmark("fleet", "fleet on a local Dask cluster, 1 and 2 workers: bag-seconds per wall "
+              "second, the distribution's overhead per bag", "run_fleet_bench", width=38,
+              duration_help="seconds of each synthetic bag", options=_fleet_options,
+              extra=lambda args: given(args, bags="bags")),
 )
 
 
@@ -112,7 +123,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle, io")
+                           "lifecycle, io, fleet")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)

@@ -55,6 +55,7 @@ class FleetSummary:
     work_s: float = 0.0  # sum of the per-bag work (analysed in this run)
     workers: int = 0
     start_s: float = 0.0  # cluster start and the workers' warm-up, within wall_s
+    finish_s: float = 0.0  # the last table and the page, within wall_s
     interrupted: bool = False
     files: list[str] = field(default_factory=list)
     results: list[BagResult] = field(default_factory=list, repr=False)
@@ -147,10 +148,12 @@ def run_fleet(bags: list[BagRef], opts: FleetOptions,
         raise
     finally:
         _tally(s, done)
-        s.wall_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        s.wall_s = t1 - t0
         flush()
         rows = [r for i in sorted(done) for r in done[i].rows]
         s.files.append(str(page.write_page(rows, out, s.line())))
+        s.finish_s = time.perf_counter() - t1
         s.wall_s = time.perf_counter() - t0
     return s
 
