@@ -51,6 +51,7 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("report", "string", "the bag's report, relative to the fleet folder"),
     ("kept_bag", "string", "the estimated bag (--keep-bags), relative"),
     ("work_s", "float64", "wall-clock of the bag's work on its worker"),
+    ("worker", "string", "host:pid of the process that analysed the bag"),
 )
 NAMES = tuple(c for c, _, _ in COLUMNS)
 

@@ -13,6 +13,7 @@ import dataclasses
 import importlib.util
 import json
 import os
+import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,7 +85,8 @@ def process_bag(job: BagJob) -> BagResult:
                             "date": job.date, "mode": job.mode,
                             "software_version": keys.software_version(),
                             "param_hash": keys.param_hash(job.params),
-                            "config_hash": job.config_hash, "bag_hash": None}
+                            "config_hash": job.config_hash, "bag_hash": None,
+                            "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
         base["bag_hash"] = keys.content_hash(Path(job.path))
     except OSError as exc:
