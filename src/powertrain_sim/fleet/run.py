@@ -25,7 +25,7 @@ from ..fsutil import atomic_write_text
 from ..params import DrivelineParams
 from . import keys
 from .inputs import BagRef
-from .work import MODES, PLOTLY_JS, BagJob, BagResult, process_bag, warm_up
+from .work import MODES, PLOTLY_JS, RESULT, BagJob, BagResult, process_bag, warm_up
 
 FLUSH_S = 30.0  # the table is rewritten at least this often while bags finish
 POLL_S = 0.1  # how often the client looks at the interrupt flag
@@ -121,6 +121,7 @@ def run_fleet(bags: list[BagRef], opts: FleetOptions,
     if opts.mode not in MODES:
         raise ValueError(f"--mode {opts.mode}: one of {', '.join(MODES)}")
     t0 = time.perf_counter()
+    start_wall = time.time()
     out = opts.out.resolve()
     prepare(out)
     chash = keys.config_hash(opts.params, settings(opts))
@@ -147,6 +148,7 @@ def run_fleet(bags: list[BagRef], opts: FleetOptions,
         s.interrupted = True
         raise
     finally:
+        _late(jobs, done, start_wall)
         _tally(s, done)
         t1 = time.perf_counter()
         s.wall_s = t1 - t0
@@ -156,6 +158,23 @@ def run_fleet(bags: list[BagRef], opts: FleetOptions,
         s.finish_s = time.perf_counter() - t1
         s.wall_s = time.perf_counter() - t0
     return s
+
+
+def _late(jobs: list[BagJob], done: dict[int, BagResult], since: float) -> None:
+    """After a stop: the bags whose result.json this run wrote but whose result the client
+    did not gather (they finished while it stopped) go into the table too."""
+    for i, job in enumerate(jobs):
+        if i in done:
+            continue
+        path = Path(job.out) / "bags" / job.name / RESULT
+        try:
+            if path.stat().st_mtime < since:
+                continue
+            rows = json.loads(path.read_text())["rows"]
+        except (OSError, ValueError, KeyError):
+            continue
+        if rows and rows[0].get("config_hash") == job.config_hash:
+            done[i] = BagResult(rows, False, float(rows[0].get("work_s") or 0.0), 0)
 
 
 def _count_workers(client: Any) -> int:
