@@ -124,10 +124,13 @@ def test_resume_skips_then_force_redoes(fleet) -> None:
     assert [p.stat().st_mtime_ns for p in results] == stamps
     assert _rows(out) == before
     proc = run("fleet", str(fleet["bags"] / "veh1_20260102_good"), "--out", str(out),
-               "--workers", "1", "--json", "--force")
+               "--workers", "1", "--json", "--force", "--keep-bags")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["reused"] == 0
     assert (out / "bags" / "veh1_20260102_good" / "result.json").stat().st_mtime_ns > stamps[0]
+    row = next(r for r in _rows(out) if r["bag"] == "veh1_20260102_good")
+    assert row["kept_bag"] == "bags/veh1_20260102_good/estimated"
+    assert "/driveline/joint_states" in (out / row["kept_bag"] / "metadata.yaml").read_text()
 
 
 def test_refuses_a_folder_that_is_not_a_fleets(fleet, tmp_path: Path) -> None:
@@ -190,3 +193,34 @@ def test_runs_on_a_scheduler_and_two_workers(fleet) -> None:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(30)
+
+
+def test_interrupt_leaves_a_valid_table(fleet) -> None:
+    """SIGINT to the whole process group (as a terminal's Ctrl-C): exit 130, one line, and
+    a table of the bags that finished, each complete."""
+    import signal
+    import time
+
+    bags = fleet["tmp"] / "many"
+    for i in range(12):
+        synth_bag(startup_trace(duration_s=DURATION), bags / f"b{i:02d}")
+    out = fleet["tmp"] / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", "fleet", str(bags / "*"),
+                             "--out", str(out), "--workers", "1"], env=ENV, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        end = time.monotonic() + TIMEOUT
+        while not list(out.glob("bags/*/result.json")) and time.monotonic() < end:
+            time.sleep(0.1)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["powertrain-sim: interrupted; files closed"]
+    rows = _rows(out)
+    done = {p.parent.name for p in out.glob("bags/*/result.json")}
+    assert 1 <= len(done) < 12 and {r["bag"] for r in rows if r["row"] == "bag"} == done
+    assert all(r["status"] == "ok" for r in rows)

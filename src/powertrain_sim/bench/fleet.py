@@ -3,7 +3,8 @@
 Throughput is bag-seconds (input duration) per wall second of the whole run (cluster
 start, warm-up, bags, table and page). The distribution's overhead per bag is the worker
 time not spent in a bag's own work: (workers x wall - sum of per-bag work) / bags, with
-and without the cluster's start and warm-up.
+and without the cluster's start and warm-up. The kernels are compiled into numba's disk
+cache first, in this process, so that the first cluster does not pay for compiling them.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 
 from ..fleet import FleetOptions, run_fleet
 from ..fleet.inputs import refs
+from ..fleet.work import warm_up
 from ..offline import synth_bag
 from ..params import DrivelineParams
 from ..signals import shutdown_trace, startup_trace
@@ -37,6 +39,7 @@ def run_fleet_bench(params: DrivelineParams, duration_s: float = DURATION_S,
             synth_bag(make(duration_s=duration_s), p)
             paths.append(p)
         jobs = refs(paths)
+        warm_up(params)  # compiles the kernels into the disk cache: no worker compiles them
         for w in WORKERS:
             s = run_fleet(jobs, FleetOptions(Path(tmp) / f"out{w}", params, workers=w))
             if s.ok != bags:
