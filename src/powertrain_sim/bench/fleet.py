@@ -41,6 +41,7 @@ def run_fleet_bench(params: DrivelineParams, duration_s: float = DURATION_S,
         jobs = refs(paths)
         warm_up(params)  # compiles the kernels into the disk cache: no worker compiles them
         for w in WORKERS:
+            out[f"w{w}_load_average_before"] = list(os.getloadavg())
             s = run_fleet(jobs, FleetOptions(Path(tmp) / f"out{w}", params, workers=w))
             if s.ok != bags:
                 raise RuntimeError(f"bench fleet: {s.failed} of {bags} bags failed")
@@ -48,6 +49,7 @@ def run_fleet_bench(params: DrivelineParams, duration_s: float = DURATION_S,
             out |= {f"w{w}_wall_s": s.wall_s, f"w{w}_start_s": s.start_s,
                     f"w{w}_finish_s": s.finish_s,
                     f"w{w}_work_s_sum": s.work_s, f"w{w}_work_s_per_bag": s.work_s / bags,
+                    f"w{w}_work_cpu_s_per_bag": s.cpu_s / bags,
                     f"w{w}_bag_s_per_wall_s": s.bag_seconds / s.wall_s,
                     f"w{w}_overhead_s_per_bag": (w * s.wall_s - s.work_s) / bags,
                     f"w{w}_overhead_s_per_bag_after_start": (w * steady - s.work_s) / bags}

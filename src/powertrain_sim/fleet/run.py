@@ -53,6 +53,7 @@ class FleetSummary:
     bag_seconds: float = 0.0  # input duration of the bags analysed in this run
     wall_s: float = 0.0
     work_s: float = 0.0  # sum of the per-bag work (analysed in this run)
+    cpu_s: float = 0.0  # its CPU time
     workers: int = 0
     start_s: float = 0.0  # cluster start and the workers' warm-up, within wall_s
     finish_s: float = 0.0  # the last table and the page, within wall_s
@@ -235,7 +236,7 @@ def _result(fut: Any, job: BagJob) -> BagResult:
 def _tally(s: FleetSummary, done: dict[int, BagResult]) -> None:
     s.results = [done[i] for i in sorted(done)]
     s.ok = s.failed = s.reused = s.events = 0
-    s.bag_seconds = s.work_s = 0.0
+    s.bag_seconds = s.work_s = s.cpu_s = 0.0
     for r in s.results:
         head = r.rows[0]
         s.ok += head.get("status") == "ok"
@@ -245,3 +246,4 @@ def _tally(s: FleetSummary, done: dict[int, BagResult]) -> None:
         if not r.skipped:
             s.bag_seconds += float(head.get("duration_s") or 0.0)
             s.work_s += r.work_s
+            s.cpu_s += r.cpu_s

@@ -71,6 +71,7 @@ class BagResult:
     skipped: bool  # reused from an earlier run
     work_s: float  # wall-clock of this call on the worker
     worker_pid: int
+    cpu_s: float = 0.0  # CPU time of this call on the worker (its process)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -79,7 +80,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def process_bag(job: BagJob) -> BagResult:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     folder = Path(job.out) / "bags" / job.name
     base: dict[str, Any] = {"bag": job.name, "bag_path": job.path, "vehicle": job.vehicle,
                             "date": job.date, "mode": job.mode,
@@ -90,7 +91,7 @@ def process_bag(job: BagJob) -> BagResult:
     try:
         base["bag_hash"] = keys.content_hash(Path(job.path))
     except OSError as exc:
-        return _finish(folder, [_failed(base, exc)], t0)
+        return _finish(folder, [_failed(base, exc)], t0, c0)
     if not job.force and (old := _reusable(folder, base, job.keep_bags)) is not None:
         return BagResult(old, True, time.perf_counter() - t0, os.getpid())
     with replacing(folder):  # a run stopped half-way leaves the old result in place
@@ -103,15 +104,16 @@ def process_bag(job: BagJob) -> BagResult:
             raise
         except Exception as exc:  # a bad bag, of whatever kind: its row says why
             rows = [_failed(base, exc)]
-        return _finish(folder, rows, t0)
+        return _finish(folder, rows, t0, c0)
 
 
-def _finish(folder: Path, rows: list[dict[str, Any]], t0: float) -> BagResult:
+def _finish(folder: Path, rows: list[dict[str, Any]], t0: float, c0: float) -> BagResult:
     folder.mkdir(parents=True, exist_ok=True)
     rows[0]["work_s"] = time.perf_counter() - t0
     atomic_write_text(folder / RESULT, json.dumps({"rows": rows}, indent=1, allow_nan=False)
                       + "\n")  # last: its presence means the bag is done
-    return BagResult(rows, False, time.perf_counter() - t0, os.getpid())
+    return BagResult(rows, False, time.perf_counter() - t0, os.getpid(),
+                     time.process_time() - c0)
 
 
 def _reusable(folder: Path, base: dict[str, Any], keep_bags: bool) -> list[dict[str, Any]] | None:
