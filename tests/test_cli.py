@@ -106,7 +106,7 @@ def help_of(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
     return " ".join(capsys.readouterr().out.split())
 
 
-@pytest.mark.parametrize("name", ["stepper", "estimate", "analyze"])
+@pytest.mark.parametrize("name", ["stepper", "estimate", "analyze", "fleet"])
 def test_bench_subcommand_calls_its_module(name: str, monkeypatch: pytest.MonkeyPatch,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     """An omitted --duration is not passed (the function's own default applies), and --help
