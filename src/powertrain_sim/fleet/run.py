@@ -24,7 +24,7 @@ from .. import interrupt
 from ..fsutil import atomic_write_text
 from ..params import DrivelineParams
 from . import keys
-from .inputs import BagRef
+from .inputs import BagRef, FleetInputError
 from .work import MODES, PLOTLY_JS, RESULT, BagJob, BagResult, process_bag, warm_up
 
 FLUSH_S = 30.0  # the table is rewritten at least this often while bags finish
@@ -81,7 +81,10 @@ def settings(opts: FleetOptions) -> dict[str, Any]:
 
 @contextlib.contextmanager
 def _client(opts: FleetOptions) -> Iterator[Any]:
-    from dask.distributed import Client, LocalCluster
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise FleetInputError("fleet needs Dask: pip install 'powertrain_sim[fleet]'") from None
 
     if opts.scheduler is not None:
         with Client(opts.scheduler, timeout="30s") as client:
