@@ -17,6 +17,7 @@ another layout) leaves numba to import as it always does.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import sys
@@ -26,18 +27,24 @@ from typing import Any
 CYTHON_BLAS = "scipy.linalg.cython_blas"
 
 
-def configure() -> None:
-    if not any(isinstance(f, _BlasProbeFirst) for f in sys.meta_path):
-        sys.meta_path.insert(0, _BlasProbeFirst())
-    if "NUMBA_CACHE_DIR" in os.environ:
-        return
+@functools.cache
+def source_digest() -> str:
+    """sha256 (hex) of the package's Python source: names and contents of every module."""
     pkg = Path(__file__).resolve().parent
     digest = hashlib.sha256()
     for path in sorted(pkg.rglob("*.py")):
         digest.update(path.relative_to(pkg).as_posix().encode())
         digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def configure() -> None:
+    if not any(isinstance(f, _BlasProbeFirst) for f in sys.meta_path):
+        sys.meta_path.insert(0, _BlasProbeFirst())
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    os.environ["NUMBA_CACHE_DIR"] = str(base / "powertrain_sim" / "numba" / digest.hexdigest()[:16])
+    os.environ["NUMBA_CACHE_DIR"] = str(base / "powertrain_sim" / "numba" / source_digest()[:16])
 
 
 class _BlasProbeFirst:

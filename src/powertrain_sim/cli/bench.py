@@ -69,6 +69,12 @@ def _accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", type=Path, help="also write the curve's figure (PNG) here")
 
 
+def _fleet_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bags", type=positive_int,
+                   default=LibDefault(lambda: lib("bench.fleet", "BAGS")),
+                   help="synthetic bags (default %(default)s)")
+
+
 def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
     if args.plot is not None:
         lib("bench.accuracy", "plot_curve")(result, str(args.plot))
@@ -123,6 +129,10 @@ BENCHMARKS = (
               "of a 10 s and a long bag (median of warm runs)", "run_startup_bench", width=40,
               vehicle=False, duration_help="seconds of the long estimate bag",
               options=_startup_options, extra=_startup_kwargs),
+    Benchmark("fleet", "fleet on a local Dask cluster, 1 and 2 workers: bag-seconds per wall "
+              "second, the distribution's overhead per bag", "run_fleet_bench", width=38,
+              duration_help="seconds of each synthetic bag", options=_fleet_options,
+              extra=lambda args: given(args, bags="bags")),
 )
 
 
@@ -140,7 +150,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle, io, observer, startup")
+                           "lifecycle, io, observer, startup, fleet")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)
