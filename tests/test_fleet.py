@@ -81,7 +81,11 @@ def test_rows_statuses_errors(fleet) -> None:
     assert bag["veh1_20260102_good"]["vehicle"] == "veh1"
     assert bag["veh1_20260102_good"]["date"] == "2026-01-02"
     events = [(r["bag"], r["row"]) for r in rows if r["row"] != "bag"]
-    assert events == [("veh1_20260102_good", "start-up"), ("veh2_20260103_down", "shut-down")]
+    # start-ups and shut-downs, and the rattle episodes analyze finds (issue 13)
+    assert [e for e in events if e[1] != "rattle episode"] == [
+        ("veh1_20260102_good", "start-up"), ("veh2_20260103_down", "shut-down")]
+    assert {b for b, kind in events if kind == "rattle episode"} <= {"veh1_20260102_good",
+                                                                      "veh2_20260103_down"}
     good = bag["veh1_20260102_good"]
     assert good["input_accepted"] == int(DURATION * 1000) + 1 and good["input_rejected"] == 0
     assert good["ran_model"] and len(good["param_hash"]) == 16 and len(good["bag_hash"]) == 32
@@ -178,12 +182,13 @@ def test_runs_on_a_scheduler_and_two_workers(fleet) -> None:
         good = next(r for r in rows if r["status"] == "ok")
         local = next(r for r in _rows(fleet["out"]) if r["bag"] == good["bag"] and r["row"] == "bag")
         assert good["theta01_dot_pp_rpm"] == local["theta01_dot_pp_rpm"]
-        # the observer is not there yet: every bag fails alone, saying so
+        # the observer needs a measured hub speed, which these bags do not have: each bag
+        # fails alone, saying so
         proc = run("fleet", bags[0], "--out", str(fleet["tmp"] / "observer"), "--scheduler",
                    addr, "--mode", "observer", "--json")
         assert proc.returncode == 0, proc.stderr
         row = _rows(fleet["tmp"] / "observer")[0]
-        assert row["status"] == "failed" and row["error"].endswith("observer mode not available")
+        assert row["status"] == "failed" and "needs a measured hub speed" in row["error"], row
     finally:
         for p in reversed(procs):
             p.terminate()

@@ -10,10 +10,10 @@ bag never raises here: its row says why (status "failed", error one line).
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import os
 import socket
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,11 +31,6 @@ KEPT_BAG = "estimated"
 #: the per-bag reports load plotly.js from one copy at the top of DIR
 PLOTLY_JS = "plotly.min.js"
 MODES = ("open-loop", "observer")
-
-
-def observer_available() -> bool:
-    """Whether this powertrain_sim has the state observer (``powertrain_sim.observe``)."""
-    return importlib.util.find_spec("powertrain_sim.observe") is not None
 
 
 def warm_up(params: DrivelineParams) -> float:
@@ -97,8 +92,6 @@ def process_bag(job: BagJob) -> BagResult:
     with replacing(folder):  # a run stopped half-way leaves the old result in place
         folder.mkdir(parents=True, exist_ok=True)
         try:
-            if job.mode == "observer" and not observer_available():
-                raise RuntimeError("observer mode not available")
             rows = _analyse(job, folder, base)
         except interrupt.Interrupted:
             raise
@@ -138,8 +131,9 @@ def _failed(base: dict[str, Any], exc: BaseException) -> dict[str, Any]:
 
 
 def _analyse(job: BagJob, folder: Path, base: dict[str, Any]) -> list[dict[str, Any]]:
-    from ..bag import bag_summary
+    from ..bag import BagError, bag_summary
     from ..io import open_input
+    from ..offline import estimate_bag
     from ..report.analyze import analyze
     from ..report.write import Views, analysis_json, write_analysis
     from .inputs import vehicle_from_metadata
@@ -148,9 +142,17 @@ def _analyse(job: BagJob, folder: Path, base: dict[str, Any]) -> list[dict[str, 
     keep = folder / KEPT_BAG if job.keep_bags else None
     if keep is not None:
         remove_path(keep)
-    with open_input(job.path) as bag:
-        a = dataclasses.replace(analyze(bag, job.params, keep=keep), bag=job.path)
+    with open_input(job.path) as bag, tempfile.TemporaryDirectory(prefix="fleet_") as tmp:
         info = bag_summary(bag)
+        if job.mode == "observer":  # the observer's estimate first (it needs the hub speed)
+            estimated = keep if keep is not None else Path(tmp) / "observer"
+            res = estimate_bag(bag, estimated, job.params, average=False, mode="observer")
+            if res.error:
+                raise BagError(res.error)
+            a = analyze(estimated, job.params)
+        else:
+            a = analyze(bag, job.params, keep=keep)
+        a = dataclasses.replace(a, bag=job.path)
     v = Views(a)
     j = analysis_json(a, v)
     write_analysis(a, folder, pngs=False, plotlyjs=f"../../{PLOTLY_JS}")
@@ -158,5 +160,6 @@ def _analyse(job: BagJob, folder: Path, base: dict[str, Any]) -> list[dict[str, 
                                       for k, val in a.custom_data.items()}}
     row = {**base, "vehicle": job.vehicle or vehicle_from_metadata(meta)}
     row = bag_row(row, j, info, report=f"bags/{job.name}/{REPORT}",
-                  kept=f"bags/{job.name}/{KEPT_BAG}" if a.estimated and keep else None)
+                  kept=f"bags/{job.name}/{KEPT_BAG}" if keep and (a.estimated or job.mode == "observer")
+                  else None)
     return [row, *event_rows(row, bag_events(a))]
