@@ -184,6 +184,10 @@ def yaml_load(text: str) -> Any:
     return yaml.load(text, Loader=_SafeLoader)
 
 
+#: Top-level sections of a parameter file that are not parameters: ``uncertainty`` (the
+#: estimated parameters' relative one-sigma, read by ``uncertainty/spec.py``).
+SECTIONS: tuple[str, ...] = ("uncertainty",)
+
 DEFAULT_CONFIG = config_path("truck_4dof.yaml")  # package data: there in an installed copy too
 
 
@@ -214,6 +218,8 @@ def load_params(path: str | Path | None = None) -> DrivelineParams:
         data = yaml_load(text)
     except yaml.YAMLError as exc:
         raise ParamError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
+    if isinstance(data, Mapping):  # sections that are not parameters (docs/model.md)
+        data = {k: v for k, v in data.items() if k not in SECTIONS}
     params = params_from_mapping(data, str(path))
     if isinstance(data, Mapping):
         for key in DEPRECATED.keys() & data.keys():

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from .. import __version__, interrupt
 from ..bag.writer import BagError
 from ..params import ParamError
-from . import analysis, bags, bench, io, model, ros, sdof
+from . import analysis, bags, bench, fitting, io, model, ros, sdof
 from ._common import PROG, Parser, UsageError
 
 __all__ = ["PROG", "UsageError", "build_parser", "main"]
@@ -31,7 +31,7 @@ def build_parser() -> Parser:
     ap = Parser(prog=PROG, description=__doc__.split("\n", 1)[0])
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for group in (model, bench, analysis, bags, io, sdof, ros):
+    for group in (model, bench, analysis, fitting, bags, io, sdof, ros):
         group.register(sub)
     return ap
 

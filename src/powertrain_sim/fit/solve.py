@@ -1,0 +1,282 @@
+"""Fit free parameters to a recording with a measured hub speed; sigma and identifiability.
+
+Unknowns x_i = p_i / s_i with s_i the base value (1 SI unit where the base is 0), bounds
+from the parameter's rule (> 0 or >= 0: x >= 0; ``least_squares``' trust-region method
+keeps its iterates strictly inside). ``scipy.optimize.least_squares`` minimises the
+features of ``HubFeatures`` (measured minus model hub speed over short windows), with a
+finite-difference Jacobian (relative step ``DIFF_STEP``: the model is piecewise smooth,
+event-located; a step of 1e-3 stays above the event-location noise).
+
+Covariance: C = s^2 (J'J)^-1 in x, s^2 = 2 cost / (m - n), J at the solution.
+
+Identifiability: the singular value decomposition of J (columns already relative to the
+base values). A direction v with singular value sigma_k has a one-sigma of s / sigma_k in
+relative units; above ``max_rel_sigma`` (default 0.1, i.e. a 10 % one-sigma) it is not
+identifiable. The parameters that carry such directions most (column-pivoted QR of their
+vectors) are held at their base values and the rest refitted, until every direction is
+identifiable. Each such direction is reported (``Combination``): its parameters and
+weights, for two parameters the product that alone is fixed (e.g. Kg * r_hi^2), for a
+common sign and weight "a common scale of ..."; parameters with a weight in one are
+``conditional`` (fitted given the held ones), the rest ``identifiable``. Before the first
+fit the same test runs at the base values with the noise estimated from the data
+(``noise_estimate``), so that flat directions are held before the optimiser wanders
+along them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields as _fields
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import OptimizeResult, least_squares
+
+from ..params import _CHOICES, DEPRECATED, FIELDS, NON_NEGATIVE, POSITIVE, DrivelineParams, ParamError
+from .features import HubFeatures
+
+DIFF_STEP = 1e-3
+COV_STEP = 1e-2  # relative step of the covariance's Jacobian (docs/model.md: why not smaller)
+MAX_REL_SIGMA = 0.1
+STARTS = 4  # optimiser starts: the base values and 3 drawn about them
+SPREAD = 0.2  # relative one-sigma of the drawn starts
+WEIGHT_SHOWN = 0.2  # a parameter is named in a combination above this share of its weight
+RULES: dict[str, str] = {f.name: f.metadata["rule"] for f in _fields(DrivelineParams)}
+
+
+@dataclass(frozen=True)
+class Combination:
+    """A direction the recording does not fix (relative weights of the parameters)."""
+
+    weights: dict[str, float]  # relative change per unit along the direction
+    rel_sigma: float  # one-sigma along it, relative (inf: no effect at all)
+    held: tuple[str, ...]  # the parameters held at their base values for it
+
+    @property
+    def parameters(self) -> list[str]:
+        return list(self.weights)
+
+    def describe(self) -> str:
+        w = self.weights
+        names = list(w)
+        if len(names) == 1:
+            if not math.isfinite(self.rel_sigma):
+                return f"{names[0]} has no effect on the hub speed"
+            return f"{names[0]} is not fixed (one-sigma {self.rel_sigma:.0%} of its value)"
+        vals = np.array(list(w.values()))
+        if np.all(vals > 0) and vals.min() > 0.7 * vals.max():
+            return "a common scale of " + ", ".join(names) + " leaves the hub speed unchanged"
+        if len(names) == 2:
+            # invariant p1^a1 p2^a2: a . w = 0, a = (w2, -w1), first exponent 1
+            a2 = -w[names[0]] / w[names[1]]
+            return f"only {names[0]} * {names[1]}^{a2:.3g} is fixed, not each"
+        terms = " ".join(f"{v:+.2f} {k}" for k, v in w.items())
+        return f"the relative change {terms} leaves the hub speed unchanged"
+
+    def to_json(self) -> dict[str, object]:
+        return {"combination": self.describe(), "parameters": self.parameters,
+                "weights": self.weights,
+                "one_sigma_relative": self.rel_sigma if math.isfinite(self.rel_sigma) else None,
+                "held": list(self.held)}
+
+
+@dataclass
+class FitResult:
+    base: DrivelineParams
+    params: DrivelineParams  # the base with the fitted values
+    free: tuple[str, ...]
+    fitted: dict[str, float]  # every parameter fitted (identifiable and conditional)
+    std: dict[str, float]
+    correlation: dict[str, dict[str, float]]
+    cost: float
+    identifiable: list[str]
+    conditional: list[str]  # fitted, but only given the held parameters of a combination
+    combinations: list[Combination]
+    noise_rms: float  # rad/s, from the residual at the solution
+    features: int
+    evaluations: int
+    window_s: float
+    success: bool = True
+    message: str = ""
+    held: list[str] = field(default_factory=list)
+
+    @property
+    def not_identifiable(self) -> list[str]:
+        return [n for c in self.combinations for n in c.held]
+
+    def to_json(self) -> dict[str, object]:
+        return {"fitted": self.fitted, "std": self.std, "correlation": self.correlation,
+                "cost": self.cost, "identifiable": self.identifiable,
+                "not_identifiable": self.not_identifiable,
+                "conditional": self.conditional,
+                "combinations": [c.to_json() for c in self.combinations],
+                "base": {n: getattr(self.base, n) for n in self.free},
+                "noise_rms_rad_s": self.noise_rms, "features": self.features,
+                "window_s": self.window_s, "evaluations": self.evaluations,
+                "success": self.success, "message": self.message}
+
+
+def check_free(names: Sequence[str]) -> tuple[str, ...]:
+    """The free names, each once, in order; an unknown or non-numeric one: ParamError."""
+    out: list[str] = []
+    for n in names:
+        if n not in FIELDS:
+            raise ParamError(f"--free: unknown parameter '{n}'")
+        if n in _CHOICES or n in DEPRECATED:
+            raise ParamError(f"--free: '{n}' is not a model parameter that can be fitted")
+        if n not in out:
+            out.append(n)
+    if not out:
+        raise ParamError("--free: name at least one parameter")
+    return tuple(out)
+
+
+class _Problem:
+    def __init__(self, base: DrivelineParams, feats: HubFeatures, free: tuple[str, ...]) -> None:
+        self.base, self.feats, self.free = base, feats, free
+        v = np.array([getattr(base, n) for n in free])
+        self.scale = np.where(np.abs(v) > 0, np.abs(v), 1.0)
+        self.x0 = v / self.scale
+
+    def params(self, x: np.ndarray, active: Sequence[int]) -> DrivelineParams:
+        full = self.x0.copy()
+        full[list(active)] = x
+        changes: dict[str, float | str] = {}
+        for i, n in enumerate(self.free):
+            val = float(full[i] * self.scale[i])
+            if RULES[n] == POSITIVE:
+                val = max(val, 1e-12 * self.scale[i])
+            elif RULES[n] == NON_NEGATIVE:
+                val = max(val, 0.0)
+            changes[n] = val
+        return self.base.replace(**changes)
+
+    def fun(self, active: Sequence[int]) -> Callable[[np.ndarray], np.ndarray]:
+        return lambda x: self.feats.residual(self.params(x, active))
+
+    def jacobian(self, x: np.ndarray, active: Sequence[int],
+                 step: float = DIFF_STEP) -> tuple[np.ndarray, np.ndarray]:
+        """Central differences of relative step ``step`` (one-sided at a bound)."""
+        f = self.fun(active)
+        r0 = f(x)
+        jac = np.empty((r0.size, x.size))
+        for j in range(x.size):
+            h = step * max(1.0, abs(x[j]))
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] = max(x[j] - h, 0.0)
+            jac[:, j] = (f(xp) - f(xm)) / (xp[j] - xm[j])
+        return r0, jac
+
+
+def _hold(free: tuple[str, ...], active: list[int], jac: np.ndarray, noise: float,
+          max_rel_sigma: float) -> list[Combination]:
+    """Hold parameters until every direction of the rest is identifiable: a column with no
+    effect alone; else the weakest direction of the SVD, holding its largest weight, and
+    the SVD again without that column (each direction reported with the one it holds)."""
+    cols = list(range(len(active)))
+    combos: list[Combination] = []
+    norms = np.linalg.norm(jac, axis=0)
+    tiny = 1e-10 * max(float(norms.max(initial=0.0)), 1e-300)
+    for j in list(cols):
+        if norms[j] <= tiny:
+            name = free[active[j]]
+            combos.append(Combination({name: 1.0}, math.inf, (name,)))
+            cols.remove(j)
+    while cols:
+        _, sv, vt = np.linalg.svd(jac[:, cols], full_matrices=False)
+        k = int(np.argmin(sv))
+        rel = noise / sv[k] if sv[k] > tiny else math.inf
+        if rel <= max_rel_sigma:
+            break
+        v = vt[k]
+        top = int(np.argmax(np.abs(v)))
+        scale, sign = float(np.abs(v).max()), float(np.sign(v[top]) or 1.0)
+        w = {free[active[cols[j]]]: float(v[j] * sign / scale)
+             for j in np.argsort(-np.abs(v)) if abs(v[j]) >= WEIGHT_SHOWN * scale}
+        held = free[active[cols[top]]]
+        combos.append(Combination(w, rel, (held,)))
+        cols.pop(top)
+    return combos
+
+
+def fit(base: DrivelineParams, feats: HubFeatures, free: Sequence[str],
+        max_rel_sigma: float = MAX_REL_SIGMA, starts: int = STARTS, seed: int = 0,
+        spread: float = SPREAD, max_rounds: int = 4, max_nfev: int | None = None) -> FitResult:
+    """Fit ``free`` to the recording of ``feats`` from ``base``; see the module doc."""
+    names = check_free(free)
+    if not max_rel_sigma > 0:
+        raise ValueError(f"max_rel_sigma {max_rel_sigma!r}: must be > 0")
+    if starts < 1:
+        raise ValueError(f"starts {starts!r}: must be >= 1")
+    prob = _Problem(base, feats, names)
+    active = list(range(len(names)))
+    combos: list[Combination] = []
+    x = prob.x0.copy()
+    rng = np.random.default_rng(seed)
+    firsts = [x.copy()] + [x * np.exp(spread * rng.standard_normal(x.size))
+                           for _ in range(starts - 1)]
+    res: OptimizeResult | None = None
+    for r in range(max_rounds):
+        if not active:
+            break
+        lb = np.zeros(len(active))
+        best: OptimizeResult | None = None
+        for x_start in (firsts if r == 0 else [x]):
+            trial = least_squares(prob.fun(active), np.clip(x_start[active], 1e-9, None),
+                                  jac="2-point", bounds=(lb, np.inf), diff_step=DIFF_STEP,
+                                  x_scale=1.0, method="trf", max_nfev=max_nfev)
+            if best is None or trial.cost < best.cost:
+                best = trial
+        assert best is not None
+        res = best
+        x[active] = res.x
+        dof = max(1, res.fun.size - len(active))
+        noise = math.sqrt(2.0 * res.cost / dof)
+        new = _hold(names, active, res.jac, noise, max_rel_sigma)
+        if not new:
+            break
+        combos += new
+        held_now = {h for c in new for h in c.held}
+        for i in active:
+            if names[i] in held_now:
+                x[i] = prob.x0[i]
+        active = [i for i in active if names[i] not in held_now]
+    return _result(prob, names, active, x, res, combos, feats)
+
+
+def _result(prob: _Problem, names: tuple[str, ...], active: list[int], x: np.ndarray,
+            res: OptimizeResult | None, combos: list[Combination],
+            feats: HubFeatures) -> FitResult:
+    params = prob.params(x[active], active)
+    held = [n for c in combos for n in c.held]
+    fitted_names = [names[i] for i in active]
+    in_combo = {n for c in combos for n in c.parameters} - set(held)
+    fitted = {n: float(getattr(params, n)) for n in fitted_names}
+    std: dict[str, float] = {}
+    corr: dict[str, dict[str, float]] = {}
+    if res is not None and active:
+        r, jac = prob.jacobian(x[active], active, COV_STEP)  # at the solution, held in place
+        dof = max(1, r.size - len(active))
+        s2 = float(r @ r) / dof
+        cov = s2 * np.linalg.pinv(jac.T @ jac)
+        sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        for j, n in enumerate(fitted_names):
+            std[n] = float(sd[j] * prob.scale[active[j]])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = cov / np.outer(sd, sd)
+        corr = {a: {b: float(c[i, j]) for j, b in enumerate(fitted_names)}
+                for i, a in enumerate(fitted_names)}
+        cost, noise = 0.5 * float(r @ r), math.sqrt(s2)
+    else:
+        r = feats.residual(params)
+        cost, noise = 0.5 * float(r @ r), math.sqrt(float(r @ r) / max(1, r.size))
+    return FitResult(
+        base=prob.base, params=params, free=names, fitted=fitted, std=std, correlation=corr,
+        cost=cost, identifiable=[n for n in fitted_names if n not in in_combo],
+        conditional=[n for n in fitted_names if n in in_combo], combinations=combos,
+        noise_rms=noise, features=feats.size, evaluations=feats.evaluations,
+        window_s=feats.window_s, success=bool(res.success) if res is not None else False,
+        message=str(res.message) if res is not None else "every free parameter held",
+        held=held)
