@@ -52,6 +52,8 @@ REAL = [
      "--out", True, "sweep.json"),
     (["compare", "--window", "0", "0.2", "--out", "OUT"], "--out", True, "report.html"),
     (["identify", "--starts", "1", "--out", "OUT"], "--out", False, None),
+    (["uncertainty", "--samples", "2", "--window", "0", "0.2", "--workers", "1", "--out", "OUT"],
+     "--out", True, "report.html"),
     (["estimate", str(DEMO), "--out", "OUT"], "--out", True, "metadata.yaml"),
     (["synth", "shutdown", "--duration", "0.2", "--out", "OUT"], "--out", True, "metadata.yaml"),
     (["sdof", "--alpha", "0.05", "--plot", "OUT"], "--plot", True, "sdof_00_up_envelope.png"),

@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from powertrain_sim.params import SECTIONS
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -61,7 +63,7 @@ def test_params_json_from_the_packaged_config(installed: dict) -> None:
     shipped = yaml.safe_load((ROOT / "config" / "truck_4dof.yaml").read_text())
     out = json.loads(proc.stdout)
     assert out["I1"] == pytest.approx(float(shipped["I1"]))
-    assert set(shipped) <= set(out)
+    assert set(shipped) - set(SECTIONS) <= set(out)  # every parameter; not the uncertainty
 
 
 def test_synth_and_estimate_on_the_bundled_bag(installed: dict) -> None:

@@ -75,7 +75,7 @@ class HubFeatures:
         self.window_s = float(window_s)
         has = np.isfinite(rec.hub)
         bins = (ns - ns.min()) // max(1, round(window_s * 1e9))
-        used, self._bin = np.unique(bins[has], return_inverse=True)
+        _, self._bin = np.unique(bins[has], return_inverse=True)
         self._has = has
         self._count = np.bincount(self._bin).astype(np.float64)
         if self._count.size < 2:

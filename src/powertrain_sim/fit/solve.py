@@ -1,34 +1,36 @@
 """Fit free parameters to a recording with a measured hub speed; sigma and identifiability.
 
 Unknowns x_i = p_i / s_i with s_i the base value (1 SI unit where the base is 0), bounds
-from the parameter's rule (> 0 or >= 0: x >= 0; ``least_squares``' trust-region method
-keeps its iterates strictly inside). ``scipy.optimize.least_squares`` minimises the
-features of ``HubFeatures`` (measured minus model hub speed over short windows), with a
-finite-difference Jacobian (relative step ``DIFF_STEP``: the model is piecewise smooth,
-event-located; a step of 1e-3 stays above the event-location noise).
+from the parameter's rule (> 0 or >= 0: x >= 0; the trust-region method of
+``scipy.optimize.least_squares`` keeps its iterates strictly inside). It minimises the
+features of ``HubFeatures`` (measured minus model hub speed over short windows) from the
+base values and from ``STARTS - 1`` starts drawn log-normally about them (``SPREAD``,
+seeded), keeping the lowest cost; forward differences of relative step ``DIFF_STEP``.
 
-Covariance: C = s^2 (J'J)^-1 in x, s^2 = 2 cost / (m - n), J at the solution.
+Covariance: C = s^2 (J'J)^-1 in x, s^2 = 2 cost / (m - n), with J from central differences
+of relative step ``COV_STEP`` (1 %) at the solution: the model is event-driven (stage,
+stick-slip and flank switching located exactly), so its features are piecewise smooth
+with small jumps at the 0.1 % scale, and a Jacobian taken there measures the jumps rather
+than the slope that sets the spread of the estimate (docs/model.md, "Fitting").
 
-Identifiability: the singular value decomposition of J (columns already relative to the
-base values). A direction v with singular value sigma_k has a one-sigma of s / sigma_k in
-relative units; above ``max_rel_sigma`` (default 0.1, i.e. a 10 % one-sigma) it is not
-identifiable. The parameters that carry such directions most (column-pivoted QR of their
-vectors) are held at their base values and the rest refitted, until every direction is
-identifiable. Each such direction is reported (``Combination``): its parameters and
-weights, for two parameters the product that alone is fixed (e.g. Kg * r_hi^2), for a
-common sign and weight "a common scale of ..."; parameters with a weight in one are
-``conditional`` (fitted given the held ones), the rest ``identifiable``. Before the first
-fit the same test runs at the base values with the noise estimated from the data
-(``noise_estimate``), so that flat directions are held before the optimiser wanders
-along them.
+Identifiability: the singular value decomposition of J (columns relative to the base
+values). A direction v with singular value sigma_k has a one-sigma of s / sigma_k in
+relative units; above ``max_rel_sigma`` (default 0.1: 10 %) it is not identifiable. A
+column of zeros is a parameter with no effect; otherwise the weakest direction's
+largest-weight parameter is held at its base value, its column dropped and the SVD
+repeated, until every direction is identifiable; the rest are then refitted. Each
+direction is reported (``Combination``): its parameters and weights, for two parameters
+the product that alone is fixed (e.g. Kg * r_hi^2), for weights of one sign and size "a
+common scale of ...". Parameters with a weight in one are ``conditional`` (fitted given
+the held ones), the others ``identifiable``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields as _fields
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from dataclasses import fields as _fields
 
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares
@@ -266,8 +268,8 @@ def _result(prob: _Problem, names: tuple[str, ...], active: list[int], x: np.nda
             std[n] = float(sd[j] * prob.scale[active[j]])
         with np.errstate(invalid="ignore", divide="ignore"):
             c = cov / np.outer(sd, sd)
-        corr = {a: {b: float(c[i, j]) for j, b in enumerate(fitted_names)}
-                for i, a in enumerate(fitted_names)}
+        corr = {a: {b: float(c[i, j]) if math.isfinite(c[i, j]) else 0.0
+                    for j, b in enumerate(fitted_names)} for i, a in enumerate(fitted_names)}
         cost, noise = 0.5 * float(r @ r), math.sqrt(s2)
     else:
         r = feats.residual(params)

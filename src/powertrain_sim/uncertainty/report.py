@@ -29,10 +29,11 @@ def band_plot(res: Bands) -> bytes:
     keys = list(res.metrics)
     for i, k in enumerate(keys):
         b = res.band(res.metrics[k])
-        scale = abs(b["p50"]) or 1.0
-        ax[1].errorbar([b["p50"] / scale], [i], xerr=[[(b["p50"] - b["p05"]) / scale],
-                                                      [(b["p95"] - b["p50"]) / scale]],
-                       fmt="o", color="tab:blue", capsize=3)
+        scale = b["p50"] or 1.0  # signed: every median at 1
+        lo, hi = sorted((b["p05"] / scale, b["p95"] / scale))
+        mid = b["p50"] / scale
+        ax[1].errorbar([mid], [i], xerr=[[mid - lo], [hi - mid]], fmt="o", color="tab:blue",
+                       capsize=3)
     ax[1].set_yticks(range(len(keys)), keys, fontsize=7)
     ax[1].axvline(1.0, color="0.7", lw=0.8)
     ax[1].set(xlabel="relative to the median", title="5 / 50 / 95 %")
@@ -49,9 +50,8 @@ def write_bands(res: Bands, out: str | Path) -> list[Path]:
     body = (image(fig, "bands") + f"<p>{res.samples} samples, seed {res.seed}; relative "
             f"one-sigma: {esc(varied)}; window {res.window[0]:g}-{res.window[1]:g} s; envelope "
             f"hold {res.hold_s:.3g} s.</p>" + table(["quantity", "5 %", "50 %", "95 %"], rows))
-    files = {"bands.png": fig, "bands.json": json.dumps(j, indent=2, allow_nan=False),
-             "report.html": page("Uncertainty bands", [("Monte Carlo", body)], __version__)}
-    for name, data in files.items():
-        path = out / name
-        path.write_bytes(data) if isinstance(data, bytes) else path.write_text(data, encoding="utf-8")
-    return [out / n for n in files]
+    (out / "bands.png").write_bytes(fig)
+    (out / "bands.json").write_text(json.dumps(j, indent=2, allow_nan=False), encoding="utf-8")
+    (out / "report.html").write_text(page("Uncertainty bands", [("Monte Carlo", body)],
+                                          __version__), encoding="utf-8")
+    return [out / n for n in ("report.html", "bands.png", "bands.json")]

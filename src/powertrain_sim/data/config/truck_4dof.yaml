@@ -54,3 +54,29 @@ mesh_damping: always
 # No smoothing: the damper stages, preload, stick-slip friction and backlash are integrated
 # exactly, with event-located switching (docs/model.md). The former keys eps_theta01 and
 # eps_dtheta01 are deprecated (they still load, with a warning).
+# Uncertainty of the estimated values, for `powertrain-sim uncertainty` (docs/analysis.md):
+# relative one-sigma of each [E] parameter above (log-normal draws about the value here);
+# the [T1] values are held (fitted to Table 1), the [P] one is the paper's. `input`: the
+# synthetic inputs' ripple amplitude (orders 2, 4, 6 together) and cranking speed.
+uncertainty:
+  parameters:
+    C01: 0.5
+    C12: 0.5
+    C23: 0.5
+    C34: 0.5
+    K_II_c: 0.2
+    K_III: 0.3
+    phi_I_c: 0.15
+    phi_I_d: 0.15
+    phi_II_c: 0.15
+    phi_II_d: 0.15
+    Tp: 0.3
+    H_I: 0.3
+    H_II_c: 0.3
+    H_II_d: 0.3
+    T_D1: 0.3
+    T_D2: 0.3
+    T_D3: 0.3
+  input:
+    ripple: 0.25
+    crank_speed: 0.1
