@@ -236,7 +236,8 @@ def fit(base: DrivelineParams, feats: HubFeatures, free: Sequence[str],
         x[active] = res.x
         dof = max(1, res.fun.size - len(active))
         noise = math.sqrt(2.0 * res.cost / dof)
-        new = _hold(names, active, res.jac, noise, max_rel_sigma)
+        _, jac = prob.jacobian(res.x, active, COV_STEP)  # the covariance's own Jacobian
+        new = _hold(names, active, jac, noise, max_rel_sigma)
         if not new:
             break
         combos += new
