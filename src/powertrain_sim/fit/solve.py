@@ -15,7 +15,8 @@ than the slope that sets the spread of the estimate (docs/model.md, "Fitting").
 
 Identifiability: the singular value decomposition of J (columns relative to the base
 values). A direction v with singular value sigma_k has a one-sigma of s / sigma_k in
-relative units; above ``max_rel_sigma`` (default 0.1: 10 %) it is not identifiable. A
+relative units; above ``max_rel_sigma`` (default 0.2: 20 %, the doubt about an [E]
+value of the config) it is not identifiable. A
 column of zeros is a parameter with no effect; otherwise the weakest direction's
 largest-weight parameter is held at its base value, its column dropped and the SVD
 repeated, until every direction is identifiable; the rest are then refitted. Each
@@ -40,7 +41,7 @@ from .features import HubFeatures
 
 DIFF_STEP = 1e-3
 COV_STEP = 1e-2  # relative step of the covariance's Jacobian (docs/model.md: why not smaller)
-MAX_REL_SIGMA = 0.1
+MAX_REL_SIGMA = 0.2  # a 20 % one-sigma: no better than the doubt about an [E] value
 STARTS = 4  # optimiser starts: the base values and 3 drawn about them
 SPREAD = 0.2  # relative one-sigma of the drawn starts
 WEIGHT_SHOWN = 0.2  # a parameter is named in a combination above this share of its weight
