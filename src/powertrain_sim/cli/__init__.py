@@ -2,8 +2,8 @@
 
 One module per group of commands, each with a ``register(subparsers)``: ``model`` (params,
 eig, simulate), ``bags`` (synth, estimate, bag), ``analysis`` (analyze, sweep, compare,
-identify), ``sdof`` (sdof, paper, hbm), ``ros`` (node, replay, demo), ``bench``, ``io``
-(import, export).
+identify), ``fitting`` (fit, uncertainty), ``sdof`` (sdof, paper, hbm), ``ros`` (node,
+replay, demo), ``bench``, ``io`` (import, export).
 """
 
 from __future__ import annotations

@@ -8,15 +8,18 @@ from pathlib import Path
 from ..fsutil import replacing
 from ..params import DEFAULT_CONFIG, UNITS, load_params
 from ._common import (
+    LibDefault,
     claim_output,
     config_arg,
     emit,
     input_args,
     json_arg,
+    lib,
     non_negative_int,
     out_arg,
     positive,
     positive_int,
+    resolve,
     trace_window,
 )
 from .io import input_bag, measurement_args
@@ -31,8 +34,8 @@ def cmd_fit(args: argparse.Namespace) -> None:
     base = load_params(args.config)
     with input_bag(args) as bag:
         rec = read_recording(bag, args.input_topic, args.joint)
-    feats = HubFeatures(rec, args.window_s)
-    result = fit(base, feats, free, max_rel_sigma=args.max_rel_sigma)
+    feats = HubFeatures(rec, resolve(args.window_s))
+    result = fit(base, feats, free, max_rel_sigma=resolve(args.max_rel_sigma))
     write_fitted(args.config, result, args.bag.name, args.out)
     if args.json:
         emit({**result.to_json(), "written": str(args.out)})
@@ -76,9 +79,6 @@ def cmd_uncertainty(args: argparse.Namespace) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from ..fit import WINDOW_S
-    from ..fit.solve import MAX_REL_SIGMA
-
     p = sub.add_parser("fit", help="fit parameters to a recording with a measured hub speed")
     p.add_argument("bag", type=Path, help="a rosbag2 bag with /clutch_hub/joint_states, or a "
                    "measurement file (.mf4, .csv) with a hub channel")
@@ -89,9 +89,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     out_arg(p, "the fitted parameter YAML (the base with the new values, commented)")
     p.add_argument("--input-topic", help="flywheel topic (default /flywheel/joint_states)")
     p.add_argument("--joint", default="flywheel", help="flywheel joint (default %(default)s)")
-    p.add_argument("--window-s", type=positive, default=WINDOW_S,
+    p.add_argument("--window-s", type=positive,
+                   default=LibDefault(lambda: lib("fit.features", "WINDOW_S")),
                    help="averaging window of the residual features (s, default %(default)s)")
-    p.add_argument("--max-rel-sigma", type=positive, default=MAX_REL_SIGMA,
+    p.add_argument("--max-rel-sigma", type=positive,
+                   default=LibDefault(lambda: lib("fit.solve", "MAX_REL_SIGMA")),
                    help="a direction with a larger relative one-sigma is not identifiable "
                    "(default %(default)s)")
     measurement_args(p)
