@@ -60,6 +60,21 @@ def test_unobservable_parameter_is_held_and_reported(params: DrivelineParams) ->
     assert "no effect" in res.combinations[0].describe()
 
 
+def test_drag_pair_reported_as_a_combination(params: DrivelineParams) -> None:
+    """With the gears in contact the hub sees the drags reflected to the input shaft,
+    T_D3 + T_D1 r_hi r_ui / (r_ho r_uo), nearly one number: the pair is reported, T_D1 held,
+    T_D3 fitted given it (conditional), neither called identifiable."""
+    case = fit_case(params, (), seed=3, span_s=0.3)
+    res = fit(params, HubFeatures(case.recording), ("T_D1", "T_D3"), starts=1)
+    (combo,) = res.combinations
+    assert set(combo.parameters) == {"T_D1", "T_D3"} and combo.held == ("T_D1",)
+    assert combo.describe().startswith("only T_D1 * T_D3^")
+    assert res.not_identifiable == ["T_D1"] and res.conditional == ["T_D3"]
+    assert res.identifiable == [] and set(res.fitted) == {"T_D3"}
+    j = res.to_json()["combinations"][0]
+    assert j["held"] == ["T_D1"] and j["one_sigma_relative"] > 0.2
+
+
 def test_uniform_torque_scale_leaves_the_features_unchanged(params: DrivelineParams) -> None:
     """The physics behind the 'common scale' report: all torques x 1.3, same hub speed."""
     case = fit_case(params, (), seed=3, span_s=0.15)
