@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import interrupt
 from ..bag import BagError, bag_summary, read_flywheel
 from ..estimator import Estimator
 from ..models import frame as F
@@ -105,6 +106,7 @@ class HubFeatures:
 
     def residual(self, params: DrivelineParams) -> np.ndarray:
         """Per window: (mean measured - mean model hub speed) * sqrt(samples), rad/s."""
+        interrupt.check()  # a fit runs the model hundreds of times: Ctrl-C stops between
         self.evaluations += 1
         model = self.model_hub(params)[self._has]
         model = np.where(np.isfinite(model), model, self.rec.hub[self._has])  # gate-rejected
