@@ -34,9 +34,10 @@ from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
+from .signals.residuals import Residuals, ResidualTracker
 from .signals.window import WindowedMetrics
 
-__all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "model_origin_ns"]
+__all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "model_origin_ns"]
 
 NS = 1_000_000_000
 
@@ -64,6 +65,8 @@ class Block:
     resets: list[Divergence] = field(default_factory=list)
     sub: np.ndarray | None = None  # the rows' metric records (models/frame.py SUB_COLUMNS)
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
+    #: residuals of measured hub speeds that this block's frames covered (``push_hub_ns``)
+    residuals: Residuals = field(default_factory=Residuals)
     #: every windowed value after each row, (m, 9): ``WindowedMetrics.update``'s columns
     window: np.ndarray = field(default_factory=lambda: np.empty((0, 9)))
     std: np.ndarray | None = None  # the observer's: standard deviation of each frame column
@@ -80,6 +83,7 @@ class Estimator:
         n_out: int = 1,
         gate: GateConfig | None = None,
         average: bool = False,
+        residual_window_s: float = 0.2,
         metrics_window_s: float = 1.5,
     ) -> None:
         self.params = params
@@ -88,6 +92,8 @@ class Estimator:
         self.window = WindowedMetrics(params.b, metrics_window_s)  # validates the length
         self.metrics = RunningMetrics(params.b)  # since the start (or the last reset)
         self.origin_ns: int | None = None  # set by the first push_ns
+        #: measured hub speed minus the estimate's omega1 (signals/residuals.py)
+        self.residuals = ResidualTracker(residual_window_s)
 
     @property
     def counts(self) -> InputCounts:
@@ -103,7 +109,17 @@ class Estimator:
             self.origin_ns = model_origin_ns(ns[0])
         block = self.push((ns - self.origin_ns) * 1e-9, omega0)
         block.stamps_ns += self.origin_ns
+        # the instantaneous hub speed at the frame instants (not the published means)
+        block.residuals = self.residuals.add_estimates(block.stamps_ns, block.frames[:, F.OMEGA1])
         return block
+
+    def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray | float) -> Residuals:
+        """Measured clutch-hub speeds (rad/s) stamped in int64 ns, as the stamps of
+        ``push_ns``: the residuals of those the estimate already covers (the others follow
+        in the ``residuals`` of a later block)."""
+        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        w = np.broadcast_to(np.asarray(omega1, dtype=np.float64), ns.shape)
+        return self.residuals.add_measured(ns, w)
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> Block:
         """Take samples: model times t (s) and flywheel speeds omega0 (rad/s), in arrival
@@ -135,11 +151,12 @@ class Estimator:
         win = self.window.update(frames, sub)
         stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
         return Block(frames, published, win[:, 0], win[:, 1], win[:, 2], resets, sub, stamps,
-                     win)
+                     window=win)
 
     def finish(self) -> None:
         """The input has ended: samples held by the gate as a possible jump are rejected."""
         self.gate.finish()
+        self.residuals.finish()
 
     def since_start_metrics(self) -> TransientMetrics:
         """Metrics over everything pushed since the start or the last ``reset_metrics``."""

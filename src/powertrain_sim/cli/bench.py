@@ -24,6 +24,7 @@ from ._common import (
     lib,
     non_negative,
     positive,
+    positive_int,
     table,
 )
 
@@ -50,8 +51,28 @@ def _node_options(p: argparse.ArgumentParser) -> None:
                         "measure the node with it, then without it, in one run (default on)")
 
 
+def _startup_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--repeats", type=positive_int,
+                   default=LibDefault(lambda: lib("bench.startup", "REPEATS")),
+                   help="timed runs of each command after its untimed warm run (median; "
+                        "default %(default)s)")
+    p.add_argument("--cold", action="store_true",
+                   help="also time `warmup` in an empty numba cache (a fresh machine's first "
+                        "run, tens of seconds), then the first estimate there")
+
+
+def _startup_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {**given(args, repeats="repeats"), "cold": args.cold}
+
+
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", type=Path, help="also write the curve's figure (PNG) here")
+
+
+def _fleet_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bags", type=positive_int,
+                   default=LibDefault(lambda: lib("bench.fleet", "BAGS")),
+                   help="synthetic bags (default %(default)s)")
 
 
 def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
@@ -98,12 +119,20 @@ BENCHMARKS = (
     Benchmark("lifecycle", "the managed node's transitions over DDS: configure, activate, "
               "deactivate, cleanup, shutdown round trips", "run_lifecycle_bench", vehicle=False,
               duration="cycles", duration_help="activate/deactivate cycles"),
-    Benchmark("observer", "state observer vs open loop on in-memory truth cases (20 % off "
+    Benchmark("observer", "state observer vs open loop on in-memory truth cases (20 %% off "
               "parameters, noisy hub speed): dtheta01 rms error ratio, 2-sigma coverage, cost "
               "per sample", "run_observer_bench", width=28,
               duration_help="seconds of each truth case"),
     Benchmark("io", "import of a 1 kHz MDF4 and CSV start-up, export of its estimate to "
               "Parquet, CSV and MDF4", "run_io_bench"),
+    Benchmark("startup", "whole commands, each a new process: --help, params --json, estimate "
+              "of a 10 s and a long bag (median of warm runs)", "run_startup_bench", width=40,
+              vehicle=False, duration_help="seconds of the long estimate bag",
+              options=_startup_options, extra=_startup_kwargs),
+    Benchmark("fleet", "fleet on a local Dask cluster, 1 and 2 workers: bag-seconds per wall "
+              "second, the distribution's overhead per bag", "run_fleet_bench", width=38,
+              duration_help="seconds of each synthetic bag", options=_fleet_options,
+              extra=lambda args: given(args, bags="bags")),
 )
 
 
@@ -121,7 +150,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: stepper, estimate, node, analyze, accuracy, "
-                           "lifecycle, io, observer")
+                           "lifecycle, io, observer, startup, fleet")
     bsub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for b in BENCHMARKS:
         p = bsub.add_parser(b.name, help=b.help)
