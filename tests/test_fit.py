@@ -166,6 +166,11 @@ def test_fit_cli_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert cli.main(["fit", str(bag), "--free", "K_I", "--out", str(out)]) == 2
     _one_line(capsys, "/clutch_hub/joint_states")
     assert not out.exists()
+    truth = ROOT / "bags" / "truth_a"  # with a hub speed, 2 s
+    assert cli.main(["fit", str(truth), "--free", "K_I", "--span", "5", "6", "--out",
+                     str(out)]) == 2
+    _one_line(capsys, "--span 5 6", "fewer than two samples")
+    assert not out.exists()
     out.write_text("keep\n")
     assert cli.main(["fit", str(bag), "--free", "K_I", "--out", str(out)]) == 2
     _one_line(capsys, "--force")

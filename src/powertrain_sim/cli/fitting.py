@@ -12,6 +12,7 @@ from ._common import (
     claim_output,
     config_arg,
     emit,
+    finite,
     input_args,
     json_arg,
     lib,
@@ -21,12 +22,14 @@ from ._common import (
     positive_int,
     resolve,
     trace_window,
+    window_pair,
 )
 from .io import input_bag, measurement_args
 
 
 def cmd_fit(args: argparse.Namespace) -> None:
     from ..fit import HubFeatures, check_free, fit, read_recording
+    from ..fit.features import within
     from ..fit.yamlout import write_fitted
 
     free = check_free(args.free)  # an unknown name: one line, before anything is read
@@ -34,6 +37,8 @@ def cmd_fit(args: argparse.Namespace) -> None:
     base = load_params(args.config)
     with input_bag(args) as bag:
         rec = read_recording(bag, args.input_topic, args.joint)
+    if args.span is not None:
+        rec = within(rec, window_pair(args.span, "--span"))
     feats = HubFeatures(rec, resolve(args.window_s))
     result = fit(base, feats, free, max_rel_sigma=resolve(args.max_rel_sigma))
     write_fitted(args.config, result, args.bag.name, args.out)
@@ -89,6 +94,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     out_arg(p, "the fitted parameter YAML (the base with the new values, commented)")
     p.add_argument("--input-topic", help="flywheel topic (default /flywheel/joint_states)")
     p.add_argument("--joint", default="flywheel", help="flywheel joint (default %(default)s)")
+    p.add_argument("--span", nargs=2, type=finite, metavar=("T0", "T1"),
+                   help="fit only this span, s from the recording's start (default: all); "
+                   "one without branch jumps: docs/analysis.md")
     p.add_argument("--window-s", type=positive,
                    default=LibDefault(lambda: lib("fit.features", "WINDOW_S")),
                    help="averaging window of the residual features (s, default %(default)s)")

@@ -54,6 +54,15 @@ def read_recording(bag: str | Path, input_topic: str | None = None,
     return Recording(src.stamps_ns, src.omega0, hub, Path(bag).name)
 
 
+def within(rec: Recording, span: tuple[float, float]) -> Recording:
+    """The samples from span[0] to span[1] s after the recording's first stamp."""
+    t = (rec.stamps_ns - rec.stamps_ns.min()) * 1e-9
+    keep = (t >= span[0]) & (t <= span[1])
+    if keep.sum() < 2:
+        raise ValueError(f"--span {span[0]:g} {span[1]:g}: fewer than two samples inside")
+    return Recording(rec.stamps_ns[keep], rec.omega0[keep], rec.hub[keep], rec.name)
+
+
 def noise_estimate(hub: np.ndarray) -> float:
     """Robust rms of white noise on a smooth signal: 1.4826 MAD of the second differences,
     over sqrt(6) (the variance of y[k+1] - 2 y[k] + y[k-1] is 6 sigma^2)."""
