@@ -131,6 +131,12 @@ def test_fitted_yaml_round_trip(params: DrivelineParams, tmp_path: Path) -> None
     k = next(b for _, b in changed if b.startswith("K_II_c:"))
     assert "coast main springs" in k  # the base comment kept in it
     assert yaml_load(text)["uncertainty"]["input"]["ripple"] == 0.25
+    # a key without a comment of its own gets one
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("".join(line.split("#")[0].rstrip() + "\n" if line.startswith("K_II_c:")
+                            else line for line in CONFIG.read_text().splitlines(True)))
+    line = next(x for x in fitted_yaml(bare, res, "b2").splitlines() if x.startswith("K_II_c:"))
+    assert "# fitted from b2: sigma " in line and line.endswith("(was 900)")
 
 
 def test_fit_cli_json_and_yaml(params: DrivelineParams, tmp_path: Path,
