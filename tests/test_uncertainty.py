@@ -10,7 +10,7 @@ import pytest
 
 from powertrain_sim import cli
 from powertrain_sim.params import ParamError, load_params
-from powertrain_sim.signals import startup_trace
+from powertrain_sim.signals import load_trace, startup_trace
 from powertrain_sim.uncertainty import load_spec, run_monte_carlo
 from powertrain_sim.uncertainty.spec import UncertaintySpec
 
@@ -88,3 +88,18 @@ def test_cli_json_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert cli.main(["uncertainty", "--samples", "2", "--config", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope" in err[0]
+
+
+def test_a_measured_input_is_taken_as_it_is(tmp_path: Path) -> None:
+    """A CSV input: only the parameters vary (input_varied false, no input.* sigma)."""
+    tr = startup_trace(duration_s=WINDOW[1])
+    csv = tmp_path / "in.csv"
+    csv.write_text("t_s,omega0_rad_s\n" + "".join(f"{t:.3f},{w:.9f}\n"
+                                                 for t, w in zip(tr.t, tr.omega0, strict=True)))
+    cfg = _config(tmp_path, "uncertainty:\n  parameters:\n    C01: 0\n"
+                  "  input:\n    ripple: 0.5\n    crank_speed: 0.5\n")
+    res = run_monte_carlo(load_params(cfg), load_spec(cfg), str(csv), load_trace(csv), WINDOW,
+                          samples=2, seed=0, workers=1)
+    assert not res.input_varied and res.varied == [] and "input.ripple" not in res.sigma
+    for band in res.to_json()["bands"].values():
+        assert band["p05"] == band["p95"]
