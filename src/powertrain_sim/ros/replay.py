@@ -45,11 +45,19 @@ def message_class(type_name: str) -> type:
         raise BagError(f"message type {type_name} is not installed") from None
 
 
+#: History of a reliable publisher, at least (samples): a reliable KEEP_LAST writer drops
+#: its oldest unacknowledged sample when its history is full, so the recorded depth (often
+#: 10) lost samples whenever a subscriber fell 10 ms behind a 1 kHz replay (3 of 4001 under
+#: load in a test). The depth is not part of QoS matching: subscribers see no difference.
+RELIABLE_DEPTH = 2000
+
+
 def _qos(profiles: list[dict] | None) -> QoSProfile:
     p = (profiles or [{}])[0]
-    qos = QoSProfile(depth=int(p.get("depth", 10) or 10))
+    qos = QoSProfile(depth=max(int(p.get("depth", 10) or 10), RELIABLE_DEPTH))
     if p.get("reliability") == "best_effort":
         qos.reliability = ReliabilityPolicy.BEST_EFFORT
+        qos.depth = int(p.get("depth", 10) or 10)
     if p.get("durability") == "transient_local":
         qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
     return qos
