@@ -18,6 +18,24 @@ def params() -> DrivelineParams:
     return load_params(CONFIG)
 
 
+@pytest.fixture(scope="session")
+def compiled(params) -> None:
+    """The node's kernels compiled into the shared cache first, so that spawned nodes start
+    fast (DDS tests)."""
+    from powertrain_sim.ros.node import compile_kernels
+
+    compile_kernels(params)
+
+
+@pytest.fixture
+def ros(compiled) -> Iterator[object]:
+    """A DDS session of the test's own (tests/dds.py): its domain, context, node, executor."""
+    from . import dds
+
+    with dds.session() as d:
+        yield d
+
+
 @pytest.fixture(autouse=True)
 def _signals() -> Iterator[None]:
     """``cli.main`` in-process installs the interrupt flag: give pytest its handlers back."""

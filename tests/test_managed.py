@@ -31,13 +31,6 @@ NODE = "/driveline_estimator"
 T = Transition
 
 
-@pytest.fixture(scope="module")
-def compiled(params) -> None:
-    from powertrain_sim.ros.node import compile_kernels
-
-    compile_kernels(params)  # into the shared cache first, so that configure is quick
-
-
 @pytest.fixture
 def ros(compiled):
     with dds.session("lifecycle_client") as d:

@@ -36,20 +36,6 @@ DEMO = ROOT / "bags" / "startup_demo"
 stop = dds.stop
 
 
-@pytest.fixture(scope="module")
-def compiled(params) -> None:
-    # compile the kernels into the shared cache first, so that spawned nodes start fast
-    from powertrain_sim.ros.node import compile_kernels
-
-    compile_kernels(params)
-
-
-@pytest.fixture
-def ros(compiled):
-    with dds.session() as d:
-        yield d
-
-
 def mcap_data(bag: Path) -> dict[str, list[bytes]]:
     from mcap.reader import make_reader
 

@@ -21,19 +21,6 @@ pytestmark = pytest.mark.dds
 DEMO = ROOT / "bags" / "startup_demo"
 
 
-@pytest.fixture(scope="module")
-def compiled(params) -> None:
-    from powertrain_sim.ros.node import compile_kernels
-
-    compile_kernels(params)
-
-
-@pytest.fixture
-def ros(compiled):
-    with dds.session() as d:
-        yield d
-
-
 def _values(msgs: list[DiagnosticArray]) -> dict[str, str]:
     st = [s for a in msgs for s in a.status if s.name.endswith("estimator")]
     return {kv.key: kv.value for kv in st[-1].values} if st else {}
