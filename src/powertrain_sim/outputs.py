@@ -14,6 +14,13 @@ driveline/residuals (sensor_msgs/JointState, only where a measured hub speed arr
     joints clutch_hub_residual, clutch_hub_residual_rms; velocity = measured minus
     estimated hub speed omega1, and its windowed RMS (rad/s); position zeros, no effort;
     stamped with the measured sample's stamp (``signals.residuals``)
+driveline/uncertainty (sensor_msgs/JointState, observer mode only, one per frame): the
+    state's one-sigma (the ensemble's standard deviation, ``Block.std``); joints
+    clutch_damper (position theta01 rad, velocity dtheta01 rad/s, effort T01 N m),
+    hub_shaft (position theta12 rad), headset_mesh and unloaded_mesh (position delta m,
+    effort elastic mesh force N), clutch_hub, input_shaft, countershaft, output_gear
+    (velocity omega1..omega4 rad/s); NaN where the ensemble gives no sigma (absolute angles
+    and mesh speeds need covariances it does not publish). The flywheel is measured: none.
 
 Every message of a frame carries the frame's stamp (``Block.stamps_ns``), so the three
 JointState topics together give every frame column back (``read_driveline``). Topics are
@@ -57,6 +64,11 @@ OUTPUT_TOPICS: tuple[tuple[str, str], ...] = (
 RESIDUALS_TOPIC = ("driveline/residuals", JOINT_STATE)
 RESIDUAL_JOINTS = ("clutch_hub_residual", "clutch_hub_residual_rms")
 
+#: the observer's one-sigma of the state, one message per frame (see the module doc)
+UNCERTAINTY_TOPIC = ("driveline/uncertainty", JOINT_STATE)
+UNCERTAINTY_JOINTS = ("clutch_damper", "hub_shaft", "headset_mesh", "unloaded_mesh",
+                      "clutch_hub", "input_shaft", "countershaft", "output_gear")
+
 CLUTCH, MESH = ("clutch_damper",), ("headset_mesh", "unloaded_mesh")
 JOINT_TOPICS = {"driveline/joint_states": JOINTS, "driveline/clutch": CLUTCH,
                 "driveline/gear_mesh": MESH}
@@ -68,6 +80,12 @@ _CLUTCH = JointStateLayout.build(CLUTCH)
 _MESH = JointStateLayout.build(MESH)
 _FLOAT64 = ENCAPSULATION + bytes(8)
 _RESIDUALS = JointStateLayout.build(RESIDUAL_JOINTS, with_effort=False)
+_UNCERTAINTY = JointStateLayout.build(UNCERTAINTY_JOINTS)
+#: frame columns of each joint's (position, velocity, effort) sigma; -1: none (NaN)
+_UNC_COLS = np.array([[F.THETA01, F.OMEGA1, F.T01], [F.THETA12, -1, -1],
+                      [F.DELTA23, -1, F.F23], [F.DELTA34, -1, F.F34],
+                      [-1, F.OMEGA1, -1], [-1, F.OMEGA2, -1], [-1, F.OMEGA3, -1],
+                      [-1, F.OMEGA4, -1]])
 
 
 def encode_residuals(res: Residuals) -> np.ndarray:
@@ -76,6 +94,35 @@ def encode_residuals(res: Residuals) -> np.ndarray:
     m = res.size
     return _RESIDUALS.encode_rows(res.stamps_ns, np.zeros((m, 2)),
                                   np.column_stack([res.residual, res.rms]))
+
+
+def encode_uncertainty(stamps: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """``driveline/uncertainty`` messages of frames with per-column sigmas ``std`` (m, NCOL)
+    stamped ``stamps`` (int64 ns), as rows of an (m, size) uint8 array. The sigma of
+    dtheta01 is omega1's: omega0 is the measured input."""
+    sd = np.asarray(std, dtype=np.float64)
+    padded = np.concatenate([sd, np.full((sd.shape[0], 1), np.nan)], axis=1)  # column -1
+    pos, vel, eff = (padded[:, _UNC_COLS[:, k]] for k in range(3))
+    return _UNCERTAINTY.encode_rows(np.asarray(stamps, dtype=np.int64), pos, vel, eff)
+
+
+def read_uncertainty(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """The ``driveline/uncertainty`` of a bag: stamps (int64 ns) and the sigmas as frame
+    columns (m, NCOL; NaN where none is published), in stamp order; None where it has none."""
+    with open_bag(path) as reader:
+        topic = _topic(reader, UNCERTAINTY_TOPIC[0])
+        if topic is None:
+            return None
+        _, msgs = _raw(reader, Path(path), [topic])[topic]
+    js = decode_joint_states(msgs, UNCERTAINTY_JOINTS)
+    ok = js.ok
+    order = np.argsort(js.stamps_ns[ok], kind="stable")
+    std = np.full((int(ok.sum()), F.NCOL), np.nan)
+    for k, values in enumerate((js.position, js.velocity, js.effort)):
+        for j, col in enumerate(_UNC_COLS[:, k].tolist()):
+            if col >= 0:
+                std[:, col] = values[ok, j][order]
+    return js.stamps_ns[ok][order], std
 
 
 def read_residuals(path: str | Path) -> Residuals | None:

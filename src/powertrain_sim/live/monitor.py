@@ -11,6 +11,11 @@ and rattle (the larger pair) each have their own level; the status is the higher
 Events: start-ups and shut-downs (``signals.events``), rattle episodes
 (``signals.episodes``, threshold ``rattle_warn_pct``), with the order tracker's
 (``signals.orders``) columns for their dominant order.
+
+Either estimator drives it (``estimator=``): the open-loop ``Estimator`` (the default,
+built from the keyword arguments) or an ``observe.Observer``, which is given the measured
+hub speed held for each flywheel sample (``live.hub.HubHold``) instead of computing
+residuals from it.
 """
 
 from __future__ import annotations
@@ -24,11 +29,13 @@ import numpy as np
 
 from ..estimator import Block, Estimator, GateConfig, Residuals
 from ..models import frame as F
+from ..observe import Observer
 from ..params import DrivelineParams
 from ..signals.episodes import RELEASE, EpisodeDetector, EpisodeEvent
 from ..signals.events import ShutdownDetector, ShutdownEvent, StartupDetector, StartupEvent
 from ..signals.inputs import RPM
 from ..signals.orders import NAMES, OrderColumn, OrderTracker, clutch_band_hz
+from .hub import HubHold
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 #: what ``push`` reports besides the block: start-ups, shut-downs, rattle episodes
@@ -80,10 +87,14 @@ class Monitor:
                  gate: GateConfig | None = None, model: str = "4dof", average: bool = True,
                  event_window_s: float = 1.5, clock=time.monotonic, metrics_window_s: float = 1.5,
                  episode_min_s: float = 0.5, orders_rate_hz: float = 15.0,
-                 residual_window_s: float = 0.2) -> None:
-        self.estimator = Estimator(params, model=model, gate=gate, average=average,
-                                   metrics_window_s=metrics_window_s,
-                                   residual_window_s=residual_window_s)
+                 residual_window_s: float = 0.2, estimator: Estimator | Observer | None = None,
+                 hub_max_age_s: float = 0.005) -> None:
+        self.estimator: Estimator | Observer = estimator or Estimator(
+            params, model=model, gate=gate, average=average, metrics_window_s=metrics_window_s,
+            residual_window_s=residual_window_s)
+        #: observer mode: the hub speeds received, held for the flywheel samples (else None)
+        self.hub: HubHold | None = (HubHold(round(hub_max_age_s * 1e9))
+                                    if isinstance(self.estimator, Observer) else None)
         self.events = StartupDetector(params.b, window=event_window_s)
         self.shutdowns = ShutdownDetector(params.b)
         self._thresholds = thresholds or Thresholds()
@@ -107,7 +118,12 @@ class Monitor:
         self.last_residual_rms: float | None = None  # rad/s, windowed, at the last residual
 
     def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray) -> Residuals:
-        """Measured hub speeds stamped in int64 ns: the residuals now computable."""
+        """Measured hub speeds stamped in int64 ns: the residuals now computable (open
+        loop), or held for the observer's next flywheel samples (no residuals)."""
+        if self.hub is not None:
+            self.hub.add(stamps_ns, omega1)
+            return Residuals()
+        assert isinstance(self.estimator, Estimator)
         res = self.estimator.push_hub_ns(stamps_ns, omega1)
         self._note(res)
         return res
@@ -127,12 +143,36 @@ class Monitor:
         self.episodes.threshold = th.rattle_warn_pct
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[Block, list[Event]]:
-        """Samples in model time (s)."""
-        return self._push(self.estimator.push, t, omega0)
+        """Samples in model time (s) (the observer: without a hub speed, predicting)."""
+        est = self.estimator
+        if isinstance(est, Observer):
+            return self._push(lambda t_, w_: est.push(t_, w_, np.nan), t, omega0)
+        return self._push(est.push, t, omega0)
 
     def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray) -> tuple[Block, list[Event]]:
-        """Samples stamped in int64 ns."""
-        return self._push(self.estimator.push_ns, stamps_ns, omega0)
+        """Samples stamped in int64 ns (the observer: with the hub speed held for each)."""
+        est, hold = self.estimator, self.hub
+        if isinstance(est, Observer):
+            assert hold is not None
+            return self._push(lambda ns, w: est.push_ns(ns, w, hold.at(ns)), stamps_ns, omega0)
+        return self._push(est.push_ns, stamps_ns, omega0)
+
+    @property
+    def predicting_only(self) -> bool:
+        """Observer mode, and the last flywheel sample had no hub speed to correct it."""
+        return self.hub is not None and self.hub.last_ok is False
+
+    def _hub_values(self) -> dict[str, str]:
+        h = self.hub
+        if h is None:
+            return {"estimator_mode": "open_loop"}
+        return {"estimator_mode": "observer",
+                "observer_hub": "predicting only (no measured hub speed)" if self.predicting_only
+                else "correcting with the measured hub speed",
+                "observer_hub_received": str(h.received),
+                "observer_samples_corrected": str(h.used),
+                "observer_samples_predicted_only": str(h.missing),
+                "observer_member_resets": str(getattr(self.estimator, "member_resets", 0))}
 
     def reset_metrics(self) -> None:
         """Clear the windows (and since-start values), episodes in progress and the levels."""
@@ -207,6 +247,7 @@ class Monitor:
             **{f"input_{k}": str(n) for k, n in c.as_dict().items()},
             # held by the gate as a possible jump in time: neither accepted nor rejected yet
             "input_held": str(self.estimator.gate.held),
+            **self._hub_values(),
         }
         res = self.estimator.residuals
         residual = self.last_residual_rms
@@ -232,6 +273,9 @@ class Monitor:
         if new > 0:
             return Status(WARN, f"{new} input samples rejected or model resets since the last "
                                 f"report ({c.rejected} rejected, {c.resets} resets in all)", values)
+        if self.predicting_only:
+            return Status(OK, "running; the observer is predicting only: no measured hub speed "
+                              "(clutch_hub/joint_states)", values)
         return Status(OK, "running", values)
 
     def _since_start(self) -> dict[str, str]:

@@ -6,7 +6,10 @@ session holds samples that arrive before simulated time has a clock, decodes the
 ``Monitor``), hands the output messages to the publisher, keeps the stamp -> publish
 latency window, records input and outputs, and says what to report. An optional measured
 clutch-hub speed (``receive_hub``) goes to the estimator's residual tracker; its residuals
-are handed to ``on_residuals`` and recorded (``driveline/residuals``). Tested without DDS.
+are handed to ``on_residuals`` and recorded (``driveline/residuals``). In observer mode
+(the monitor drives an ``Observer``) the hub speed goes to the observer instead (no
+residuals), and every block's standard deviations are handed to ``on_uncertainty`` and
+recorded (``driveline/uncertainty``). Tested without DDS.
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ from ..outputs import (
     JOINT_STATE,
     OUTPUT_TOPICS,
     RESIDUALS_TOPIC,
+    UNCERTAINTY_TOPIC,
     OutputMessages,
     encode_block,
     encode_residuals,
+    encode_uncertainty,
 )
 from ..signals.orders import ORDERS_TOPIC, encode_columns
 from ..signals.residuals import Residuals
@@ -122,6 +127,7 @@ class RecordingSpec:
     hub_topic: str = ""  # the measured hub speed's resolved name ('' : not recorded)
     hub_best_effort: bool = True
     residual_topic: str = ""  # driveline/residuals, resolved
+    uncertainty_topic: str = ""  # driveline/uncertainty, resolved ('': not an observer)
 
 
 class LiveSession:
@@ -136,8 +142,12 @@ class LiveSession:
         self.hub_skipped = dict.fromkeys(HUB_SKIPS, 0)
         #: called with the ``driveline/residuals`` messages (rows of CDR bytes) to publish
         self.on_residuals: Callable[[np.ndarray], None] | None = None
+        #: called with the ``driveline/uncertainty`` messages (rows of CDR bytes) to publish
+        self.on_uncertainty: Callable[[np.ndarray], None] | None = None
         self._hub_name = ""
         self._res_name = ""
+        self._unc_name = ""
+        self._predicting: bool | None = None  # observer: whether it last predicted only
         self._clock_ns = clock_ns  # the node's clock (simulated time: 0 before the first /clock)
         self._wall = wall  # steady seconds, for rates and throttling
         self._log = log
@@ -226,6 +236,19 @@ class LiveSession:
             for t_ns, d in zip(res.stamps_ns.tolist(), data, strict=True):
                 tap(self._res_name, RESIDUALS_TOPIC[1], t_ns, d)
 
+    def _uncertainty(self, stamps_ns: np.ndarray, std: np.ndarray) -> None:
+        rows = encode_uncertainty(stamps_ns, std)
+        if self.on_uncertainty is not None:
+            self.on_uncertainty(rows)
+        if (self.record is None or not self._unc_name) and not self.taps:
+            return
+        data = [bytes(r) for r in rows]
+        if self.record is not None and self._unc_name:
+            self.record.add([self._unc_name] * len(data), stamps_ns, data)
+        for tap in self.taps:
+            for t_ns, d in zip(stamps_ns.tolist(), data, strict=True):
+                tap(self._unc_name, UNCERTAINTY_TOPIC[1], t_ns, d)
+
     def drain(self, publish: Publish, step: bool = True) -> list[Event]:
         """Record, decode and (``step``) step every pending message, in arrival order;
         without ``step`` (fixed-rate mode) only the latest speed is kept. The events found."""
@@ -291,6 +314,15 @@ class LiveSession:
         jumps = counts.time_resets
         block, events = self.monitor.push_ns(ns, w)
         self._residuals(block.residuals)  # measured hub samples this block's frames covered
+        if self.monitor.hub is not None and self.monitor.predicting_only != self._predicting:
+            self._predicting = self.monitor.predicting_only
+            hub = self._hub_name or "clutch_hub/joint_states"
+            if self._predicting:  # at the start without a hub input: said once
+                self.warn("observer_predicting", f"observer: no measured hub speed on {hub} "
+                          "for the latest flywheel sample: predicting only", every_s=10.0)
+            else:
+                self.warn("observer_correcting", f"observer: correcting with the measured hub "
+                          f"speed on {hub}", every_s=10.0)
         if self.monitor.order_columns:  # a few a second: recorded and tapped here, published by the node
             ons, rows = encode_columns(self.monitor.order_columns, self.estimator.origin_ns or 0)
             for t_ns, row in zip(ons.tolist(), rows, strict=True):
@@ -304,6 +336,8 @@ class LiveSession:
         if block.frames.shape[0]:
             msgs = encode_block(block, self.monitor.estimator.params)
             publish(msgs)
+            if block.std is not None:
+                self._uncertainty(msgs.stamps_ns, block.std)
             # input stamp -> publish, meaningful when the stamps are this machine's clock
             now_ns = self._clock_ns()
             self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
@@ -417,12 +451,13 @@ class LiveSession:
     # --- recording --------------------------------------------------------------------------
     def name_topics(self, input_topic: str, output_topics: dict[str, str],
                     emitted_topics: dict[str, str], hub_topic: str = "",
-                    residual_topic: str = "") -> None:
+                    residual_topic: str = "", uncertainty_topic: str = "") -> None:
         """The resolved names that the recording and the taps use (relative topic ->
-        resolved name, for the outputs and the ``EMITTED`` topics; the hub input and the
-        residuals, '' for none); a recording sets them too."""
+        resolved name, for the outputs and the ``EMITTED`` topics; the hub input, the
+        residuals and the observer's uncertainty, '' for none); a recording sets them too."""
         self._input_name = input_topic
         self._hub_name, self._res_name = hub_topic, residual_topic
+        self._unc_name = uncertainty_topic
         self._names = {n: output_topics[n] for n, _ in OUTPUT_TOPICS}
         self._other = {e.topic: emitted_topics.get(e.topic, "/" + e.topic.lstrip("/"))
                        for e in EMITTED}
@@ -431,7 +466,7 @@ class LiveSession:
         stamp = dt.datetime.now(tz=dt.UTC).strftime("%Y%m%d_%H%M%S_%f")
         path = rec.folder / f"driveline_{stamp}"
         self.name_topics(rec.input_topic, rec.output_topics, rec.emitted_topics, rec.hub_topic,
-                         rec.residual_topic)
+                         rec.residual_topic, rec.uncertainty_topic)
         topics = [Topic(rec.input_topic, self.spec.msgtype,
                         SENSOR_DATA if rec.best_effort else RELIABLE)]
         topics += [Topic(rec.output_topics[n], t, rec.output_qos) for n, t in OUTPUT_TOPICS]
@@ -440,6 +475,8 @@ class LiveSession:
                                 SENSOR_DATA if rec.hub_best_effort else RELIABLE))
         if rec.residual_topic:
             topics.append(Topic(rec.residual_topic, RESIDUALS_TOPIC[1], rec.output_qos))
+        if rec.uncertainty_topic:
+            topics.append(Topic(rec.uncertainty_topic, UNCERTAINTY_TOPIC[1], rec.output_qos))
         # everything the node says is recorded: a recording opened in Foxglove shows the
         # Diagnostics panel and the events too
         topics += [Topic(self._other[e.topic], e.type, e.qos) for e in EMITTED]

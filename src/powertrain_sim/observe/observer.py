@@ -21,12 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..estimator import Block, Estimator
-from ..gate import GateConfig, InputCounts
+from ..gate import GateConfig, InputCounts, InputGate
 from ..integrate import DEFAULT_H_MAX
 from ..integrate.stepper import as_samples, frame_record, joined_records
 from ..models import frame as F
 from ..params import DrivelineParams
 from ..signals.metrics import TransientMetrics
+from ..signals.residuals import ResidualTracker
 from .ensemble import NOISE, NX, NZ, run_block
 
 __all__ = ["Observer", "ObserverConfig"]
@@ -87,6 +88,16 @@ class Observer:
     @property
     def origin_ns(self) -> int | None:
         return self._est.origin_ns
+
+    @property
+    def gate(self) -> InputGate:
+        """The input gate (the Estimator's)."""
+        return self._est.gate
+
+    @property
+    def residuals(self) -> ResidualTracker:
+        """The Estimator's residual tracker: never fed, the observer consumes the hub speed."""
+        return self._est.residuals
 
     def finish(self) -> None:
         self._est.finish()

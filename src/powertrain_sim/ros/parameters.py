@@ -33,6 +33,14 @@ class Spec:
 SPECS: dict[str, Spec] = {
     "config": Spec(str(DEFAULT_CONFIG), "vehicle parameter YAML (config/truck_4dof.yaml)", True),
     "model": Spec("4dof", "driveline model", True, choices=("4dof", "2dof")),
+    "estimator_mode": Spec("open_loop", "open_loop: the model driven by the flywheel speed; "
+                           "observer: an ensemble Kalman filter that also fuses the measured hub "
+                           "speed (clutch_hub/joint_states) and publishes driveline/uncertainty "
+                           "(4dof model only; docs/node.md)", True,
+                           choices=("open_loop", "observer")),
+    "hub_max_age_s": Spec(0.005, "observer: a flywheel sample is corrected with the latest hub "
+                          "sample stamped at most this much before it, else only predicted (s)",
+                          True, (0.0, 1.0)),
     "mode": Spec("input-driven", "input-driven: each sample advances the model to its stamp; "
                  "fixed-rate: a wall-clock timer at rate_hz steps with the latest input held",
                  True, choices=("input-driven", "fixed-rate")),

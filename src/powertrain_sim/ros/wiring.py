@@ -14,6 +14,8 @@ lifecycle's stages, so that both nodes run the same code:
   timers run;
 - ``deactivate``: the input stopped and its thread joined before anything is destroyed,
   what was received stepped, the recording finalised; timers paused;
+- with ``estimator_mode`` observer the monitor drives an ``Observer`` (the hub speed held
+  for each flywheel sample, ``live.hub``) and ``driveline/uncertainty`` is published;
 - ``cleanup``: publishers, the service and timers destroyed.
 
 The plain node runs configure + activate at start and deactivate + cleanup at exit.
@@ -51,8 +53,16 @@ from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresh
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.monitor import Event
 from ..live.session import DIAGNOSTICS, EMITTED, EVENTS, ORDERS
+from ..observe import Observer
 from ..offline import provenance
-from ..outputs import OUTPUT_TOPICS, RESIDUALS_TOPIC, OutputMessages, encode_block
+from ..outputs import (
+    OUTPUT_TOPICS,
+    RESIDUALS_TOPIC,
+    UNCERTAINTY_TOPIC,
+    OutputMessages,
+    encode_block,
+    encode_uncertainty,
+)
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
 from ..signals.inputs import RPM
@@ -93,10 +103,16 @@ class Settings:
     hub_float64: bool = False
     hub_scale: float = 1.0
     residual_window_s: float = 0.2
+    estimator_mode: str = "open_loop"
+    hub_max_age_s: float = 0.005
 
     @property
     def input_driven(self) -> bool:
         return self.mode == "input-driven"
+
+    @property
+    def observer(self) -> bool:
+        return self.estimator_mode == "observer"
 
 
 def read_settings(get: Callable[[str], Any]) -> Settings:
@@ -105,6 +121,8 @@ def read_settings(get: Callable[[str], Any]) -> Settings:
     for name in P.SPECS:
         if why := P.check(name, get(name)):
             raise ValueError(why)
+    if get("estimator_mode") == "observer" and get("model") != "4dof":
+        raise ValueError(f"estimator_mode observer needs model 4dof, got model {get('model')!r}")
     return Settings(
         params=load_params(resolve_config(str(get("config")))), model=str(get("model")),
         mode=str(get("mode")), rate_hz=float(get("rate_hz")),
@@ -117,7 +135,8 @@ def read_settings(get: Callable[[str], Any]) -> Settings:
         diagnostics_period_s=float(get("diagnostics_period_s")), record_dir=str(get("record_dir")),
         hub_float64=get("hub_input_type") == "float64",
         hub_scale=RPM if get("hub_input_units") == "rpm" else 1.0,
-        residual_window_s=float(get("residual_window_s")))
+        residual_window_s=float(get("residual_window_s")),
+        estimator_mode=str(get("estimator_mode")), hub_max_age_s=float(get("hub_max_age_s")))
 
 
 class Wiring:
@@ -135,6 +154,7 @@ class Wiring:
         self.diag_pub: Any = None
         self.event_pub: Any = None
         self.res_pub: Any = None
+        self.unc_pub: Any = None  # observer mode only
         self.hub_sub: Any = None
         self.orders_pub: Any = None
         self.reset_srv: Any = None
@@ -155,7 +175,8 @@ class Wiring:
         s = read_settings(self._p)
         self.node.get_logger().info("configuring: loading (or compiling) the kernels")
         # a cold compile takes seconds, minutes on a loaded machine: a signal ends it early
-        if not compile_kernels(s.params, s.model, s.average, stop=interrupt.requested):
+        if not compile_kernels(s.params, s.model, s.average, stop=interrupt.requested,
+                               observer=s.observer):
             interrupt.check()
         if s.record_dir:
             warm_recording(s.float64)
@@ -171,6 +192,13 @@ class Wiring:
         self.event_pub = create(DiagnosticStatus, EVENTS[0], EVENTS_QOS, event_callbacks=quiet)
         self.res_pub = create(JointState, RESIDUALS_TOPIC[0], out_qos, event_callbacks=quiet)
         self.orders_pub = create(JointState, ORDERS[0], 10, event_callbacks=quiet)
+        if s.observer:
+            self.unc_pub = create(JointState, UNCERTAINTY_TOPIC[0], out_qos, event_callbacks=quiet)
+            node.get_logger().info(
+                "estimator_mode observer: the ensemble Kalman filter fuses the measured hub speed "
+                f"on {node.resolve_topic_name(HUB_TOPIC)} (held up to {s.hub_max_age_s * 1e3:g} ms "
+                f"per flywheel sample; without it, it predicts only); sigmas on "
+                f"{node.resolve_topic_name(UNCERTAINTY_TOPIC[0])}")
         self.reset_srv = node.create_service(Trigger, "~/reset_metrics", self._on_reset)
         # Timers run on the steady clock: with use_sim_time a ROS-clock timer would follow
         # /clock (stop with the replay, jump with it); batching, HIL ticks and ~1 Hz
@@ -202,10 +230,14 @@ class Wiring:
             qos.reliability = qos_profile_sensor_data.reliability
             qos.durability = qos_profile_sensor_data.durability
         spec = InputSpec(float64=s.float64, joint=str(self._p("flywheel_joint")), scale=s.scale)
+        # one code path for both modes: the monitor drives either estimator
+        est = (Observer(s.params, gate=s.gate, metrics_window_s=s.metrics_window_s)
+               if s.observer else None)
         monitor = Monitor(s.params, self.thresholds({}), model=s.model, average=s.average,
                           gate=s.gate, event_window_s=s.event_window_s,
                           metrics_window_s=s.metrics_window_s, episode_min_s=s.episode_min_s,
-                          orders_rate_hz=s.orders_rate_hz, residual_window_s=s.residual_window_s)
+                          orders_rate_hz=s.orders_rate_hz, residual_window_s=s.residual_window_s,
+                          estimator=est, hub_max_age_s=s.hub_max_age_s)
         hub_spec = InputSpec(float64=s.hub_float64, joint=str(self._p("hub_joint")), scale=s.hub_scale)
         with self.lock:
             self.session = LiveSession(monitor, spec, lambda: node.get_clock().now().nanoseconds,
@@ -214,8 +246,10 @@ class Wiring:
             # the taps see resolved names, recording or not
             self.session.name_topics(node.resolve_topic_name(INPUT_TOPIC), self._output_names(),
                                      self._emitted_names(), node.resolve_topic_name(HUB_TOPIC),
-                                     node.resolve_topic_name(RESIDUALS_TOPIC[0]))
+                                     node.resolve_topic_name(RESIDUALS_TOPIC[0]),
+                                     self._uncertainty_name(s))
             self.session.on_residuals = self._publish_residuals
+            self.session.on_uncertainty = self._publish_uncertainty
             if self.foxglove is not None:
                 self.session.taps.append(self.foxglove.tap)
             self.last_tick = None
@@ -273,7 +307,8 @@ class Wiring:
         node = self.node
         for t in self.timers:
             node.destroy_timer(t)
-        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub, self.res_pub, self.orders_pub]:
+        for pub in [*self.pubs.values(), self.diag_pub, self.event_pub, self.res_pub, self.orders_pub,
+                    self.unc_pub]:
             if pub is None:
                 continue
             if self.lifecycle:
@@ -281,7 +316,7 @@ class Wiring:
             else:
                 node.destroy_publisher(pub)
         self.timers, self.pubs, self.diag_pub, self.event_pub, self.res_pub = [], {}, None, None, None
-        self.orders_pub = None
+        self.orders_pub = self.unc_pub = None
         if self.reset_srv is not None:
             node.destroy_service(self.reset_srv)
             self.reset_srv = None
@@ -338,6 +373,14 @@ class Wiring:
         if self.res_pub is not None and self.res_pub.get_subscription_count():
             for row in rows:
                 self.res_pub.publish(row.tobytes())
+
+    def _publish_uncertainty(self, rows: np.ndarray) -> None:
+        if self.unc_pub is not None and self.unc_pub.get_subscription_count():
+            for row in rows:
+                self.unc_pub.publish(row.tobytes())
+
+    def _uncertainty_name(self, s: Settings) -> str:
+        return self.node.resolve_topic_name(UNCERTAINTY_TOPIC[0]) if s.observer else ""
 
     def _drain(self) -> None:
         if self.session is not None and self.settings is not None:
@@ -477,6 +520,8 @@ class Wiring:
                   (node.resolve_topic_name(HUB_TOPIC), InputSpec(
                       float64=self._p("hub_input_type") == "float64").msgtype),
                   (node.resolve_topic_name(RESIDUALS_TOPIC[0]), RESIDUALS_TOPIC[1])]
+        if self._p("estimator_mode") == "observer":
+            topics.append((node.resolve_topic_name(UNCERTAINTY_TOPIC[0]), UNCERTAINTY_TOPIC[1]))
         bridge = FoxgloveBridge(FoxgloveSpec(port, str(self._p("foxglove_host")), node.get_name()),
                                 topics)
         node.get_logger().info(f"foxglove server on {bridge.url} (no authentication)")
@@ -490,11 +535,13 @@ class Wiring:
         custom = provenance(s.params, {"node": node.get_fully_qualified_name()})
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
         custom["powertrain_sim.metrics_window_s"] = str(s.metrics_window_s)
+        custom["powertrain_sim.mode"] = s.estimator_mode.replace("_", "-")  # as estimate's
         p = self._p
         return RecordingSpec(
             Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort, names, custom,
             self._emitted_names(), hub_topic=node.resolve_topic_name(HUB_TOPIC),
             hub_best_effort=best_effort, residual_topic=node.resolve_topic_name(RESIDUALS_TOPIC[0]),
+            uncertainty_topic=self._uncertainty_name(s),
             output_qos=SENSOR_DATA if p("output_qos") == "sensor_data" else RELIABLE,
             max_bytes=int(p("max_bag_size")), max_duration_s=float(p("max_bag_duration")),
             compression="" if p("record_compression") == "none" else "zstd",
@@ -545,19 +592,25 @@ def warm_recording(float64: bool) -> None:
 
 
 def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True,
-                    stop: Callable[[], bool] = lambda: False) -> bool:
+                    stop: Callable[[], bool] = lambda: False, observer: bool = False) -> bool:
     """Compile (or load from the cache) every kernel of the stream before the first sample
-    arrives, for the array layouts the stream uses: a block, then a single sample; between
-    kernels ``stop`` may end it early (returns False)."""
-    monitor = Monitor(params, model=model, average=average)
-    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0])):
+    arrives, for the array layouts the stream uses: a block, then a single sample (with
+    ``observer`` the observer's, with a hub speed and without); between kernels ``stop``
+    may end it early (returns False)."""
+    monitor = Monitor(params, model=model, average=average,
+                      estimator=Observer(params) if observer else None)
+    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0]), ([3_000_000], [1.0])):
         if stop():
             return False
+        if observer and ns[0] < 3_000_000:  # the last sample: none, predicting only
+            monitor.push_hub_ns(np.array(ns, dtype=np.int64), np.zeros(len(ns)))
         block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
         if stop():
             return False
         msgs = encode_block(block, params)
         decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
+        if block.std is not None:
+            encode_uncertainty(block.stamps_ns, block.std)
     if stop():
         return False
     # the order tracker's grid filling, its first columns (FFT, scipy's window) and their
