@@ -50,17 +50,19 @@ import sys, time, numpy as np, rclpy
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from powertrain_sim.bag.cdr import JointStateLayout
-rate, n = float(sys.argv[1]), int(sys.argv[2])
+rate, n, with_hub = float(sys.argv[1]), int(sys.argv[2]), sys.argv[3:] == ["hub"]
 lay = JointStateLayout.build(("flywheel",))
-def encode(stamp_ns, speed):
-    return lay.encode(np.array([stamp_ns]), np.zeros((1, 1)), np.array([[speed]]), np.zeros((1, 1)))[0]
+hub_lay = JointStateLayout.build(("clutch_hub_joint",))
+def encode(stamp_ns, speed, layout=lay):
+    return layout.encode(np.array([stamp_ns]), np.zeros((1, 1)), np.array([[speed]]), np.zeros((1, 1)))[0]
 encode(0, 0.0)  # load the compiled encoder now: its first call takes ~0.3 s
 rclpy.init()
 node = rclpy.create_node("powertrain_bench_publisher")
 qos = QoSProfile(depth=10)
 qos.reliability = qos_profile_sensor_data.reliability
 pub = node.create_publisher(JointState, "flywheel/joint_states", qos)
-while pub.get_subscription_count() == 0:
+hub = node.create_publisher(JointState, "clutch_hub/joint_states", qos) if with_hub else None
+while pub.get_subscription_count() == 0 or (hub is not None and hub.get_subscription_count() == 0):
     rclpy.spin_once(node, timeout_sec=0.05)
 time.sleep(1.0)
 period, t_next = 1.0 / rate, time.perf_counter()
@@ -68,7 +70,10 @@ for i in range(n):
     delay = t_next - time.perf_counter()
     if delay > 0:
         time.sleep(delay)
-    pub.publish(encode(time.time_ns(), 80.0 + i % 50))
+    stamp, speed = time.time_ns(), 80.0 + i % 50
+    if hub is not None:  # both pickups read at one instant; the hub's message goes first
+        hub.publish(encode(stamp, speed - 0.5 * (i % 7), hub_lay))
+    pub.publish(encode(stamp, speed))
     t_next += period
 print(n, flush=True)
 """
@@ -147,13 +152,13 @@ print(n[0], flush=True)
 
 
 def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
-              pid: int) -> dict:
+              pid: int, hub: bool = False) -> dict:
     n = int(rate * seconds)
     spin_for(node, 0.5)
     start_acc = accepted[-1] if accepted else 0
     lat.clear()
-    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n)],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n),
+                             *(("hub",) if hub else ())], stdout=subprocess.PIPE, text=True)
     first = None  # (node CPU s, wall s) at the first output: CPU counts while streaming
     while proc.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -180,14 +185,17 @@ def spin_for(node: Any, seconds: float) -> None:
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
                    seconds: float = DURATION_S, batch_period_s: float = 0.0, record: bool = False,
                    baseline: bool = False, foxglove: bool = False,
-                   orders: str = "on") -> dict[str, Any]:
+                   orders: str = "on", observer: bool = False) -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
     the same way right after: served as the node serves its input (the floor that rclpy and
     this machine set), and dispatched by rclpy's executor (what that costs). ``orders``:
     "on" (the node's default order tracking), "off" (orders_rate_hz 0), or "both": on, then
     the same rates again with it off (``without_orders``) and the p99 difference at 1 kHz.
     With ``foxglove``, then the node again with its Foxglove server on and one client
-    (``FOXGLOVE_CLIENT``, another process) subscribed to everything."""
+    (``FOXGLOVE_CLIENT``, another process) subscribed to everything. With ``observer``,
+    then the node in observer mode (``estimator_mode`` observer) at 1 kHz only, a hub
+    publisher beside the flywheel's (same stamps, its message first), ``driveline/uncertainty``
+    subscribed by the probe too."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -222,6 +230,12 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
             fox["stamp_to_publish_p99_ms_at_1kHz_minus_without"] = fox[key] - result[key]
         fox["tap_ns_per_message"] = _tap_cost_ns()
         result["with_foxglove_client"] = fox
+    if observer:
+        with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
+            obs = _measure(node(tmp, "-p", "estimator_mode:=observer"), (1000.0,), seconds,
+                           hub=True)
+        obs["rates_hz"] = [1000.0]
+        result["observer"] = obs
     if baseline:
         for key, how in (("relay_baseline", "direct"), ("relay_by_executor", "executor")):
             relay = _measure([sys.executable, "-c", RELAY, how, str(LATENCY_WINDOW)], (1000.0,),
@@ -262,7 +276,8 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> dict[str, Any]:
+def _measure(command: list[str], rates: tuple[float, ...], seconds: float,
+             hub: bool = False) -> dict[str, Any]:
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     runtime.init()
     node = rclpy.create_node("powertrain_bench")
@@ -280,13 +295,18 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
             if st.name.endswith("estimator"):
                 vals = {kv.key: kv.value for kv in st.values}
                 accepted.append(int(vals["input_accepted"]))
-                node_side.update({k: float(v) for k, v in vals.items() if k.startswith("stamp_to")})
+                node_side.update({k: float(v) for k, v in vals.items()
+                                  if k.startswith(("stamp_to", "observer_samples"))})
 
     # the probe takes the outputs as the node takes its input: rclpy's executor would cost
     # it ~25 % of a core, taken from the cores the node runs on
     probe = DirectSubscription(node, JointState, "driveline/clutch", on_out, QoSProfile(depth=10000))
     probing = threading.Thread(target=probe.spin, daemon=True)
     probing.start()
+    unc: list[int] = [0]  # observer mode: driveline/uncertainty messages received
+    if hub:
+        node.create_subscription(JointState, "driveline/uncertainty",
+                                 lambda _m: unc.__setitem__(0, unc[0] + 1), 10000, raw=True)
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
         end = time.monotonic() + 120  # ~40 s on the 2-core VM when it is loaded
@@ -294,12 +314,15 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float) -> di
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() > end:
                 raise RuntimeError("the node did not come up within 120 s")
-        _run_rate(node, 1000.0, 1.0, lat, accepted, proc.pid)  # warm-up, discarded
+        _run_rate(node, 1000.0, 1.0, lat, accepted, proc.pid, hub)  # warm-up, discarded
         results = []
         for rate in rates:
             # at 1 kHz as long as the node's latency window, so that it holds this run alone
             run_s = max(seconds, LATENCY_WINDOW / rate) if rate == 1000.0 else seconds
-            results.append(_run_rate(node, rate, run_s, lat, accepted, proc.pid))
+            before = unc[0]
+            results.append(_run_rate(node, rate, run_s, lat, accepted, proc.pid, hub))
+            if hub:
+                results[-1]["uncertainty_received"] = unc[0] - before
             results[-1].update({f"node_{k}": v for k, v in node_side.items()})
     finally:
         probe.stop()
