@@ -23,10 +23,11 @@ The plain node runs configure + activate at start and deactivate + cleanup at ex
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,7 @@ from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresh
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.monitor import Event
 from ..live.session import DIAGNOSTICS, EMITTED, EVENTS, ORDERS
-from ..observe import Observer
+from ..observe import Observer, ObserverConfig
 from ..offline import provenance
 from ..outputs import (
     OUTPUT_TOPICS,
@@ -536,6 +537,9 @@ class Wiring:
         best_effort = qos.reliability == qos_profile_sensor_data.reliability
         custom["powertrain_sim.metrics_window_s"] = str(s.metrics_window_s)
         custom["powertrain_sim.mode"] = s.estimator_mode.replace("_", "-")  # as estimate's
+        if s.observer:
+            custom["powertrain_sim.observer"] = json.dumps(
+                {**asdict(ObserverConfig()), "hub_max_age_s": s.hub_max_age_s}, sort_keys=True)
         p = self._p
         return RecordingSpec(
             Path(s.record_dir), node.resolve_topic_name(INPUT_TOPIC), best_effort, names, custom,

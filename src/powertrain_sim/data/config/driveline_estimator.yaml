@@ -10,6 +10,10 @@ driveline_estimator:
     config: "config/truck_4dof.yaml"
     # driveline model (4dof, 2dof); read-only
     model: "4dof"
+    # open_loop: the model driven by the flywheel speed; observer: an ensemble Kalman filter that also fuses the measured hub speed (clutch_hub/joint_states) and publishes driveline/uncertainty (4dof model only; docs/node.md) (open_loop, observer); read-only
+    estimator_mode: "open_loop"
+    # observer: a flywheel sample is corrected with the latest hub sample stamped at most this much before it, else only predicted (s); read-only
+    hub_max_age_s: 0.005
     # input-driven: each sample advances the model to its stamp; fixed-rate: a wall-clock timer at rate_hz steps with the latest input held (input-driven, fixed-rate); read-only
     mode: "input-driven"
     # fixed-rate mode: step and publish rate (Hz) [1, 10000]; read-only
