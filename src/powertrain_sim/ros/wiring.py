@@ -366,6 +366,21 @@ class Wiring:
         if s.input_driven and s.batch_period_s == 0:
             self._drain()
 
+    def _take_hub(self, session: LiveSession, most: int = 1000) -> None:
+        """Observer mode: the hub messages DDS holds, taken on the input's thread before the
+        flywheel samples step. The executor serves the hub subscription on another thread,
+        one message per wake-up: behind a busy input it falls behind, and the observer
+        would only predict (measured: 76 % of the samples at load 9, before this)."""
+        sub = self.hub_sub
+        if sub is None:
+            return
+        for _ in range(most):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                return
+            session.receive_hub(taken[0])
+
     def _on_hub(self, raw: bytes) -> None:
         if self.session is not None:
             self.session.receive_hub(raw)
@@ -385,12 +400,16 @@ class Wiring:
 
     def _drain(self) -> None:
         if self.session is not None and self.settings is not None:
+            if self.settings.observer:
+                self._take_hub(self.session)
             self._publish_events(self.session.drain(self._publish, step=self.settings.input_driven))
             self._publish_orders()
 
     def _on_tick(self) -> None:
         if self.session is None or self.settings is None:
             return
+        if self.settings.observer:
+            self._take_hub(self.session)
         events = self.session.tick(self._publish, 1.0 / self.settings.rate_hz,
                                    float(self._p("stale_after_s")), self.last_tick)
         self.last_tick = time.monotonic()
