@@ -26,6 +26,10 @@ LOCKS = Path("/tmp/powertrain_sim_dds")
 DOMAINS = range(1, 233)
 #: a domain used more recently than this is left alone (Fast DDS's lease is 20 s)
 LINGER_S = 30.0
+#: how long a spawned node may take to say "ready" (imports, kernels loaded from the cache).
+#: A bound against a hang, not a speed check: at nice 15 beside busy processes on 2 cores
+#: (load 7) a node that needed 2 s of CPU said it after 91 s
+READY_S = 300.0
 
 
 @contextmanager

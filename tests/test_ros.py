@@ -540,11 +540,20 @@ def test_time_that_jumps_is_recovered(tmp_path: Path, ros) -> None:
     sample is stepped, the count says so, and the status does not stay WARN."""
     diags: list[DiagnosticArray] = []
     sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 500)  # reliable
+    # Every one of the 600 samples is counted below, so none may be lost: a reliable input
+    # (the node's default, sensor data, is best effort: a loaded machine drops samples),
+    # and a publisher history longer than the burst (a reliable KEEP_LAST writer overwrites
+    # samples the node has not acknowledged yet, e.g. before its reader has matched ours)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 1000)
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={tmp_path / 'rec'}",
-                     "-p", "diagnostics_period_s:=0.2")
-    early = dds.wait_for_line(node, "ready", 90)
-    try:
+                     "-p", "input_qos:=reliable", "-p", "diagnostics_period_s:=0.2")
+    early: list[str] = []
+
+    def reports() -> list[DiagnosticStatus]:
+        return [s for a in diags for s in a.status if s.name.endswith("estimator")]
+
+    try:  # (the node stopped whatever happens: a node left running would outlive its domain's lock)
+        early = dds.wait_for_line(node, "ready", dds.READY_S)
         assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
         stamps = [100.0 + i * 1e-3 for i in range(300)]
         stamps[100] = 1e6  # far in the future
@@ -557,17 +566,21 @@ def test_time_that_jumps_is_recovered(tmp_path: Path, ros) -> None:
             v = _diag_values(diags)
             return bool(v) and int(v["input_accepted"]) + int(v["input_future"]) == 600
 
-        ok = ros.spin_until(done, 20)
-        ros.spin_for(1.0)  # one more report after the stream
+        ok = ros.spin_until(done, 60)
+        # the report after the one that counted the whole stream (no fixed sleep: a loaded
+        # machine can take longer than a second between two reports)
+        n_done = len(reports())
+        after = ok and ros.spin_until(lambda: len(reports()) > n_done, 30)
     finally:
         log = "".join(early) + stop(node)
         ros.node.destroy_subscription(sub)
         ros.node.destroy_publisher(pub)
     v = _diag_values(diags)
     assert ok, (v, log[-2000:])
+    assert after, ("no report after the stream", log[-2000:])
     assert (v["input_future"], v["input_time_resets"], v["input_backwards"]) == ("1", "1", "0")
-    last = [s for a in diags for s in a.status if s.name.endswith("estimator")][-1]
-    assert "rejected" not in last.message  # the rejection warned once, not for good
+    # the rejection warned once (in the report that counted it), not for good
+    assert "rejected" not in reports()[n_done].message, [r.message for r in reports()[-5:]]
     counts = {t["topic"]: t["count"] for t in bag_summary(next((tmp_path / "rec").iterdir()))["topics"]}
     assert counts["/driveline/clutch"] == 599
 
@@ -632,16 +645,20 @@ def test_recording_stopped_for_a_low_disk_is_said_in_diagnostics(tmp_path: Path,
     rec = tmp_path / "rec"
     diags: list[DiagnosticArray] = []
     sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
+    # all 200 samples are counted: a history longer than the burst, so that a reliable
+    # KEEP_LAST writer never overwrites one the node has not acknowledged (its reader may
+    # match ours only after the burst has begun)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 1000)
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
                      "-p", "record_min_free_mb:=1e9")
-    early = dds.wait_for_line(node, "ready", 90)
+    early: list[str] = []
 
     def values() -> dict[str, str]:
         st = diags[-1].status[0]
         return {kv.key: kv.value for kv in st.values}
 
-    try:
+    try:  # (the node stopped whatever happens: a node left running would outlive its domain's lock)
+        early = dds.wait_for_line(node, "ready", dds.READY_S)
         assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30)
         for i in range(200):
             pub.publish(_js(50.0 + i * 1e-3, ["flywheel"], [80.0]))
