@@ -17,7 +17,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,7 @@ class Dds:
     context: Any
     node: Any
     executor: Any
+    spawned: list[subprocess.Popen] = field(default_factory=list)
 
     @property
     def env(self) -> dict[str, str]:
@@ -78,10 +79,14 @@ class Dds:
                 "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
     def spawn(self, *args: str, **env: str) -> subprocess.Popen:
-        """``python -m powertrain_sim ARGS`` on this domain (and ``env``), output captured."""
-        return subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args],
+        """``python -m powertrain_sim ARGS`` on this domain (and ``env``), output captured;
+        killed when the session ends if the test left it running (a test that failed before
+        its own stop), so that no node outlives its domain's lock."""
+        proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 env={**self.env, **env})
+        self.spawned.append(proc)
+        return proc
 
     def run(self, *args: str, timeout: float = 180) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "powertrain_sim", *args],
@@ -128,9 +133,14 @@ def session(name: str = "powertrain_test") -> Iterator[Dds]:
         node = rclpy.create_node(name, context=ctx)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
+        dds = Dds(d, ctx, node, ex)
         try:
-            yield Dds(d, ctx, node, ex)
+            yield dds
         finally:
+            for proc in dds.spawned:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate(timeout=60)
             ex.shutdown()
             node.destroy_node()
             ctx.shutdown()

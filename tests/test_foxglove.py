@@ -291,7 +291,7 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
     rec = tmp_path / "rec"
     port = fox.free_port()
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", f"foxglove_port:={port}")
-    log = "".join(dds.wait_for_line(node, "ready", 90))
+    log = "".join(dds.wait_for_line(node, "ready", dds.READY_S))
     c = None
     try:
         c = fox.Client(port)
@@ -355,7 +355,7 @@ def test_node_with_server_and_a_stalled_client_exits_0_on_signal(tmp_path: Path,
     pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
                      "-p", f"foxglove_port:={port}")
-    log = "".join(dds.wait_for_line(node, "ready", 90))
+    log = "".join(dds.wait_for_line(node, "ready", dds.READY_S))
     stalled = fox.Client(port, max_queue=1)
     stalled.subscribe()
     try:

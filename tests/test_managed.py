@@ -111,7 +111,7 @@ def test_lifecycle_transitions_record_one_bag_per_activation(tmp_path: Path, ros
     pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 500)  # reliable: none lost
     node = ros.spawn("node", "--managed", "--ros-args", "-p", f"record_dir:={rec}",
                      "-p", "input_qos:=reliable")
-    early = dds.wait_for_line(node, "ready", 90)
+    early = dds.wait_for_line(node, "ready", dds.READY_S)
     lc = None
     try:
         lc = Lifecycle(ros)
@@ -179,7 +179,7 @@ def test_bad_configuration_fails_configure_cleanly(tmp_path: Path, ros) -> None:
     node = ros.spawn("node", "--managed", "--ros-args", "-p", f"record_dir:={rec}",
                      "-p", "max_gap_s:=-1.0", "-p", f"config:={tmp_path / 'missing.yaml'}",
                      "-p", "input_qos:=reliable")
-    early = dds.wait_for_line(node, "ready", 90)  # a bad value does not end a managed node
+    early = dds.wait_for_line(node, "ready", dds.READY_S)  # a bad value does not end a managed node
     lc = None
     pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 500)
     try:
@@ -229,7 +229,7 @@ def test_sigint_in_any_state_exits_0(tmp_path: Path, ros, state: str) -> None:
     """SIGINT in each primary state: exit 0, no traceback, the open bag (active) finalised."""
     rec = tmp_path / "rec"
     node = ros.spawn("node", "--managed", "--ros-args", "-p", f"record_dir:={rec}")
-    early = dds.wait_for_line(node, "ready", 90)
+    early = dds.wait_for_line(node, "ready", dds.READY_S)
     lc = None
     try:
         lc = Lifecycle(ros)
@@ -263,7 +263,7 @@ def test_reset_metrics_and_orders_follow_the_lifecycle(ros) -> None:
     service and the publisher are gone."""
     node = ros.spawn("node", "--managed", "--ros-args", "-p", "record_dir:=''",
                      "-p", "input_qos:=reliable", "-p", "diagnostics_period_s:=0.2")
-    early = dds.wait_for_line(node, "ready", 90)
+    early = dds.wait_for_line(node, "ready", dds.READY_S)
     pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 500)
     orders: list[JointState] = []
     diags: list[DiagnosticArray] = []

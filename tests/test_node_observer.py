@@ -158,7 +158,7 @@ def test_node_in_observer_mode_publishes_and_records_every_sample(compiled, case
                          "input_qos:=reliable", "-p", f"record_dir:={rec}", "-p",
                          "diagnostics_period_s:=0.2")
         try:
-            early = dds.wait_for_line(node, "ready", 120)
+            early = dds.wait_for_line(node, "ready", dds.READY_S)
             assert ros.spin_until(lambda: fly_pub.get_subscription_count() > 0
                                   and hub_pub.get_subscription_count() > 0, 30)
             for raw_hub, raw in zip(hub, fly, strict=True):  # the hub first: corrected
@@ -210,7 +210,7 @@ def test_bad_estimator_mode_one_line_and_managed_configure_fails(compiled) -> No
             "'2dof'"], out.stdout + out.stderr
         node = ros.spawn("node", "--managed", "--ros-args", "-p", "estimator_mode:=kalman",
                          "-p", "record_dir:=''")
-        early = dds.wait_for_line(node, "ready", 90)
+        early = dds.wait_for_line(node, "ready", dds.READY_S)
         lc = None
         try:
             lc = Lifecycle(ros)

@@ -465,7 +465,7 @@ def test_signal_finalises_the_recording(tmp_path: Path, ros, sig: int, moment: s
     cold = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if moment == "compiling" else {}
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
                      **cold)
-    early = dds.wait_for_line(node, "configuring" if moment == "compiling" else "ready", 90)
+    early = dds.wait_for_line(node, "configuring" if moment == "compiling" else "ready", dds.READY_S)
     signalled = False
     try:
         if moment != "compiling":
@@ -508,7 +508,7 @@ def test_start_up_parameters_checked(tmp_path: Path, ros) -> None:
     pfile.write_text("driveline_estimator:\n  ros__parameters:\n    pp_error_rpm: 900\n")
     node = ros.spawn("node", "--ros-args", "--params-file", str(pfile), "-p", "pp_warn_rpm:=300",
                      "-p", "record_dir:=''")
-    early = dds.wait_for_line(node, "ready", 90)
+    early = dds.wait_for_line(node, "ready", dds.READY_S)
     log = "".join(early) + stop(node)
     assert node.returncode == 0 and "Traceback" not in log, log
     for arg, why in (("pp_warn_rpm:=-5.0", "pp_warn_rpm must lie in [0, 100000]"),

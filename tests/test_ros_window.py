@@ -40,7 +40,7 @@ def test_reset_metrics_service_episodes_and_orders(ros, tmp_path: Path) -> None:
     client = ros.node.create_client(Trigger, "/driveline_estimator/reset_metrics")
     node = ros.spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
     try:
-        dds.wait_for_line(node, "ready", 90)
+        dds.wait_for_line(node, "ready", dds.READY_S)
         assert ros.spin_until(lambda: ev_sub.get_publisher_count() > 0 and client.service_is_ready(),
                               30.0)
         replay = ros.run("replay", str(DEMO), "--wait-for-subscribers", "60")
