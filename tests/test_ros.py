@@ -46,6 +46,17 @@ def mcap_data(bag: Path) -> dict[str, list[bytes]]:
     return out
 
 
+def _settle(ros, counts, quiet_s: float = 2.0, limit_s: float = 30.0) -> None:
+    """Spin until ``counts()`` has not changed for ``quiet_s`` (at most ``limit_s``): the
+    node may still be stepping the replay's tail, and its events follow."""
+    end = time.monotonic() + limit_s
+    last, since = counts(), time.monotonic()
+    while time.monotonic() < end and time.monotonic() - since < quiet_s:
+        ros.spin_for(0.1)
+        if (now := counts()) != last:
+            last, since = now, time.monotonic()
+
+
 def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
     rec = tmp / f"rec_{rate:g}"
     events: list[DiagnosticStatus] = []
@@ -62,9 +73,10 @@ def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
                                            EVENTS_QOS)
         # (start-up, rattle episodes: fewer than the 10 the topic keeps)
         ros.spin_until(lambda: bool(events) and len(late) >= len(events), 10.0)
-        time.sleep(1.0)
+        _settle(ros, lambda: (len(events), len(late)))
     finally:
         log = stop(node)
+    _settle(ros, lambda: (len(events), len(late)))  # events the node sent as it stopped
     ros.node.destroy_subscription(sub)
     ros.node.destroy_subscription(late_sub)
     bags = sorted(rec.iterdir())
