@@ -344,6 +344,7 @@ def test_node_serves_clutch_equal_to_its_recording(tmp_path: Path, ros) -> None:
 def test_node_with_server_and_a_stalled_client_exits_0_on_signal(tmp_path: Path, ros, sig: int) -> None:
     """A client subscribed to everything that never reads, mid-stream: the signal still ends
     the node with exit 0 and a finalised bag."""
+    from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
 
     from powertrain_sim.bag import bag_summary
@@ -352,7 +353,9 @@ def test_node_with_server_and_a_stalled_client_exits_0_on_signal(tmp_path: Path,
 
     rec = tmp_path / "rec"
     port = fox.free_port()
-    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 100)
+    # a history above the burst: a reliable KEEP_LAST writer drops its oldest unacknowledged
+    # sample when it is full (9 of 300 once, the node being slow beside the stalled client)
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 1000)
     node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
                      "-p", f"foxglove_port:={port}")
     log = "".join(dds.wait_for_line(node, "ready", dds.READY_S))
@@ -365,6 +368,9 @@ def test_node_with_server_and_a_stalled_client_exits_0_on_signal(tmp_path: Path,
             m.header.stamp.sec, m.header.stamp.nanosec = 50, i * 1_000_000
             pub.publish(m)
             time.sleep(0.001)
+        # every sample acknowledged by the node's reader before the signal: the node then
+        # takes what DDS holds and records it all
+        assert pub.wait_for_all_acked(Duration(seconds=60))
         ros.spin_for(0.3)
     finally:
         log += dds.stop(node, sig)

@@ -136,9 +136,11 @@ while time.monotonic() < end:
 def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
     diags: list[DiagnosticArray] = []
     sub = ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 50)
+    # reliable input and a history above the burst: the exact counts below need every sample
+    pub = ros.node.create_publisher(JointState, "flywheel/joint_states", 1000)
     wrong = subprocess.Popen([sys.executable, "-c", WRONG_TYPE], env=ros.env)  # another process: DDS refuses
-    node = ros.spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2")
+    node = ros.spawn("node", "--ros-args", "-p", "record_dir:=''", "-p", "diagnostics_period_s:=0.2",
+                     "-p", "input_qos:=reliable")
     try:
         assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 90)
         time.sleep(0.5)
