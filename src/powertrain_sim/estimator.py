@@ -146,12 +146,16 @@ class Estimator:
         self.counts.resets += len(resets)
         frames = F.joined(pieces)
         published = F.joined(means) if means else frames
-        sub = joined_records(subs)
+        return self.block_of(frames, published, joined_records(subs), resets)
+
+    def block_of(self, frames: np.ndarray, published: np.ndarray, sub: np.ndarray,
+                 resets: list[Divergence], std: np.ndarray | None = None) -> Block:
+        """The block of these rows: both metrics take them, stamps from their model times."""
         self.metrics.update(frames, sub)
         win = self.window.update(frames, sub)
         stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
         return Block(frames, published, win[:, 0], win[:, 1], win[:, 2], resets, sub, stamps,
-                     window=win)
+                     window=win, std=std)
 
     def finish(self) -> None:
         """The input has ended: samples held by the gate as a possible jump are rejected."""

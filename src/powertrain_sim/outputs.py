@@ -109,33 +109,38 @@ def encode_uncertainty(stamps: np.ndarray, std: np.ndarray) -> np.ndarray:
 def read_uncertainty(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
     """The ``driveline/uncertainty`` of a bag: stamps (int64 ns) and the sigmas as frame
     columns (m, NCOL; NaN where none is published), in stamp order; None where it has none."""
-    with open_bag(path) as reader:
-        topic = _topic(reader, UNCERTAINTY_TOPIC[0])
-        if topic is None:
-            return None
-        _, msgs = _raw(reader, Path(path), [topic])[topic]
-    js = decode_joint_states(msgs, UNCERTAINTY_JOINTS)
-    ok = js.ok
-    order = np.argsort(js.stamps_ns[ok], kind="stable")
-    std = np.full((int(ok.sum()), F.NCOL), np.nan)
+    got = _joint_topic(path, UNCERTAINTY_TOPIC[0], UNCERTAINTY_JOINTS)
+    if got is None:
+        return None
+    js, rows = got
+    std = np.full((rows.size, F.NCOL), np.nan)
     for k, values in enumerate((js.position, js.velocity, js.effort)):
         for j, col in enumerate(_UNC_COLS[:, k].tolist()):
             if col >= 0:
-                std[:, col] = values[ok, j][order]
-    return js.stamps_ns[ok][order], std
+                std[:, col] = values[rows, j]
+    return js.stamps_ns[rows], std
 
 
 def read_residuals(path: str | Path) -> Residuals | None:
     """The ``driveline/residuals`` of a bag (None where it has none)."""
+    got = _joint_topic(path, RESIDUALS_TOPIC[0], RESIDUAL_JOINTS)
+    if got is None:
+        return None
+    js, rows = got
+    return Residuals(js.stamps_ns[rows], js.velocity[rows, 0], js.velocity[rows, 1])
+
+
+def _joint_topic(path: str | Path, name: str, joints: tuple[str, ...]) -> tuple[Any, np.ndarray] | None:
+    """A JointState topic of a bag decoded for ``joints``, and the indices of its decodable
+    messages in stamp order; None where the bag has no such topic."""
     with open_bag(path) as reader:
-        topic = _topic(reader, RESIDUALS_TOPIC[0])
+        topic = _topic(reader, name)
         if topic is None:
             return None
         _, msgs = _raw(reader, Path(path), [topic])[topic]
-    js = decode_joint_states(msgs, RESIDUAL_JOINTS)
-    ok = js.ok
-    order = np.argsort(js.stamps_ns[ok], kind="stable")
-    return Residuals(js.stamps_ns[ok][order], js.velocity[ok, 0][order], js.velocity[ok, 1][order])
+    js = decode_joint_states(msgs, joints)
+    ok = np.flatnonzero(js.ok)
+    return js, ok[np.argsort(js.stamps_ns[ok], kind="stable")]
 
 # The six messages of one sample lie side by side in one uint8 row (OUTPUT_TOPICS order):
 # the row template, where each message starts, where its stamp goes (JointStates only) and

@@ -26,17 +26,40 @@ import numpy as np
 from .params import DrivelineParams
 
 
-def warm_live(params: DrivelineParams, model: str = "4dof", average: bool = True) -> None:
-    """The live node's kernels, for the layouts a stream uses: a block, then a single sample."""
+def warm_live(params: DrivelineParams, model: str = "4dof", average: bool = True,
+              stop: Callable[[], bool] = lambda: False, observer: bool = False) -> bool:
+    """Compile (or load from the cache) every kernel of the live stream before its first
+    sample (the node calls it before it reports ready), for the array layouts a stream
+    uses: a block, then a single sample (with ``observer`` the observer's, with a hub speed
+    and without); between kernels ``stop`` may end it early (returns False)."""
     from .bag.cdr import decode_joint_velocity
     from .live.monitor import Monitor
-    from .outputs import encode_block
+    from .observe import Observer
+    from .outputs import encode_block, encode_uncertainty
+    from .signals.orders import OrderTracker, clutch_band_hz, encode_columns
 
-    monitor = Monitor(params, model=model, average=average)
-    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0])):
+    monitor = Monitor(params, model=model, average=average,
+                      estimator=Observer(params) if observer else None)
+    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0]), ([3_000_000], [1.0])):
+        if stop():
+            return False
+        if observer and ns[0] < 3_000_000:  # the last sample: none, predicting only
+            monitor.push_hub_ns(np.array(ns, dtype=np.int64), np.zeros(len(ns)))
         block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
+        if stop():
+            return False
         msgs = encode_block(block, params)
         decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
+        if block.std is not None:
+            encode_uncertainty(block.stamps_ns, block.std)
+    if stop():
+        return False
+    # the order tracker's grid filling, its first columns (FFT, scipy's window) and their
+    # encoding: else paid at the first column of the stream
+    tracker = OrderTracker(clutch_band_hz(params))
+    t = np.arange(300) * 1e-3
+    encode_columns(tracker.update(t, np.sin(t), np.full(300, 80.0)), 0)
+    return True
 
 
 def warm_offline(params: DrivelineParams) -> None:

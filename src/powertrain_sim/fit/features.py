@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import interrupt
-from ..bag import BagError, bag_summary, read_flywheel
+from ..bag import HUB_JOINT, HUB_TOPIC, BagError, bag_summary, read_flywheel
 from ..estimator import Estimator
 from ..models import frame as F
-from ..offline import HUB_JOINT, HUB_TOPIC, hub_at_stamps
+from ..offline import hub_at_stamps
 from ..params import DrivelineParams
 
 WINDOW_S = 0.005  # s, the features' averaging window

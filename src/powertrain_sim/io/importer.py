@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..bag import SENSOR_DATA, BagError, BagWriter, Topic
+from ..bag import HUB_JOINT, HUB_TOPIC, SENSOR_DATA, BagError, BagWriter, Topic
 from ..bag.cdr import JointStateLayout
 from .channels import (
     FLYWHEEL_PATTERNS,
@@ -43,7 +43,6 @@ from .channels import (
 )
 
 FLYWHEEL_TOPIC, FLYWHEEL_JOINT = "/flywheel/joint_states", "flywheel"
-HUB_TOPIC, HUB_JOINT = "/clutch_hub/joint_states", "clutch_hub_joint"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 SUFFIXES = {".mf4": "mdf4", ".mdf": "mdf4", ".csv": "csv", ".txt": "csv", ".tsv": "csv"}
 

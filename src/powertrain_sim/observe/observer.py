@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimator import Block, Estimator
+from ..estimator import Block, Estimator, model_origin_ns
 from ..gate import GateConfig, InputCounts, InputGate
 from ..integrate import DEFAULT_H_MAX
-from ..integrate.stepper import as_samples, frame_record, joined_records
+from ..integrate.stepper import as_samples, frame_record
 from ..models import frame as F
 from ..params import DrivelineParams
 from ..signals.metrics import TransientMetrics
@@ -120,7 +120,7 @@ class Observer:
         est = self._est
         ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
         if est.origin_ns is None and ns.size:
-            est.origin_ns = (int(ns[0]) // 1_000_000_000) * 1_000_000_000
+            est.origin_ns = model_origin_ns(int(ns[0]))
         origin = est.origin_ns or 0
         block = self.push((ns - origin) * 1e-9, omega0, hub_omega)
         block.stamps_ns += origin
@@ -154,14 +154,8 @@ class Observer:
         self._forget_held()
         frames = F.joined(pieces)
         std = F.joined(stds)
-        sub = joined_records([frame_record(frames, self.params.b)]) if frames.size else \
-            np.empty((0, F.NSUB))
-        self.metrics.update(frames, sub)
-        win = self.window.update(frames, sub)
-        stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
-        block = Block(frames, frames, win[:, 0], win[:, 1], win[:, 2], [], sub, stamps,
-                      window=win, std=std)
-        return block
+        sub = frame_record(frames, self.params.b) if frames.size else np.empty((0, F.NSUB))
+        return self._est.block_of(frames, frames, sub, [], std)
 
     # --- the filter ------------------------------------------------------------------------
     def _start(self, t: float, omega0: float) -> None:

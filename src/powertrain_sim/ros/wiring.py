@@ -47,7 +47,6 @@ from std_srvs.srv import Trigger
 
 from .. import interrupt
 from ..bag import RELIABLE, SENSOR_DATA
-from ..bag.cdr import decode_joint_velocity
 from ..bag.schemas import schema_text, type_hash
 from ..estimator import GateConfig
 from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
@@ -61,13 +60,11 @@ from ..outputs import (
     RESIDUALS_TOPIC,
     UNCERTAINTY_TOPIC,
     OutputMessages,
-    encode_block,
-    encode_uncertainty,
 )
 from ..params import DrivelineParams, load_params
 from ..resources import config_path
 from ..signals.inputs import RPM
-from ..signals.orders import OrderTracker, clutch_band_hz, encode_columns
+from ..warmup import warm_live as compile_kernels
 from . import parameters as P
 from .direct import DirectSubscription
 
@@ -249,8 +246,8 @@ class Wiring:
                                      self._emitted_names(), node.resolve_topic_name(HUB_TOPIC),
                                      node.resolve_topic_name(RESIDUALS_TOPIC[0]),
                                      self._uncertainty_name(s))
-            self.session.on_residuals = self._publish_residuals
-            self.session.on_uncertainty = self._publish_uncertainty
+            self.session.on_residuals = lambda rows: _publish_rows(self.res_pub, rows)
+            self.session.on_uncertainty = lambda rows: _publish_rows(self.unc_pub, rows)
             if self.foxglove is not None:
                 self.session.taps.append(self.foxglove.tap)
             self.last_tick = None
@@ -384,16 +381,6 @@ class Wiring:
     def _on_hub(self, raw: bytes) -> None:
         if self.session is not None:
             self.session.receive_hub(raw)
-
-    def _publish_residuals(self, rows: np.ndarray) -> None:
-        if self.res_pub is not None and self.res_pub.get_subscription_count():
-            for row in rows:
-                self.res_pub.publish(row.tobytes())
-
-    def _publish_uncertainty(self, rows: np.ndarray) -> None:
-        if self.unc_pub is not None and self.unc_pub.get_subscription_count():
-            for row in rows:
-                self.unc_pub.publish(row.tobytes())
 
     def _uncertainty_name(self, s: Settings) -> str:
         return self.node.resolve_topic_name(UNCERTAINTY_TOPIC[0]) if s.observer else ""
@@ -571,6 +558,13 @@ class Wiring:
             min_free_bytes=int(p("record_min_free_mb") * 1e6))
 
 
+def _publish_rows(pub: Any, rows: np.ndarray) -> None:
+    """Each row of an (m, size) uint8 array as one message, where someone subscribes."""
+    if pub is not None and pub.get_subscription_count():
+        for row in rows:
+            pub.publish(row.tobytes())
+
+
 def declare_parameters(node: Node, strict: bool, read_only: bool = True) -> dict[str, str]:
     """Declare every parameter of ``P.SPECS`` on ``node``, checking the values given at start
     (-p, --params-file) here: one clear line, not rclpy's exception. ``strict``: the first
@@ -612,36 +606,6 @@ def warm_recording(float64: bool) -> None:
                 *(e.type for e in EMITTED)}:
         schema_text(typ)
         type_hash(typ)
-
-
-def compile_kernels(params: DrivelineParams, model: str = "4dof", average: bool = True,
-                    stop: Callable[[], bool] = lambda: False, observer: bool = False) -> bool:
-    """Compile (or load from the cache) every kernel of the stream before the first sample
-    arrives, for the array layouts the stream uses: a block, then a single sample (with
-    ``observer`` the observer's, with a hub speed and without); between kernels ``stop``
-    may end it early (returns False)."""
-    monitor = Monitor(params, model=model, average=average,
-                      estimator=Observer(params) if observer else None)
-    for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0]), ([3_000_000], [1.0])):
-        if stop():
-            return False
-        if observer and ns[0] < 3_000_000:  # the last sample: none, predicting only
-            monitor.push_hub_ns(np.array(ns, dtype=np.int64), np.zeros(len(ns)))
-        block, _ = monitor.push_ns(np.array(ns, dtype=np.int64), np.array(w))
-        if stop():
-            return False
-        msgs = encode_block(block, params)
-        decode_joint_velocity(msgs.messages("driveline/clutch"), "clutch_damper")
-        if block.std is not None:
-            encode_uncertainty(block.stamps_ns, block.std)
-    if stop():
-        return False
-    # the order tracker's grid filling, its first columns (FFT, scipy's window) and their
-    # encoding: else paid at the first column of the stream
-    tracker = OrderTracker(clutch_band_hz(params))
-    t = np.arange(300) * 1e-3
-    encode_columns(tracker.update(t, np.sin(t), np.full(300, 80.0)), 0)
-    return True
 
 
 def _fmt(value: float | int | str, spec: str) -> str:
