@@ -70,6 +70,11 @@ class _Run:
     ocnt: np.ndarray = field(default_factory=lambda: np.zeros(len(NAMES)))  # inside, so far
 
     def add(self, r: np.ndarray, w: np.ndarray) -> None:
+        if r.size == 1:  # the live node's usual row: the same bits as the cumsum below
+            v, wv = float(r[0]), float(w[0])
+            self.peak, self.total, self.n = max(self.peak, v), self.total + v, self.n + 1
+            self.w_min, self.w_max = min(self.w_min, wv), max(self.w_max, wv)
+            return
         self.peak = max(self.peak, float(r.max()))
         # sequential (cumsum), not pairwise: the same bits however the rows were split
         self.total = float(np.cumsum(np.concatenate(([self.total], r)))[-1])

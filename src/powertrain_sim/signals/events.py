@@ -141,7 +141,8 @@ class ShutdownDetector:
         self.rest_speed, self.idle_speed = rest_speed, idle_speed
         self._metrics = RunningMetrics(b)
         self._start: float | None = None  # the last frame above idle, while no rest since
-        self._first: np.ndarray | None = None  # that frame (and record), fed lazily
+        #: that frame and its record (None: in the frame already), fed lazily
+        self._first: tuple[np.ndarray, np.ndarray | None] | None = None
         self._fed = False
 
     def reset(self) -> None:
@@ -150,6 +151,11 @@ class ShutdownDetector:
 
     def update(self, frames: np.ndarray, sub: np.ndarray | None = None) -> list[ShutdownEvent]:
         """Look at the next frames; the shut-downs that reached rest in them."""
+        if frames.shape[0] == 1 and frames[0, F.OMEGA0] >= self.idle_speed:
+            # the live node's usual call while running: the latest frame above idle, kept
+            # as it is (no copy) until a fall needs it
+            self._start, self._first, self._fed = float(frames[0, F.T]), (frames, sub), False
+            return []
         if sub is not None:
             frames = np.hstack([frames, sub])
         done: list[ShutdownEvent] = []
@@ -162,7 +168,7 @@ class ShutdownDetector:
             before = above[above + i < r]
             if before.size:  # a later frame above idle: the fall starts there (lazily)
                 j = i + int(before[-1])
-                self._start, self._first, self._fed = float(frames[j, F.T]), frames[j:j + 1], False
+                self._start, self._first, self._fed = float(frames[j, F.T]), (frames[j:j + 1], None), False
                 i = j + 1
             if self._start is None:
                 i = r + 1 if r < n else n
@@ -171,7 +177,8 @@ class ShutdownDetector:
                 if not self._fed:
                     self._metrics.reset()
                     assert self._first is not None
-                    self._feed(self._first)
+                    row, rec = self._first
+                    self._feed(row if rec is None else np.hstack([row, rec]))
                     self._fed = True
                 self._feed(frames[i:min(r + 1, n)])
             if r < n:
