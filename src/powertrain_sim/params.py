@@ -234,3 +234,36 @@ def load_params(path: str | Path | None = None) -> DrivelineParams:
 
 #: Index of each parameter in ``DrivelineParams.as_array()`` (for the compiled kernels).
 INDEX: dict[str, int] = {name: i for i, name in enumerate(FIELDS)}
+
+
+def yaml_with_values(base_path: str | Path, values: Mapping[str, float],
+                     comment: Any = None) -> str:
+    """The text of the YAML at ``base_path`` with ``values`` put in (6 significant digits),
+    every other line as it was (ruamel.yaml's round trip). ``comment(name, old)``, if
+    given, is the new end-of-line comment of each changed key, from its old one (``old``:
+    the text after "# ", or ""). ruamel keeps a key's comment token together with the
+    full-line comments that follow it (the next group's heading): only its first line is
+    replaced."""
+    import io
+
+    from ruamel.yaml import YAML
+    from ruamel.yaml.tokens import CommentToken
+
+    y = YAML()  # round-trip mode
+    y.preserve_quotes = True
+    y.width = 4096  # a comment stays on one line
+    doc = y.load(Path(base_path).read_text(encoding="utf-8"))
+    for name, value in values.items():
+        doc[name] = float(f"{value:.6g}")
+        if comment is None:
+            continue
+        tokens = doc.ca.items.get(name)
+        token = tokens[2] if tokens and len(tokens) > 2 else None
+        if isinstance(token, CommentToken):
+            first, nl, rest = token.value.partition("\n")
+            token.value = comment(name, first.lstrip("#").strip()) + nl + rest
+        else:
+            doc.yaml_add_eol_comment(comment(name, ""), name, column=20)
+    stream = io.StringIO()
+    y.dump(doc, stream)
+    return stream.getvalue()

@@ -15,7 +15,6 @@ and r apart) and keeps the result near plausible engineering values. Several sta
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,7 @@ from scipy.optimize import least_squares
 from ... import interrupt
 from ...fsutil import atomic_write_text
 from ...models.fourdof import STAGES, modes
-from ...params import FIELDS, DrivelineParams, ParamError, yaml_load
+from ...params import FIELDS, DrivelineParams, ParamError, yaml_load, yaml_with_values
 
 #: Default plausibility box (SI) for a light/medium-duty manual driveline.
 DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
@@ -207,14 +206,5 @@ def identify(
 
 def write_identified(base_path: str | Path, result: IdentificationResult, out: str | Path) -> None:
     """Write the base YAML with the identified values replaced, comments kept (atomic)."""
-    from ruamel.yaml import YAML
-
-    yaml = YAML()  # round-trip mode: keeps the comments of the base file
-    yaml.preserve_quotes = True
-    base_path, out = Path(base_path), Path(out)
-    doc = yaml.load(base_path.read_text(encoding="utf-8"))
-    for k in result.free:
-        doc[k] = float(f"{getattr(result.params, k):.6g}")
-    stream = io.StringIO()
-    yaml.dump(doc, stream)
-    atomic_write_text(out, stream.getvalue())
+    values = {k: getattr(result.params, k) for k in result.free}
+    atomic_write_text(Path(out), yaml_with_values(base_path, values))
