@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..estimator import Estimator
+from ..models import frame as F
 from ..params import DrivelineParams
 from ..signals import FlywheelTrace, startup_trace
 
@@ -53,5 +54,5 @@ def truth_case(nominal: DrivelineParams, seed: int, duration_s: float = 2.0,
     trace = startup_trace(duration_s=duration_s)
     frames = Estimator(hidden).push(trace.t, trace.omega0).frames
     noise = np.random.default_rng(seed + 1_000_003).standard_normal(trace.t.size)
-    hub = frames[:, 7] + hub_noise * noise  # column omega1
+    hub = frames[:, F.OMEGA1] + hub_noise * noise
     return TruthCase(seed, hidden, trace, frames, hub)
