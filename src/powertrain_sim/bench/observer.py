@@ -23,6 +23,7 @@ from ..observe import Observer, ObserverConfig
 from ..observe.truth import HUB_NOISE, TruthCase, truth_case
 from ..params import DrivelineParams
 from . import machine
+from .timing import best_of
 
 DURATION_S = 2.0  # of each truth case (the start-up's transient and the run to the flare)
 SEEDS = (0, 1, 2, 3)
@@ -52,14 +53,12 @@ def _observe(params: DrivelineParams, case: TruthCase, cfg: ObserverConfig,
     hub = case.hub.copy()
     if every > 1:
         hub[np.arange(hub.size) % every != 0] = np.nan
-    t0 = time.perf_counter()
-    ob = Observer(params, cfg)
-    block = ob.push(case.trace.t, case.trace.omega0, hub)
-    wall = time.perf_counter() - t0
-    for _ in range(repeat - 1):  # the same result again (seeded): the least disturbed time
-        t0 = time.perf_counter()
-        Observer(params, cfg).push(case.trace.t, case.trace.omega0, hub)
-        wall = min(wall, time.perf_counter() - t0)
+    def run() -> tuple[Any, Observer]:
+        ob = Observer(params, cfg)
+        return ob.push(case.trace.t, case.trace.omega0, hub), ob
+
+    # the same result each time (seeded): the least disturbed time
+    wall, (block, ob) = best_of(run, max(1, repeat))
     return case_errors(case, block.frames, block.std), wall, ob.member_resets
 
 
