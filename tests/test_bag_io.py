@@ -208,18 +208,19 @@ def test_mean_filter_suppresses_mesh_mode_aliasing(params) -> None:
 
 
 def test_synth_regenerates_bundled_bags(tmp_path: Path) -> None:
-    from mcap.reader import make_reader
-
+    """synth makes the bundled start-up bag again: the same messages, stamps and layout bit
+    for bit, the speeds to rounding. Not the speeds' bits: numpy's sin and cos differ by an
+    ulp between CPUs (SIMD paths; seen between the machine that made the bag and an AMD EPYC)."""
     n = synth_bag(startup_trace(), tmp_path / "again")
     assert n == 4001
     for bag in (DEMO, ROOT / "bags" / "shutdown_demo"):
         assert sum(f.stat().st_size for f in bag.iterdir()) < 5 * 2**20
-
-    def data(bag: Path) -> list[bytes]:
-        with next(bag.glob("*.mcap")).open("rb") as fh:
-            return [m.data for _, _, m in make_reader(fh).iter_messages()]
-
-    assert data(tmp_path / "again") == data(DEMO)
+    again, shipped = read_flywheel(tmp_path / "again"), read_flywheel(DEMO)
+    assert (again.topic, again.msgtype) == (shipped.topic, shipped.msgtype)
+    assert np.array_equal(again.stamps_ns, shipped.stamps_ns)
+    assert np.array_equal(again.log_ns, shipped.log_ns)
+    assert [len(m) for m in again.raw] == [len(m) for m in shipped.raw]
+    np.testing.assert_allclose(again.omega0, shipped.omega0, rtol=1e-13, atol=0.0)
 
 
 WRITER_SCRIPT = """

@@ -21,6 +21,20 @@ def test_table1_frequencies_and_shapes(params, stage: str) -> None:
     np.testing.assert_allclose(np.array(m.shapes), np.array(TARGETS.shapes[stage]), atol=0.1)
 
 
+@pytest.mark.parametrize("stage", fourdof.STAGES)
+def test_modes_equal_the_generalised_eigenproblem(params, stage: str) -> None:
+    """modes() solves K v = lam M v through numpy (M diagonal, symmetric standard form):
+    the same frequencies and shapes as scipy's generalised eigh."""
+    from scipy.linalg import eigh
+
+    m, k = fourdof.linear_matrices(params, stage)
+    lam, vec = eigh(k, m)
+    got = fourdof.modes(params, stage)
+    np.testing.assert_allclose(got.frequencies_hz, np.sqrt(lam) / (2 * np.pi), rtol=1e-11)
+    shapes = [np.concatenate([[0.0], np.abs(v) / np.abs(v).max()]) for v in vec.T]
+    np.testing.assert_allclose(np.array(got.shapes), np.array(shapes), atol=1e-12)
+
+
 def _jacobian(fun, x0: np.ndarray, h: np.ndarray) -> np.ndarray:
     cols = []
     for j in range(x0.size):

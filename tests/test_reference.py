@@ -139,7 +139,10 @@ def test_mesh_damping_choice(params) -> None:
     only in contact a pair resting on its flank under drag bounces without damping in the
     gap (a bouncing ball with restitution < 1, impacts accumulating): the trace is then
     sensitive (the reference differs from itself by ~5 % rms between rtol 1e-11 and 1e-12),
-    so 'contact' is checked on the window metrics."""
+    so 'contact' is checked on the window metrics, and its rattle fractions only to the
+    reference's own spread: on an AMD EPYC, rattle_34 read 39.5 % at rtol 1e-11, 43.7 % at
+    1e-12 and 42.8 % at 1e-10 (the stepper 37.5 %); the 1-ulp input differences between CPUs
+    (numpy's SIMD sin) move it as much."""
     tr = startup_trace(duration_s=1.5)
     out = {}
     for choice in ("always", "contact"):
@@ -149,7 +152,8 @@ def test_mesh_damping_choice(params) -> None:
         m = transient_metrics(res.frames, p.b, sub=res.sub)
         e = errors(res.frames, m, ref.frames, transient_metrics(ref.frames, p.b, sub=ref.sub))
         assert max(e["theta01_dot_max"], e["theta01_dot_min"], e["theta01_dot_pp"]) < 0.03
-        assert max(e["rattle_23"], e["rattle_34"]) < 0.05 and e["t_max_s"] <= 0.001
+        rattle_tol = 0.05 if choice == "always" else 0.25
+        assert max(e["rattle_23"], e["rattle_34"]) < rattle_tol and e["t_max_s"] <= 0.001
         if choice == "always":
             assert e["trace_rms"] < 0.01
         out[choice] = m
@@ -180,14 +184,16 @@ def test_jittery_stamps_exact_and_block_invariant(params) -> None:
 
 def test_shipped_rattle_input_is_the_generator() -> None:
     """tests/data/startup_rattle.csv (for ``simulate --input``) holds the benchmark's second
-    input to the last bit."""
+    input: the stamps to the last bit, the speeds to rounding (numpy's sin differs by an ulp
+    between CPUs, so the file made on one machine is not the bits of another's)."""
     from pathlib import Path
 
     from powertrain_sim.signals import load_trace
 
     csv = load_trace(Path(__file__).parent / "data" / "startup_rattle.csv")
     tr = rattle_startup_trace()
-    assert np.array_equal(csv.t, tr.t) and np.array_equal(csv.omega0, tr.omega0)
+    assert np.array_equal(csv.t, tr.t)
+    np.testing.assert_allclose(csv.omega0, tr.omega0, rtol=1e-13, atol=1e-12)
 
 
 def test_metrics_rate_independent_with_rounded_stamps(params) -> None:

@@ -74,3 +74,13 @@ def test_hilbert_envelope_of_am_signal() -> None:
     assert np.abs(env.envelope[inner] - env_true[inner]).max() < 0.01
     assert env.peak == pytest.approx(1.5, abs=0.01)
     assert min(abs(env.t_peak - k / 3) for k in range(7)) < 2e-3
+
+
+@pytest.mark.parametrize("n", [8, 255, 256, 1500, 4096])
+def test_the_live_hann_window_is_scipys_bit_for_bit(n: int) -> None:
+    """The order tracker's window (numpy, no scipy.signal import) is get_window's."""
+    from scipy.signal import get_window
+
+    from powertrain_sim.signals.orders import _hann
+
+    assert np.array_equal(_hann(n), get_window("hann", n))

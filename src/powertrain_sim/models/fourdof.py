@@ -337,10 +337,13 @@ class Modes:
 
 def modes(p: DrivelineParams, stage: str = "I") -> Modes:
     """Eigen-solution of the linearised model (Table 1)."""
-    from scipy.linalg import eigh  # here: the stepper and estimate need no scipy
-
     m, k = linear_matrices(p, stage)
-    lam, vec = eigh(k, m)
+    # K v = lam M v with M diagonal, as the symmetric standard problem (M^-1/2 K M^-1/2) u =
+    # lam u, v = M^-1/2 u: numpy's eigh, so that estimate and the node (the clutch band of
+    # their order tracker) need not import scipy.linalg (~0.25 s)
+    d = 1.0 / np.sqrt(np.diag(m))
+    lam, u = np.linalg.eigh(d[:, None] * k * d[None, :])
+    vec = d[:, None] * u
     freqs = np.sqrt(np.clip(lam, 0.0, None)) / (2.0 * np.pi)
     shapes = []
     for j in range(vec.shape[1]):

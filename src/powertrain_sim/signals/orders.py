@@ -207,7 +207,11 @@ _LAYOUT: list = []
 
 
 def _hann(n: int) -> np.ndarray:
-    """scipy's periodic ("hann", fftbins) window of n samples, as ``get_window`` makes it."""
-    from scipy.signal import get_window
-
-    return np.asarray(get_window("hann", n), dtype=np.float64)
+    """scipy's periodic ("hann", fftbins) window of n samples, computed as ``get_window``
+    computes it (a symmetric window of n + 1 points, the last dropped; the same bits, tested),
+    so that the live path does not import scipy.signal (~1 s)."""
+    fac = np.linspace(-np.pi, np.pi, n + 1)
+    w = np.zeros(n + 1)
+    w += 0.5
+    w += 0.5 * np.cos(fac)
+    return w[:-1]

@@ -18,8 +18,6 @@ from dataclasses import dataclass
 from typing import TypedDict
 
 import numpy as np
-from scipy.signal import ShortTimeFFT
-from scipy.signal.windows import get_window
 
 TWO_PI = 2.0 * np.pi
 
@@ -99,6 +97,11 @@ def spectrogram(x: np.ndarray, fs: float, settings: StftSettings | None = None, 
     if x.size < nperseg:
         raise ValueError(f"signal of {x.size} samples is shorter than the STFT window "
                          f"({nperseg} samples = {nperseg / fs:g} s)")
+    # scipy.signal imported here: it costs ~1 s, and the live path and `estimate` import this
+    # module for its settings and never call the STFT
+    from scipy.signal import ShortTimeFFT
+    from scipy.signal.windows import get_window
+
     sft = ShortTimeFFT(get_window("hann", nperseg), hop, fs, fft_mode="onesided2X", mfft=nfft,
                        scale_to="magnitude")
     p0, p1 = sft.lower_border_end[1], sft.upper_border_begin(x.size)[1]
