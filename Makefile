@@ -2,6 +2,9 @@
 # Both create .venv with Python 3.11, install the package with everything it needs and
 # compile its kernels into numba's cache (`powertrain-sim warmup`: the one wait of a fresh
 # machine, here and not in the middle of the first estimate or live stream).
+# The suite runs in 4 processes (pytest-xdist: most tests wait on DDS or on subprocesses;
+# 5.8-6.6 min here against 15.7 min in one), each test file in one of them (its module
+# fixtures computed once).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -22,7 +25,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check src tests
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q --durations=15
+	$(BIN)/python -m pytest -q --durations=15 -n 4 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/powertrain-sim bench stepper --json
