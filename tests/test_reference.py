@@ -135,29 +135,26 @@ def test_metrics_do_not_depend_on_output_rate(params) -> None:
 
 def test_mesh_damping_choice(params) -> None:
     """'always' (the paper) against 'contact' (ElastoBacklash): the stepper meets the
-    reference for each, and the choice changes the response more than that. With damping
-    only in contact a pair resting on its flank under drag bounces without damping in the
-    gap (a bouncing ball with restitution < 1, impacts accumulating): the trace is then
-    sensitive (the reference differs from itself by ~5 % rms between rtol 1e-11 and 1e-12),
-    so 'contact' is checked on the window metrics, and its rattle fractions only to the
-    reference's own spread: on an AMD EPYC, rattle_34 read 39.5 % at rtol 1e-11, 43.7 % at
-    1e-12 and 42.8 % at 1e-10 (the stepper 37.5 %); the 1-ulp input differences between CPUs
-    (numpy's SIMD sin) move it as much."""
+    reference for each ('always', the configured choice, is the start-up case of
+    test_stepper_model_error_against_exact_reference), and the choice changes the response
+    more than that. With damping only in contact a pair resting on its flank under drag
+    bounces without damping in the gap (a bouncing ball with restitution < 1, impacts
+    accumulating): the trace is then sensitive (the reference differs from itself by ~5 % rms
+    between rtol 1e-11 and 1e-12), so 'contact' is checked on the window metrics, and its
+    rattle fractions only to the reference's own spread: on an AMD EPYC, rattle_34 read
+    39.5 % at rtol 1e-11, 43.7 % at 1e-12 and 42.8 % at 1e-10 (the stepper 37.5 %); the
+    1-ulp input differences between CPUs (numpy's SIMD sin) move it as much."""
+    assert params.mesh_damping == "always"
     tr = startup_trace(duration_s=1.5)
-    out = {}
-    for choice in ("always", "contact"):
-        p = params.replace(mesh_damping=choice)
-        ref = exact_reference(p, tr.t, tr.omega0, rtol=1e-12, n_sub=25)
-        res = Stepper(p).step(tr.t, tr.omega0)
-        m = transient_metrics(res.frames, p.b, sub=res.sub)
-        e = errors(res.frames, m, ref.frames, transient_metrics(ref.frames, p.b, sub=ref.sub))
-        assert max(e["theta01_dot_max"], e["theta01_dot_min"], e["theta01_dot_pp"]) < 0.03
-        rattle_tol = 0.05 if choice == "always" else 0.25
-        assert max(e["rattle_23"], e["rattle_34"]) < rattle_tol and e["t_max_s"] <= 0.001
-        if choice == "always":
-            assert e["trace_rms"] < 0.01
-        out[choice] = m
-    a, c = out["always"], out["contact"]
+    always = Stepper(params).step(tr.t, tr.omega0)
+    p = params.replace(mesh_damping="contact")
+    ref = exact_reference(p, tr.t, tr.omega0, rtol=1e-12, n_sub=25)
+    res = Stepper(p).step(tr.t, tr.omega0)
+    c = transient_metrics(res.frames, p.b, sub=res.sub)
+    e = errors(res.frames, c, ref.frames, transient_metrics(ref.frames, p.b, sub=ref.sub))
+    assert max(e["theta01_dot_max"], e["theta01_dot_min"], e["theta01_dot_pp"]) < 0.03
+    assert max(e["rattle_23"], e["rattle_34"]) < 0.25 and e["t_max_s"] <= 0.001
+    a = transient_metrics(always.frames, params.b, sub=always.sub)
     assert c.theta01_dot_max > 1.05 * a.theta01_dot_max
     assert c.loss_fraction_34 > a.loss_fraction_34 + 0.1
 
