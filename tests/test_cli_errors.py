@@ -55,6 +55,7 @@ def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     (["sweep", "--param", "K_I", "--steps", "1", "--out", "x"], "--steps 1"),
     (["sweep", "--param", "K_I", "--steps", "two", "--out", "x"], "not a whole number"),
     (["bench", "stepper", "--duration", "0"], "bench stepper: argument --duration"),
+    (["bench", "stepper", "--repeats", "0"], "bench stepper: argument --repeats"),
     (["bench", "estimate", "--duration", "-1"], "--duration"),
     (["bench", "node", "--batch-period", "-1"], "--batch-period"),
     (["bench", "--estimate"], "bench"),  # the old flag: now a subcommand

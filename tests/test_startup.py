@@ -117,13 +117,18 @@ p = load_params()
 warm_live(p)
 with tempfile.TemporaryDirectory() as tmp:
     estimate_bag({bag!r}, Path(tmp) / "out", p)
+from powertrain_sim.observe import Observer
+from powertrain_sim.signals import startup_trace
+tr = startup_trace(duration_s=0.2)
+Observer(p).push(tr.t, tr.omega0, 0.98 * tr.omega0)
 print(json.dumps(cache_counts()))
 """
 
 
 def test_warmup_fills_the_cache_a_later_process_uses(tmp_path: Path) -> None:
-    """warmup in an empty cache compiles; a second process then runs the node's warm-up and
-    an estimate of the bundled bag with every kernel loaded from that cache, none compiled."""
+    """warmup in an empty cache compiles; a second process then runs the node's warm-up, an
+    estimate of the bundled bag and the observer with every kernel loaded from that cache,
+    none compiled."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     cmd = [sys.executable, "-m", "powertrain_sim", "warmup", "--json"]
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, env=env)

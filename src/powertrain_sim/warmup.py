@@ -5,10 +5,12 @@ compile of seconds (tens of seconds on a loaded machine).
 
 It drives the code the commands run, on inputs of a few samples: the live path as the node
 warms it before it reports ready (a block, then a single sample, their encoding and the
-decoding of an output), then ``synth`` and ``estimate`` on a 50 ms bag in a temporary
-folder, with both output filters. The cache is the folder ``_jitcache`` names (a hash of the
-package source), so a warm-up holds until the source changes. Not covered: the SDOF study's
-kernels (``sdof``, ``hbm``, ``paper``), compiled at their first run.
+decoding of an output), open loop with both output filters and in observer mode (the
+ensemble's kernel: else ~30 s inside the first ``estimate --mode observer``), then
+``synth`` and ``estimate`` on a 50 ms bag in a temporary folder, with both output filters.
+The cache is the folder ``_jitcache`` names (a hash of the package source), so a warm-up
+holds until the source changes. Not covered: the SDOF study's kernels (``sdof``, ``hbm``,
+``paper``), compiled at their first run.
 """
 
 from __future__ import annotations
@@ -103,7 +105,7 @@ def warm_up(params: DrivelineParams, stop: Callable[[], bool] = lambda: False) -
     """Every stage in turn (``stop`` may end it between stages); what it did, as JSON."""
     t0 = time.perf_counter()
     stages = (lambda: warm_live(params), lambda: warm_live(params, average=False),
-              lambda: warm_offline(params))
+              lambda: warm_live(params, observer=True), lambda: warm_offline(params))
     done = 0
     for stage in stages:
         if stop():

@@ -42,8 +42,10 @@ def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: i
 
     Timings are the best of several runs (the least disturbed by other load on the
     machine): ``repeat`` for the long run, 4 x ``repeat`` for the short stepper run and
-    3 for each scipy tolerance.
+    3 (at most ``repeat``) for each scipy tolerance.
     """
+    if repeat < 1:
+        raise ValueError(f"repeat must be >= 1, got {repeat}")
     long = startup_trace(duration_s=duration_s)
     Stepper(params).step(long.t[:3], long.omega0[:3])  # compile (or load the cache) first
     t_long, _ = best_of(lambda: Stepper(params).step(long.t, long.omega0), repeat)
@@ -57,7 +59,8 @@ def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: i
 
     scipy_time, scipy_rtol, scipy_err = np.nan, None, None
     for rtol in RTOLS:
-        t_ref, frames = best_of(partial(reference_solution, params, win.t, win.omega0, rtol=rtol), 3)
+        t_ref, frames = best_of(partial(reference_solution, params, win.t, win.omega0, rtol=rtol),
+                                min(3, repeat))
         err = accuracy_errors(transient_metrics(frames, params.b), ref)
         if meets_bar(err):
             scipy_time, scipy_rtol, scipy_err = t_ref, rtol, err

@@ -68,6 +68,14 @@ def _startup_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, repeats="repeats"), "cold": args.cold}
 
 
+def _stepper_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--repeats", type=positive_int,
+                   default=LibDefault(lambda: default_of(lib("bench.stepper", "run_bench"),
+                                                         "repeat")),
+                   help="timed runs of the long stepper run, the best kept (4x that of the "
+                        "short one, up to 3 of each scipy tolerance; default %(default)s)")
+
+
 def _accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", type=Path, help="also write the curve's figure (PNG) here")
 
@@ -105,7 +113,8 @@ class Benchmark:
 
 BENCHMARKS = (
     Benchmark("stepper", "real-time factor and speed-up over solve_ivp at equal accuracy",
-              "run_bench"),
+              "run_bench", options=_stepper_options,
+              extra=lambda args: given(args, repeat="repeats")),
     Benchmark("estimate", "bag in, bag out on a synthetic 1 kHz bag (reading, stepping, "
               "writing)", "run_estimate_bench"),
     Benchmark("node", "the live node over DDS: latency p50/p99, rate without drops, CPU",
