@@ -8,9 +8,9 @@ warms it before it reports ready (a block, then a single sample, their encoding 
 decoding of an output), open loop with both output filters and in observer mode (the
 ensemble's kernel: else ~30 s inside the first ``estimate --mode observer``), then
 ``synth`` and ``estimate`` on a 50 ms bag in a temporary folder, with both output filters.
-The cache is the folder ``_jitcache`` names (a hash of the package source), so a warm-up
-holds until the source changes. Not covered: the SDOF study's kernels (``sdof``, ``hbm``,
-``paper``), compiled at their first run.
+Last, the SDOF study's kernels (``sdof``, ``hbm``, ``paper``). The cache is the folder
+``_jitcache`` names (a hash of the package source), so a warm-up holds until the source
+changes.
 """
 
 from __future__ import annotations
@@ -76,6 +76,18 @@ def warm_offline(params: DrivelineParams) -> None:
             estimate_bag(bag, Path(tmp) / f"out_{average}", params, average=average)
 
 
+def warm_sdof() -> None:
+    """The SDOF study's kernels: the chirp sweep's RK4 loop (a settled response at one
+    frequency) and the harmonic balance's sampled restoring torque (one small solve)."""
+    from .models.sdof import SdofParams
+    from .study.sdof.hbm import HbmOptions, solve
+    from .study.sdof.sweep import steady_state
+
+    p = SdofParams(eta=0.5, zeta=0.1)
+    steady_state(p, 1.0, settle_time=1.0)
+    solve(p, 1.0, HbmOptions(n_max=2, n_points=16))
+
+
 def kernels() -> list[Any]:
     """The package's numba dispatchers that hold a compiled (or cache-loaded) version."""
     if "numba" not in sys.modules:
@@ -105,7 +117,8 @@ def warm_up(params: DrivelineParams, stop: Callable[[], bool] = lambda: False) -
     """Every stage in turn (``stop`` may end it between stages); what it did, as JSON."""
     t0 = time.perf_counter()
     stages = (lambda: warm_live(params), lambda: warm_live(params, average=False),
-              lambda: warm_live(params, observer=True), lambda: warm_offline(params))
+              lambda: warm_live(params, observer=True), lambda: warm_offline(params),
+              warm_sdof)
     done = 0
     for stage in stages:
         if stop():
