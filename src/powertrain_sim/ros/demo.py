@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import rclpy
@@ -20,8 +21,13 @@ from .. import interrupt
 from ..bag import bag_summary
 from ..paper import TABLE2
 from ..resources import bundled_bag
+from ..signals.events import StartupEvent
 from . import runtime
 from .node import EVENTS_QOS
+
+#: the start-up event's figures the demo prints (the first four beside the paper's Table 2)
+SUMMARY_KEYS = ("theta01_dot_max_rpm", "theta01_dot_min_rpm", "theta01_dot_pp_rpm", "t_max_s",
+                "rattle_23_pct", "rattle_34_pct")
 
 #: how long the node gets to say it is ready, to be matched over DDS after that, and to
 #: finalise its recording after SIGINT (s)
@@ -152,16 +158,22 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
     if seen[0] < n_in:
         print(f"note: {n_in - seen[0]} outputs did not reach the demo (best-effort DDS under load); "
               f"the recording holds what the node received")
-    for ev in events:
-        vals = {kv.key: float(kv.value) for kv in ev.values}
+    # the start-up events' figures; the other events (rattle episodes, shut-downs) carry
+    # strings too (dominant_order) and are only counted
+    startups = [ev for ev in events if ev.name.endswith(f": {StartupEvent.kind}")]
+    others = Counter(ev.name.rsplit(": ", 1)[-1] for ev in events if ev not in startups)
+    for ev in startups:
+        vals = {kv.key: float(kv.value) for kv in ev.values if kv.key in SUMMARY_KEYS}
         print("start-up event summary (model time, this model vs the paper's Table 2):")
-        for k in ("theta01_dot_max_rpm", "theta01_dot_min_rpm", "theta01_dot_pp_rpm", "t_max_s"):
+        for k in SUMMARY_KEYS[:4]:
             print(f"  {k:22s} {vals[k]:9.3f}   paper: {TABLE2['experiment'][k]:g} (experiment), "
                   f"{TABLE2['paper_model'][k]:g} (model)")
-        for k in ("rattle_23_pct", "rattle_34_pct"):
+        for k in SUMMARY_KEYS[4:]:
             print(f"  {k:22s} {vals[k]:9.3f}")
-    if not events:
+    if not startups:
         print("no start-up event was reported")
+    if others:
+        print("other events: " + ", ".join(f"{n} {kind}" for kind, n in sorted(others.items())))
     info = bag_summary(recorded)
     counts = {t["topic"]: t["count"] for t in info["topics"]}
     n_rec = counts.get("/flywheel/joint_states", 0)
@@ -169,4 +181,5 @@ def run_demo(out_dir: Path, rate: float = 1.0, bag: Path | None = None) -> dict:
           f"{len(info['topics'])} topics); open {recorded.name}_0.mcap in Foxglove or PlotJuggler")
     if n_rec < n_in:
         print(f"note: the node received {n_rec} of {n_in} input samples (best-effort DDS under load)")
-    return {"events": len(events), "received": seen[0], "recorded_input": n_rec, "bag": str(recorded)}
+    return {"events": len(events), "startups": len(startups), "received": seen[0],
+            "recorded_input": n_rec, "bag": str(recorded)}
