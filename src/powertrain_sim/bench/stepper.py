@@ -19,6 +19,7 @@ from ..signals import TransientMetrics, startup_trace, transient_metrics
 from . import machine
 from .timing import best_of
 
+REPEATS = 5  # timed runs of the long stepper run (the best kept)
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 TIGHT_RTOL = 1e-10
 DURATION_S = 30.0
@@ -37,7 +38,8 @@ def meets_bar(err: dict[str, float]) -> bool:
             and err["t_max_s"] <= 0.002 and max(err["rattle_23"], err["rattle_34"]) <= 0.05)
 
 
-def run_bench(params: DrivelineParams, duration_s: float = DURATION_S, repeat: int = 5) -> dict[str, Any]:
+def run_bench(params: DrivelineParams, duration_s: float = DURATION_S,
+              repeat: int = REPEATS) -> dict[str, Any]:
     """Measure everything in one process; returns the JSON-ready figures.
 
     Timings are the best of several runs (the least disturbed by other load on the

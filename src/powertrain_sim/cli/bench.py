@@ -70,8 +70,7 @@ def _startup_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 def _stepper_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=positive_int,
-                   default=LibDefault(lambda: default_of(lib("bench.stepper", "run_bench"),
-                                                         "repeat")),
+                   default=LibDefault(lambda: lib("bench.stepper", "REPEATS")),
                    help="timed runs of the long stepper run, the best kept (4x that of the "
                         "short one, up to 3 of each scipy tolerance; default %(default)s)")
 
