@@ -3,7 +3,7 @@
 # compile its kernels into numba's cache (`powertrain-sim warmup`: the one wait of a fresh
 # machine, here and not in the middle of the first estimate or live stream).
 # The suite runs in 4 processes (pytest-xdist: most tests wait on DDS or on subprocesses;
-# 6.7-7.1 min here on 2 cores against 15.7 min in one), each test file in one of them (its
+# 6.2-7.1 min here on 2 cores against 15.7 min in one), each test file in one of them (its
 # module fixtures computed once).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
