@@ -86,11 +86,12 @@ def test_node_publishes_residuals_and_warns(fine_bag: Path, wrong_config: Path,
         ros.node.create_subscription(JointState, "driveline/residuals", residuals.append, 5000)
         node = ros.spawn("node", "--ros-args", "-p", f"config:={wrong_config}", "-p",
                          f"record_dir:={rec}", "-p", "diagnostics_period_s:=0.1", "-p",
-                         "residual_warn_rad_s:=8.0", *QUIET_ARGS)
+                         "residual_warn_rad_s:=8.0", "-p", "input_qos:=reliable", *QUIET_ARGS)
         try:
             dds.wait_for_line(node, "ready", dds.READY_S)
             replay = ros.run("replay", str(fine_bag), "--topics", "/flywheel/joint_states",
-                             "/clutch_hub/joint_states", "--wait-for-subscribers", "60")
+                             "/clutch_hub/joint_states", "--reliable",  # every sample: 1001 below
+                             "--wait-for-subscribers", "60")
             assert replay.returncode == 0, replay.stdout + replay.stderr
 
             def warned() -> bool:

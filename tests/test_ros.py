@@ -58,14 +58,18 @@ def _settle(ros, counts, quiet_s: float = 2.0, limit_s: float = 30.0) -> None:
 
 
 def run_node_with_replay(tmp: Path, ros, rate: float, *node_args: str):
+    """The node with a reliable input and ``replay --reliable``: the comparison needs every
+    sample, and a best-effort one sent before the node had matched the replay's writer is
+    lost (the replay sees the node first: 5 of 4001 once, on a loaded machine)."""
     rec = tmp / f"rec_{rate:g}"
     events: list[DiagnosticStatus] = []
     sub = ros.node.create_subscription(DiagnosticStatus, "driveline/events", events.append, EVENTS_QOS)
-    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", *node_args)
+    node = ros.spawn("node", "--ros-args", "-p", f"record_dir:={rec}", "-p", "input_qos:=reliable",
+                     *node_args)
     try:
         assert ros.spin_until(lambda: sub.get_publisher_count() > 0, 60.0), "events never matched"
-        replay = ros.run("replay", str(DEMO), "--rate",
-                                 str(rate), "--wait-for-subscribers", "60")
+        replay = ros.run("replay", str(DEMO), "--rate", str(rate), "--reliable",
+                         "--wait-for-subscribers", "60")
         assert replay.returncode == 0, replay.stdout + replay.stderr
         # a subscriber that joins after the start-up still gets its event (latched topic)
         late: list[DiagnosticStatus] = []

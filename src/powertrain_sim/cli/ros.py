@@ -15,7 +15,8 @@ def cmd_replay(args: argparse.Namespace) -> None:
     from ..ros.replay import ReplayOptions, parse_remap
     from ..ros.replay import main as replay_main
 
-    opts = ReplayOptions(clock=args.clock, loop=args.loop, topics=tuple(args.topics or ()),
+    opts = ReplayOptions(clock=args.clock, loop=args.loop, reliable=args.reliable,
+                         topics=tuple(args.topics or ()),
                          remap=parse_remap(args.remap or ()),
                          **given(args, rate="rate", start_offset_s="start_offset",
                                  wait_for_subscribers_s="wait_for_subscribers"))
@@ -66,6 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="playback speed factor (default %(default)s)")
     p.add_argument("--clock", action="store_true", help="publish /clock with the bag time")
     p.add_argument("--loop", action="store_true")
+    p.add_argument("--reliable", action="store_true",
+                   help="publish best-effort topics reliable: a reliable subscriber then gets "
+                        "every sample (best-effort ones still match)")
     p.add_argument("--start-offset", type=non_negative,
                    default=param_default(*replay, "start_offset_s"),
                    help="skip the first S seconds (default %(default)s)")

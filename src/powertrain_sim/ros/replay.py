@@ -35,6 +35,7 @@ class ReplayOptions:
     topics: tuple[str, ...] = ()
     remap: tuple[tuple[str, str], ...] = ()
     wait_for_subscribers_s: float = 0.0
+    reliable: bool = False
 
 
 def message_class(type_name: str) -> type:
@@ -52,10 +53,13 @@ def message_class(type_name: str) -> type:
 RELIABLE_DEPTH = 2000
 
 
-def _qos(profiles: list[dict] | None) -> QoSProfile:
+def _qos(profiles: list[dict] | None, reliable: bool = False) -> QoSProfile:
+    """The recorded QoS; ``reliable`` publishes a best-effort topic reliable: a best-effort
+    subscriber still matches it, and a reliable one gets every sample, including those sent
+    before it had matched the writer (best effort loses them: discovery is two-sided)."""
     p = (profiles or [{}])[0]
     qos = QoSProfile(depth=max(int(p.get("depth", 10) or 10), RELIABLE_DEPTH))
-    if p.get("reliability") == "best_effort":
+    if p.get("reliability") == "best_effort" and not reliable:
         qos.reliability = ReliabilityPolicy.BEST_EFFORT
         qos.depth = int(p.get("depth", 10) or 10)
     if p.get("durability") == "transient_local":
@@ -104,7 +108,7 @@ def replay(node: Node, bag: str | Path, opts: ReplayOptions) -> int:
             if c.topic not in pubs:
                 pubs[c.topic] = node.create_publisher(message_class(c.msgtype),
                                                       remap.get(c.topic, c.topic),
-                                                      _qos(bag_qos(bag, c.topic)))
+                                                      _qos(bag_qos(bag, c.topic), opts.reliable))
         clock_pub = None
         if opts.clock:
             from rosgraph_msgs.msg import Clock
