@@ -44,3 +44,21 @@ def _signals() -> Iterator[None]:
     interrupt.reset()
     for s, h in saved.items():
         signal.signal(s, h)
+
+
+def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    """``cli.main(argv)`` in-process (or the parser's exit): status 2, nothing on stdout, one line
+    ``powertrain-sim: error: ...`` on stderr and no traceback; returns that line."""
+    from powertrain_sim import cli
+
+    capsys.readouterr()
+    try:
+        status = cli.main(argv)
+    except SystemExit as exc:  # argparse's own checks
+        status = exc.code
+    assert status == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1, err
+    assert lines[0].startswith("powertrain-sim: error: ") and "Traceback" not in err
+    return lines[0]

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +19,8 @@ from powertrain_sim.report.analyze import analyze, stage_transitions
 from powertrain_sim.report.write import figures, report_html, write_analysis
 from powertrain_sim.signals import startup_trace, transient_metrics
 from powertrain_sim.signals.inputs import RPM
+
+from .conftest import one_error_line
 
 DURATION = 2.0
 
@@ -170,23 +170,16 @@ def test_report_files_self_contained(bags, params) -> None:
     assert m["input_counts"]["rejected"] == 0 and m["paper_table2"]["experiment"]["t_max_s"] == 0.44
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "powertrain_sim", *args],
-                          capture_output=True, text=True, timeout=600)
-
-
 @pytest.mark.parametrize("extra", [("--window", "3", "2"), ("--window", "50", "60"),
                                    ("--stft-overlap", "1"), ("--stft-window", "5")])
-def test_cli_bad_input_one_line(bags, extra: tuple[str, ...]) -> None:
-    proc = run("analyze", str(bags["none"]), "--out", str(bags["tmp"] / "bad"), *extra)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("powertrain-sim: error: ")
+def test_cli_bad_input_one_line(bags, extra: tuple[str, ...], capsys) -> None:
+    one_error_line(capsys, ["analyze", str(bags["none"]), "--out", str(bags["tmp"] / "bad"), *extra])
+    assert not (bags["tmp"] / "bad").exists()
 
 
-def test_cli_not_a_bag(tmp_path: Path) -> None:
-    proc = run("analyze", str(tmp_path), "--out", str(tmp_path / "o"))
-    assert proc.returncode == 2 and "not a rosbag2 bag" in proc.stderr
+def test_cli_not_a_bag(tmp_path: Path, capsys) -> None:
+    line = one_error_line(capsys, ["analyze", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert "not a rosbag2 bag" in line
 
 
 

@@ -182,20 +182,24 @@ def _split_copy_all(src: Path, dst: Path, seconds: float) -> None:
                      [d for _, _, d in msgs])
 
 
-def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
+def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
     """estimate over a split input bag gives what it gives over the one-file bag; analyze
-    reads the driveline outputs from a split recording; bag info lists every file."""
+    reads the driveline outputs from a split recording; bag info lists every file (the
+    commands in-process: a subprocess would add only its imports)."""
+    from powertrain_sim import cli
+
+    def command(*argv: str) -> str:
+        capsys.readouterr()
+        assert cli.main(list(argv)) == 0, capsys.readouterr().err
+        return capsys.readouterr().out
+
     split = tmp_path / "split"
     _split_copy(DEMO, split, 0.5)
     assert len(_meta(split)["files"]) >= 4
-    outs = {}
-    for name, bag in (("whole", DEMO), ("split", split)):
-        out = tmp_path / f"est_{name}"
-        proc = subprocess.run([sys.executable, "-m", "powertrain_sim", "estimate", str(bag),
-                               "--out", str(out), "--json"], capture_output=True, text=True,
-                              timeout=300, cwd=ROOT)
-        assert proc.returncode == 0, proc.stderr
-        outs[name] = yaml.safe_load(proc.stdout)
+    outs = {name: yaml.safe_load(command("estimate", str(bag), "--out", str(tmp_path / f"est_{name}"),
+                                         "--json"))
+            for name, bag in (("whole", DEMO), ("split", split))}
     assert outs["split"]["metrics_since_start"] == outs["whole"]["metrics_since_start"]
     assert outs["split"]["metrics_last_window"] == outs["whole"]["metrics_last_window"]
     assert outs["split"]["samples"] == outs["whole"]["samples"]
@@ -203,23 +207,18 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path) -> None:
     _split_copy_all(tmp_path / "est_whole", outputs, 1.0)
     assert len(_meta(outputs)["files"]) >= 4
     for name, bag in (("whole", tmp_path / "est_whole"), ("split", outputs)):
-        proc = subprocess.run([sys.executable, "-m", "powertrain_sim", "analyze", str(bag), "--out",
-                               str(tmp_path / f"report_{name}")], capture_output=True, text=True,
-                              timeout=600, cwd=ROOT)
-        assert proc.returncode == 0, proc.stderr
+        out = command("analyze", str(bag), "--out", str(tmp_path / f"report_{name}"))
         # the demo's one start-up, and the rattle episodes after it (counted by kind)
-        events = next(ln.split(None, 1)[1] for ln in proc.stdout.splitlines()
+        events = next(ln.split(None, 1)[1] for ln in out.splitlines()
                       if ln.split()[:1] == ["events"])
-        assert events.startswith("1 start-up, ") and "rattle episode" in events, proc.stdout
+        assert events.startswith("1 start-up, ") and "rattle episode" in events, out
     reports = [json.loads((tmp_path / f"report_{n}" / "metrics.json").read_text())
                for n in ("whole", "split")]
     for r in reports:
         r.pop("bag")
     assert reports[0] == reports[1]  # the same figures from the split recording
     assert (tmp_path / "report_split" / "report.html").is_file()
-    info = subprocess.run([sys.executable, "-m", "powertrain_sim", "bag", "info", str(split)],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert info.returncode == 0 and "split_3.mcap" in info.stdout
+    assert "split_3.mcap" in command("bag", "info", str(split))
 
 
 @contextlib.contextmanager

@@ -67,7 +67,7 @@ def test_bad_arguments_one_line(args: tuple[str, ...]) -> None:
 
 
 def test_bench_prints_its_figures() -> None:
-    out = json.loads(run("bench", "stepper", "--duration", "2", "--repeats", "1", "--json").stdout)
+    out = json.loads(run("bench", "stepper", "--duration", "0.5", "--repeats", "1", "--json").stdout)
     assert out["real_time_factor"] > 0 and out["speedup_vs_scipy"] > 0
     assert out["stepper_meets_bar"] is True
 

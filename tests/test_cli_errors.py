@@ -15,19 +15,10 @@ import pytest
 from powertrain_sim import cli, interrupt
 from powertrain_sim.cli import model
 
-from .conftest import ROOT
+from .conftest import ROOT, one_error_line
 
 DEMO = ROOT / "bags" / "startup_demo"
 
-
-
-def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
-    assert cli.main(argv) == 2
-    out, err = capsys.readouterr()
-    lines = err.strip().splitlines()
-    assert out == "" and len(lines) == 1, err
-    assert lines[0].startswith("powertrain-sim: error: ") and "Traceback" not in err
-    return lines[0]
 
 
 @pytest.mark.parametrize("argv, words", [

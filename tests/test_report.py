@@ -8,7 +8,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,8 @@ from powertrain_sim.signals.envelope import hilbert_envelope, peak_hold_envelope
 from powertrain_sim.signals.inputs import RPM
 from powertrain_sim.signals.runup import HYSTERESIS_RPM, campbell, crossings, segments
 from powertrain_sim.signals.spectra import spectrogram
+
+from .conftest import one_error_line
 
 ROOT = Path(__file__).resolve().parents[1]
 STARTUP = ROOT / "bags" / "startup_demo"
@@ -225,21 +226,17 @@ def test_report_renders_offline_in_chromium(report, tmp_path: Path) -> None:
     assert dom.count('class="heatmaplayer"') + dom.count("heatmaplayer") >= 6  # drawn heatmaps
 
 
-def test_cli_options(recorded) -> None:
-    def run(*extra: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "powertrain_sim", "analyze",
-                               str(recorded["rec"]), "--out", str(recorded["tmp"] / "cli"),
-                               "--force", "--json", *extra], capture_output=True, text=True,
-                              timeout=600)
+def test_cli_options(recorded, capsys: pytest.CaptureFixture[str]) -> None:
+    from powertrain_sim import cli
 
-    ok = run("--fmax", "120", "--db-range", "45", "--clim", "-40", "20", "rad/s")
-    assert ok.returncode == 0, ok.stderr
-    r = json.loads(ok.stdout)["report"]
+    argv = ["analyze", str(recorded["rec"]), "--out", str(recorded["tmp"] / "cli"), "--force",
+            "--json"]
+    assert cli.main([*argv, "--fmax", "120", "--db-range", "45", "--clim", "-40", "20",
+                     "rad/s"]) == 0
+    r = json.loads(capsys.readouterr().out)["report"]
     assert r["spectrogram_fmax_hz"] == 120.0 and r["spectrogram_clim_db"]["rad/s"] == [-40.0, 20.0]
     lo, hi = r["spectrogram_clim_db"]["m/s"]
     assert hi - lo == pytest.approx(45.0)
     for bad in (("--clim", "5", "1"), ("--clim", "1", "2", "Nm"), ("--clim", "1"),
                 ("--fmax", "0"), ("--db-range", "-3"), ("--clim", "a", "2")):
-        proc = run(*bad)
-        assert proc.returncode == 2 and "Traceback" not in proc.stderr, bad
-        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        one_error_line(capsys, [*argv, *bad])

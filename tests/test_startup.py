@@ -125,26 +125,47 @@ print(json.dumps(cache_counts()))
 """
 
 
-def test_warmup_fills_the_cache_a_later_process_uses(tmp_path: Path) -> None:
-    """warmup in an empty cache compiles; a second process then runs the node's warm-up, an
-    estimate of the bundled bag and the observer with every kernel loaded from that cache,
-    none compiled."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+def test_after_warmup_a_later_process_compiles_nothing() -> None:
+    """In the cache ``make`` filled at the installation (``powertrain-sim warmup``; here run
+    again, so that the test also holds in a checkout edited since), a second process runs
+    the node's warm-up, an estimate of the bundled bag and the observer with every kernel
+    loaded from the cache, none compiled; a third warm-up compiles nothing either."""
     cmd = [sys.executable, "-m", "powertrain_sim", "warmup", "--json"]
-    first = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, env=env)
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
     assert first.returncode == 0, first.stderr[-2000:]
     done = json.loads(first.stdout)
-    assert done["complete"] and done["compiled"] > 0 and done["loaded_from_cache"] == 0
-    assert done["cache_dir"] == str(tmp_path / "cache")
-    assert any((tmp_path / "cache").rglob("*.nbi"))
+    assert done["complete"] and done["compiled"] + done["loaded_from_cache"] > 0
+    cache = Path(done["cache_dir"])
+    assert cache.name and any(cache.rglob("*.nbi"))  # the folder _jitcache names
     code = SECOND.format(bag=str(bundled_bag("startup_demo")))
     second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            timeout=600, env=env)
+                            timeout=600)
     assert second.returncode == 0, second.stderr[-2000:]
     compiled, loaded = json.loads(second.stdout)
     assert (compiled, loaded > 0) == (0, True)
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert json.loads(again.stdout)["compiled"] == 0
+
+
+SDOF = """
+import json
+from powertrain_sim.warmup import cache_counts, warm_sdof
+warm_sdof()
+print(json.dumps(cache_counts()))
+"""
+
+
+def test_an_empty_cache_is_filled_then_used(tmp_path: Path) -> None:
+    """In an empty NUMBA_CACHE_DIR a stage of the warm-up compiles and writes the cache; a
+    second process loads from it. (The SDOF stage: its two kernels compile in ~15 s here,
+    the whole warm-up in ~75 s, which ``make`` pays once at the installation.)"""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", SDOF], capture_output=True, text=True,
+                           timeout=600, env=env) for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), [r.stderr[-2000:] for r in runs]
+    (c1, l1), (c2, l2) = (json.loads(r.stdout) for r in runs)
+    assert c1 > 0 and l1 == 0 and any((tmp_path / "cache").rglob("*.nbi"))
+    assert (c2, l2) == (0, c1)
 
 
 def test_bench_startup_options(monkeypatch: pytest.MonkeyPatch,

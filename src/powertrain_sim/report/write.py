@@ -20,7 +20,6 @@ from ..signals.runup import HYSTERESIS_RPM, MIN_SPAN_RPM, campbell, crossings, s
 from ..signals.spectra import order_tracks, spectrogram
 from ..study.vehicle.sweep4dof import CompareResult, SweepResult
 from . import interactive as ia
-from . import plots
 from .analyze import ORDERS, SIGNALS, Analysis
 from .html import esc, fmt, image, page, table
 from .views import SpectrumView, colour_limits
@@ -69,6 +68,7 @@ class Views:
 def figures(a: Analysis, v: Views | None = None) -> dict[str, bytes]:
     """PNG name -> bytes, in report order (for slides)."""
     from .. import interrupt
+    from . import plots  # matplotlib (~0.5 s): only where PNGs are drawn (not in `fleet`)
 
     v = v or Views(a)
     view = a.view
@@ -253,6 +253,8 @@ def _write(out: Path, files: dict[str, bytes | str]) -> list[Path]:
 
 def write_sweep(res: SweepResult, out: str | Path) -> list[Path]:
     """sweep.png (Fig. 6), sweep.json and report.html (plot and table)."""
+    from . import plots
+
     fig = plots.sweep_plot(res.param, np.array(res.factors), res.column("theta01_dot_pp") / RPM,
                            res.column("rattle_23"), res.correlation)
     j = res.to_json()
@@ -271,6 +273,8 @@ def write_compare(res: CompareResult, params: DrivelineParams, trace: FlywheelTr
                   out: str | Path) -> list[Path]:
     """Overlaid dtheta01 and theta01, dtheta01 spectrograms of both models (Fig. 7 style),
     compare.json and report.html with the table of metric differences."""
+    from . import plots
+
     sel = (res.t >= res.window[0]) & (res.t <= res.window[1])
     t = res.t[sel]
     files: dict[str, bytes | str] = {
