@@ -5,7 +5,8 @@ compile of seconds (tens of seconds on a loaded machine).
 
 It drives the code the commands run, on inputs of a few samples: the live path as the node
 warms it before it reports ready (a block, then a single sample, their encoding and the
-decoding of an output), open loop with both output filters and in observer mode (the
+decoding of an output), open loop with both output filters and both models (the node's
+``model``, ``simulate --model``) and in observer mode (the
 ensemble's kernel: else ~30 s inside the first ``estimate --mode observer``), then
 ``synth`` and ``estimate`` on a 50 ms bag in a temporary folder, with both output filters.
 Last, the SDOF study's kernels (``sdof``, ``hbm``, ``paper``). The cache is the folder
@@ -56,7 +57,7 @@ def warm_live(params: DrivelineParams, model: str = "4dof", average: bool = True
             encode_uncertainty(block.stamps_ns, block.std)
     if stop():
         return False
-    # the order tracker's grid filling, its first columns (FFT, scipy's window) and their
+    # the order tracker's grid filling, its first columns (FFT, the Hann window) and their
     # encoding: else paid at the first column of the stream
     tracker = OrderTracker(clutch_band_hz(params))
     t = np.arange(300) * 1e-3
@@ -65,15 +66,19 @@ def warm_live(params: DrivelineParams, model: str = "4dof", average: bool = True
 
 
 def warm_offline(params: DrivelineParams) -> None:
-    """``synth`` and ``estimate`` (both output filters) on a 50 ms start-up bag."""
+    """``synth`` and ``estimate`` (both output filters) on a 50 ms start-up bag; the exact
+    reference's record kernels (``bench stepper``, ``bench accuracy``) on 3 samples."""
+    from .integrate.reference import exact_reference
     from .offline import estimate_bag, synth_bag
     from .signals import startup_trace
 
+    trace = startup_trace(duration_s=0.05)
     with tempfile.TemporaryDirectory(prefix="ptsim-warmup-") as tmp:
         bag = Path(tmp) / "in"
-        synth_bag(startup_trace(duration_s=0.05), bag)
+        synth_bag(trace, bag)
         for average in (True, False):
             estimate_bag(bag, Path(tmp) / f"out_{average}", params, average=average)
+    exact_reference(params, trace.t[:3], trace.omega0[:3])
 
 
 def warm_sdof() -> None:
@@ -117,6 +122,8 @@ def warm_up(params: DrivelineParams, stop: Callable[[], bool] = lambda: False) -
     """Every stage in turn (``stop`` may end it between stages); what it did, as JSON."""
     t0 = time.perf_counter()
     stages = (lambda: warm_live(params), lambda: warm_live(params, average=False),
+              lambda: warm_live(params, model="2dof"),
+              lambda: warm_live(params, model="2dof", average=False),
               lambda: warm_live(params, observer=True), lambda: warm_offline(params),
               warm_sdof)
     done = 0

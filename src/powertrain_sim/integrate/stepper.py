@@ -42,9 +42,13 @@ def as_samples(t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[np.nd
 
 
 def _float_array(v: np.ndarray | float) -> np.ndarray:
-    if type(v) is np.ndarray and v.dtype == np.float64:  # the usual case, at no cost
+    """A writable C-contiguous float64 array: numba compiles a version of the kernel for
+    each layout and each read-only flag of its arrays (~7 s each, none of which the
+    warm-up had made for a read-only trace or a decoded buffer); so the kernel sees one."""
+    if (type(v) is np.ndarray and v.dtype == np.float64 and v.flags.c_contiguous
+            and v.flags.writeable):  # the usual case, at no cost
         return v if v.ndim else v.reshape(1)
-    return np.atleast_1d(np.asarray(v, dtype=np.float64))
+    return np.atleast_1d(np.array(v, dtype=np.float64, order="C"))
 
 
 def frame_record(frames: np.ndarray, b: float) -> np.ndarray:
