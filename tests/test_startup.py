@@ -121,6 +121,10 @@ from powertrain_sim.observe import Observer
 from powertrain_sim.signals import startup_trace
 tr = startup_trace(duration_s=0.2)
 Observer(p).push(tr.t, tr.omega0, 0.98 * tr.omega0)
+from powertrain_sim.integrate import Stepper
+assert not tr.omega0.flags.writeable  # a read-only trace: no version of its own
+for model in ("4dof", "2dof"):
+    Stepper(p, model=model).step(tr.t, tr.omega0)
 print(json.dumps(cache_counts()))
 """
 
@@ -128,8 +132,9 @@ print(json.dumps(cache_counts()))
 def test_after_warmup_a_later_process_compiles_nothing() -> None:
     """In the cache ``make`` filled at the installation (``powertrain-sim warmup``; here run
     again, so that the test also holds in a checkout edited since), a second process runs
-    the node's warm-up, an estimate of the bundled bag and the observer with every kernel
-    loaded from the cache, none compiled; a third warm-up compiles nothing either."""
+    the node's warm-up, an estimate of the bundled bag, the observer and both models
+    stepping a read-only trace with every kernel loaded from the cache, none compiled; a
+    third warm-up compiles nothing either."""
     cmd = [sys.executable, "-m", "powertrain_sim", "warmup", "--json"]
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
     assert first.returncode == 0, first.stderr[-2000:]
