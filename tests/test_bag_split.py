@@ -207,7 +207,7 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path,
     _split_copy_all(tmp_path / "est_whole", outputs, 1.0)
     assert len(_meta(outputs)["files"]) >= 4
     for name, bag in (("whole", tmp_path / "est_whole"), ("split", outputs)):
-        out = command("analyze", str(bag), "--out", str(tmp_path / f"report_{name}"))
+        out = command("analyze", str(bag), "--out", str(tmp_path / f"report_{name}"), "--no-png")
         # the demo's one start-up, and the rattle episodes after it (counted by kind)
         events = next(ln.split(None, 1)[1] for ln in out.splitlines()
                       if ln.split()[:1] == ["events"])
@@ -218,6 +218,7 @@ def test_estimate_and_analyze_read_a_split_bag(tmp_path: Path,
         r.pop("bag")
     assert reports[0] == reports[1]  # the same figures from the split recording
     assert (tmp_path / "report_split" / "report.html").is_file()
+    assert not list((tmp_path / "report_split").glob("*.png"))  # --no-png
     assert "split_3.mcap" in command("bag", "info", str(split))
 
 

@@ -100,7 +100,7 @@ def test_rows_statuses_errors(fleet) -> None:
 @pytest.mark.parametrize("name", ["veh1_20260102_good", "veh2_20260103_down"])
 def test_row_equals_analyze_json(fleet, name: str) -> None:
     proc = run("analyze", str(fleet["bags"] / name), "--out", str(fleet["tmp"] / f"a_{name}"),
-               "--json")
+               "--json", "--no-png")  # as fleet: the same page and metrics, no PNGs
     assert proc.returncode == 0, proc.stderr
     j = json.loads(proc.stdout)
     row = next(r for r in _rows(fleet["out"]) if r["bag"] == name and r["row"] == "bag")

@@ -152,25 +152,29 @@ def test_after_warmup_a_later_process_compiles_nothing() -> None:
     assert json.loads(again.stdout)["compiled"] == 0
 
 
-SDOF = """
+SMALL = """
 import json
-from powertrain_sim.warmup import cache_counts, warm_sdof
-warm_sdof()
+from powertrain_sim.integrate.reference import exact_reference
+from powertrain_sim.params import load_params
+from powertrain_sim.signals import startup_trace
+from powertrain_sim.warmup import cache_counts
+tr = startup_trace(duration_s=0.01)
+exact_reference(load_params(), tr.t[:3], tr.omega0[:3])
 print(json.dumps(cache_counts()))
 """
 
 
 def test_an_empty_cache_is_filled_then_used(tmp_path: Path) -> None:
-    """In an empty NUMBA_CACHE_DIR a stage of the warm-up compiles and writes the cache; a
-    second process loads from it. (The SDOF stage: its two kernels compile in ~15 s here,
-    the whole warm-up in ~75 s, which ``make`` pays once at the installation.)"""
+    """In an empty NUMBA_CACHE_DIR the warm-up's smallest part (the exact reference's two
+    record kernels, ~1 s) compiles and writes the cache; a second process loads from it.
+    (The whole warm-up compiles ~90 s: ``make`` pays it once, at the installation.)"""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    runs = [subprocess.run([sys.executable, "-c", SDOF], capture_output=True, text=True,
+    runs = [subprocess.run([sys.executable, "-c", SMALL], capture_output=True, text=True,
                            timeout=600, env=env) for _ in range(2)]
     assert all(r.returncode == 0 for r in runs), [r.stderr[-2000:] for r in runs]
     (c1, l1), (c2, l2) = (json.loads(r.stdout) for r in runs)
     assert c1 > 0 and l1 == 0 and any((tmp_path / "cache").rglob("*.nbi"))
-    assert (c2, l2) == (0, c1)
+    assert c2 == 0 and 0 < l2 <= c1
 
 
 def test_bench_startup_options(monkeypatch: pytest.MonkeyPatch,

@@ -85,7 +85,7 @@ def cmd_analyze(args: argparse.Namespace) -> None:
         bar.advance()
     v = Views(a, view)
     with replacing(args.out):
-        files = write_analysis(a, args.out, view, progress=bar.advance)
+        files = write_analysis(a, args.out, view, progress=bar.advance, pngs=not args.no_png)
     bar.close()
     out = {**analysis_json(a, v), "files": [str(f) for f in files]}
     if args.json:
@@ -252,6 +252,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clim", nargs="+", action="append", metavar="LOW HIGH [UNIT]",
                    help="fixed colour limits in dB (for every unit, or for UNIT: rad/s^2, "
                    "rad/s, m/s), so that two reports compare; repeatable")
+    p.add_argument("--no-png", action="store_true",
+                   help="no PNG figures: report.html (interactive) and metrics.json only; the "
+                   "PNGs take most of an analysis's time")
     json_arg(p)
     p.set_defaults(func=cmd_analyze)
 
