@@ -158,7 +158,7 @@ def test_given_clim_is_used_in_both_reports(recorded, whole, params) -> None:
     seen = []
     for n, a in enumerate((whole, other)):
         out = recorded["tmp"] / f"clim{n}"
-        write_analysis(a, out, view)
+        write_analysis(a, out, view, pngs=False)  # the colour axes checked: the page's
         m = json.loads((out / "metrics.json").read_text())["report"]
         seen.append(m["spectrogram_clim_db"])
         html = (out / "report.html").read_text()
