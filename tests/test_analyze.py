@@ -16,7 +16,7 @@ from powertrain_sim.models import frame as F
 from powertrain_sim.offline import estimate_bag, synth_bag
 from powertrain_sim.outputs import read_driveline
 from powertrain_sim.report.analyze import analyze, stage_transitions
-from powertrain_sim.report.write import figures, report_html, write_analysis
+from powertrain_sim.report.write import report_html, write_analysis
 from powertrain_sim.signals import startup_trace, transient_metrics
 from powertrain_sim.signals.inputs import RPM
 
@@ -215,5 +215,5 @@ def test_report_lists_events_and_episodes(bags, params) -> None:
     assert kinds.count("start-up") == 1 and "rattle episode" in kinds
     ep = next(e for e in a.events if e["kind"] == "rattle episode")
     assert ep["duration_s"] >= 0.5 and ep["peak_rattle_pct"] > 30.0
-    html = report_html(a, figures(a))
+    html = report_html(a, {})  # the events table: no PNGs needed
     assert "Events and rattle episodes" in html and "rattle episode, pair" in html

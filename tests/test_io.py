@@ -271,7 +271,7 @@ def test_analyze_on_csv(tmp_path: Path, short_bags: tuple[Path, Path],
     f = tmp_path / "run.csv"
     assert cli.main(["export", str(bag), "--out", str(f), "--wide"]) == 0
     capsys.readouterr()
-    assert cli.main(["analyze", str(f), "--out", str(tmp_path / "rep"), "--json"]) == 0
+    assert cli.main(["analyze", str(f), "--out", str(tmp_path / "rep"), "--json", "--no-png"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["bag"] == str(f) and out["ran_model"] and out["window_source"] == "start-up event"
     assert (tmp_path / "rep" / "report.html").is_file()
