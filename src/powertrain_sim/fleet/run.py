@@ -82,6 +82,7 @@ def settings(opts: FleetOptions) -> dict[str, Any]:
 @contextlib.contextmanager
 def _client(opts: FleetOptions) -> Iterator[Any]:
     try:
+        import dask
         from dask.distributed import Client, LocalCluster
     except ImportError:
         raise FleetInputError("fleet needs Dask: pip install 'powertrain_sim[fleet]'") from None
@@ -94,9 +95,13 @@ def _client(opts: FleetOptions) -> Iterator[Any]:
     # process group: the client alone decides, and stops them in order
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        cluster = LocalCluster(n_workers=opts.workers or os.cpu_count() or 1,
-                               threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR, scheduler_port=0)
+        # no dashboard, so nobody reads the workers' statistical profiler, which samples
+        # every 10 ms: a cost in bags that are mostly Python (analysis, report)
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=opts.workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   scheduler_port=0)
     finally:
         signal.signal(signal.SIGINT, old)
     try:
