@@ -47,7 +47,7 @@ def _replaced(capsys: pytest.CaptureFixture[str], argv: list[str], out: Path) ->
 
 # (argv with OUT for the output, the output's flag, a folder?, what a new output holds)
 REAL = [
-    (["analyze", str(DEMO), "--out", "OUT"], "--out", True, "report.html"),
+    (["analyze", str(DEMO), "--out", "OUT", "--no-png"], "--out", True, "report.html"),
     (["sweep", "--param", "K_I", "--steps", "2", "--window", "0", "0.2", "--out", "OUT"],
      "--out", True, "sweep.json"),
     (["compare", "--window", "0", "0.2", "--out", "OUT"], "--out", True, "report.html"),

@@ -119,7 +119,7 @@ def test_immediate_raises_in_a_busy_loop() -> None:
 def test_progress_bar_on_a_terminal_only(tmp_path: Path) -> None:
     """A tqdm bar on stderr when it is a terminal, counting to 100 % at the end; nothing on
     stderr when it is a pipe."""
-    args = ["sweep", "--param", "K_I", "--steps", "2"]
+    args = ["sweep", "--param", "K_I", "--steps", "2", "--window", "0", "0.2"]
     master, slave = pty.openpty()
     proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim", *args, "--out",
                              str(tmp_path / "tty")], stdout=subprocess.PIPE, stderr=slave)

@@ -83,12 +83,18 @@ def test_node_publishes_residuals_and_warns(fine_bag: Path, wrong_config: Path,
         diags: list[DiagnosticArray] = []
         residuals: list[JointState] = []
         ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 1000)
-        ros.node.create_subscription(JointState, "driveline/residuals", residuals.append, 5000)
         node = ros.spawn("node", "--ros-args", "-p", f"config:={wrong_config}", "-p",
                          f"record_dir:={rec}", "-p", "diagnostics_period_s:=0.1", "-p",
                          "residual_warn_rad_s:=8.0", "-p", "input_qos:=reliable", *QUIET_ARGS)
         try:
             dds.wait_for_line(node, "ready", dds.READY_S)
+            # both outputs matched before the input starts: the WARN lasts only while the
+            # 1 s replay streams (then the input is stale), and "ready" says nothing of
+            # discovery (under load a late match missed the WARN)
+            rsub = ros.node.create_subscription(JointState, "driveline/residuals",
+                                                residuals.append, 5000)
+            assert ros.spin_until(lambda: bool(diags) and rsub.get_publisher_count() > 0,
+                                  90.0), "outputs never matched"
             replay = ros.run("replay", str(fine_bag), "--topics", "/flywheel/joint_states",
                              "/clutch_hub/joint_states", "--reliable",  # every sample: 1001 below
                              "--wait-for-subscribers", "60")

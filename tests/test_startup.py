@@ -165,7 +165,7 @@ print(json.dumps(cache_counts()))
 
 
 def test_an_empty_cache_is_filled_then_used(tmp_path: Path) -> None:
-    """In an empty NUMBA_CACHE_DIR the warm-up's smallest part (the exact reference's two
+    """In an empty NUMBA_CACHE_DIR of the user's the warm-up's smallest part (the exact reference's two
     record kernels, ~1 s) compiles and writes the cache; a second process loads from it.
     (The whole warm-up compiles ~90 s: ``make`` pays it once, at the installation.)"""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
@@ -174,6 +174,9 @@ def test_an_empty_cache_is_filled_then_used(tmp_path: Path) -> None:
     assert all(r.returncode == 0 for r in runs), [r.stderr[-2000:] for r in runs]
     (c1, l1), (c2, l2) = (json.loads(r.stdout) for r in runs)
     assert c1 > 0 and l1 == 0 and any((tmp_path / "cache").rglob("*.nbi"))
+    # a folder of the user's keeps numba's own naming (the absolute path's hash), which
+    # tells one copy of the source from another
+    assert not any(p.name.startswith("powertrain_sim") for p in (tmp_path / "cache").iterdir())
     assert c2 == 0 and 0 < l2 <= c1
 
 
