@@ -16,8 +16,8 @@ CONFIG = ROOT / "config" / "truck_4dof.yaml"
 #: 2026-12-24): ``--dist loadfile`` hands files out in collection order, and one of these
 #: started last kept one worker busy for minutes after the other three had finished.
 LONG_FILES = {"test_ros.py": 190, "test_fleet.py": 150, "test_cli.py": 90,
-              "test_install.py": 90, "test_reference.py": 70, "test_foxglove.py": 62,
-              "test_startup.py": 60, "test_report.py": 50, "test_hbm.py": 49}
+              "test_reference.py": 70, "test_foxglove.py": 62, "test_startup.py": 60,
+              "test_report.py": 50, "test_hbm.py": 49}
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
