@@ -165,8 +165,9 @@ print(json.dumps(cache_counts()))
 
 
 def test_an_empty_cache_is_filled_then_used(tmp_path: Path) -> None:
-    """In an empty NUMBA_CACHE_DIR of the user's the warm-up's smallest part (the exact reference's two
-    record kernels, ~1 s) compiles and writes the cache; a second process loads from it.
+    """In an empty NUMBA_CACHE_DIR of the user's, the warm-up's smallest part (the exact
+    reference's two record kernels, ~1 s) compiles and writes the cache; a second process
+    loads from it.
     (The whole warm-up compiles ~90 s: ``make`` pays it once, at the installation.)"""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     runs = [subprocess.run([sys.executable, "-c", SMALL], capture_output=True, text=True,
