@@ -260,8 +260,8 @@ def test_live_session_stops_recording_on_a_full_or_low_disk(tmp_path: Path, para
     """The session's recording on a disk that fills up (a write fails), and on one with less
     free space than its limit: the recording stops cleanly with a plain word in the report,
     the log and the alarm, and the estimator goes on publishing."""
-    from powertrain_sim.live import InputSpec, LiveSession, Monitor, RecordingSpec
-    from powertrain_sim.live.session import DISK_CHECK_S
+    from powertrain_sim.live.monitor import Monitor
+    from powertrain_sim.live.session import DISK_CHECK_S, InputSpec, LiveSession, RecordingSpec
     from powertrain_sim.outputs import OUTPUT_TOPICS
 
     names = {n: "/" + n for n, _ in OUTPUT_TOPICS}

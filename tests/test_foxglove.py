@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import signal
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -200,6 +203,60 @@ def test_close_joins_the_sender_and_stops_the_server(bridge) -> None:
 
     assert any(refused() for _ in range(100))
     bridge.close = lambda: None  # the fixture's
+
+
+def test_the_server_process_yields_the_cpu_and_a_dead_one_costs_nothing(bridge) -> None:
+    """The server's own process runs NICE below the node; killed, the bridge says so in its
+    report, stops enqueueing (the tap is one look-up again) and still closes cleanly."""
+    from powertrain_sim.live.foxglove_server import NICE
+
+    mine = os.getpriority(os.PRIO_PROCESS, 0)
+    assert os.getpriority(os.PRIO_PROCESS, bridge._proc.pid) == min(19, mine + NICE)
+    c = fox.Client(bridge.port)
+    try:
+        c.subscribe(F64)
+        assert c.pump_until(lambda: F64 in bridge._active, 10)
+        bridge._proc.kill()
+        end = time.monotonic() + 30
+        while not bridge.failure and time.monotonic() < end:
+            _feed(bridge, 0, 100)
+            time.sleep(0.05)
+        assert "foxglove server process" in bridge.report()["foxglove_failure"]
+        assert not bridge._active
+        time.sleep(0.1)  # the sender's last round
+        _feed(bridge, 0, 1000)
+        assert not bridge._queue
+    finally:
+        c.close()
+
+
+def test_the_server_process_ends_with_a_killed_node(tmp_path: Path) -> None:
+    """SIGKILL of the process that holds the bridge: its server process sees EOF and exits
+    (no orphan keeps the port)."""
+    script = ("from powertrain_sim.live.foxglove import FoxgloveBridge, FoxgloveSpec\n"
+              f"b = FoxgloveBridge(FoxgloveSpec(0), {TOPICS!r})\n"
+              "print(b._proc.pid, b.port, flush=True)\n"
+              "import time; time.sleep(600)\n")
+    holder = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        pid, port = (int(x) for x in holder.stdout.readline().split())  # type: ignore[union-attr]
+        fox.Client(port).close()  # it serves
+    finally:
+        holder.kill()
+        holder.wait()
+
+    def gone() -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        with open(f"/proc/{pid}/stat") as fh:  # ended, not yet reaped by init: a zombie
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+
+    end = time.monotonic() + 30
+    while not gone() and time.monotonic() < end:
+        time.sleep(0.05)
+    assert gone()
 
 
 def test_layout_is_a_foxglove_layout_over_served_topics() -> None:

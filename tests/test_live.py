@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from powertrain_sim.live import OK, STALE, WARN, Monitor
+from powertrain_sim.live.monitor import OK, STALE, WARN, Monitor
 from powertrain_sim.models import frame as F
 
 
@@ -60,7 +60,7 @@ def test_session_holds_input_until_the_clock_and_keeps_stamps(params, tmp_path) 
     recorded at the first clock; outputs carry the input stamps exactly (int64 ns); other
     layouts go through the general decoder, wrong joints are counted; the bag is finalised."""
     from powertrain_sim.bag import bag_summary
-    from powertrain_sim.live import InputSpec, LiveSession, RecordingSpec
+    from powertrain_sim.live.session import InputSpec, LiveSession, RecordingSpec
     from powertrain_sim.outputs import OUTPUT_TOPICS
 
     now = [0]
@@ -97,7 +97,7 @@ def test_session_recovers_when_the_clock_jumps_back(params) -> None:
     again) makes a stream behind the last stamp; after three samples it is the timeline,
     logged once, and every later sample is stepped."""
     from powertrain_sim.bag.cdr import encode_float64
-    from powertrain_sim.live import InputSpec, LiveSession
+    from powertrain_sim.live.session import InputSpec, LiveSession
 
     now = [0]
     logged: list[str] = []
@@ -128,7 +128,7 @@ def _burst(seconds: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
 def test_levels_follow_the_window_with_hysteresis(params) -> None:
     """WARN (or ERROR) during a rattle burst, OK within one metrics window after the gears
     stop rattling; each level entered and left once (no flicker at a threshold)."""
-    from powertrain_sim.live import ERROR
+    from powertrain_sim.live.monitor import ERROR
 
     t, w = _burst()
     s = Monitor(params, clock=FakeClock())
@@ -149,8 +149,7 @@ def test_levels_follow_the_window_with_hysteresis(params) -> None:
 
 
 def test_hysteresis_rule() -> None:
-    from powertrain_sim.live import ERROR
-    from powertrain_sim.live.monitor import hysteresis
+    from powertrain_sim.live.monitor import ERROR, hysteresis
 
     assert hysteresis(OK, 30.0, 30.0, 60.0) == OK  # entered only above
     assert hysteresis(OK, 30.1, 30.0, 60.0) == WARN

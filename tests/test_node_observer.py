@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from powertrain_sim.live import InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
 from powertrain_sim.live.hub import HubHold
+from powertrain_sim.live.monitor import Monitor, Thresholds
+from powertrain_sim.live.session import InputSpec, LiveSession, RecordingSpec
 from powertrain_sim.models import frame as F
 from powertrain_sim.observe import Observer
 from powertrain_sim.observe.truth import truth_case

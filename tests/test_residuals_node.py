@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from powertrain_sim.bag import read_flywheel, read_hub
-from powertrain_sim.live import WARN, Monitor, Thresholds
+from powertrain_sim.live.monitor import WARN, Monitor, Thresholds
 from powertrain_sim.params import load_params
 from powertrain_sim.resources import bundled_bag
 from powertrain_sim.sensors import ToothSensor

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from powertrain_sim.bag.cdr import JointStateLayout
-from powertrain_sim.live import InputSpec, LiveSession, Monitor, RecordingSpec
-from powertrain_sim.live.session import DIAGNOSTICS
+from powertrain_sim.live.monitor import Monitor
+from powertrain_sim.live.session import DIAGNOSTICS, InputSpec, LiveSession, RecordingSpec
 from powertrain_sim.outputs import OUTPUT_TOPICS
 from powertrain_sim.params import load_params
 from powertrain_sim.resources import config_path

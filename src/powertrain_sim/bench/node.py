@@ -12,6 +12,7 @@ system time while the stream lasts.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -43,6 +44,20 @@ def _cpu_s(pid: int) -> float:
     with open(f"/proc/{pid}/stat") as fh:
         fields = fh.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _children_cpu_s(pid: int) -> float:
+    """The running children's CPU time (the node's Foxglove server process)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            kids = [int(k) for k in fh.read().split()]
+    except OSError:
+        return 0.0
+    total = 0.0
+    for kid in kids:
+        with contextlib.suppress(OSError):  # it may have ended
+            total += _cpu_s(kid)
+    return total
 
 
 PUBLISHER = """
@@ -159,19 +174,23 @@ def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
     lat.clear()
     proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n),
                              *(("hub",) if hub else ())], stdout=subprocess.PIPE, text=True)
-    first = None  # (node CPU s, wall s) at the first output: CPU counts while streaming
+    first = None  # (node CPU s, its children's, wall s) at the first output: CPU counts while streaming
     while proc.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.05)
         if first is None and lat:
-            first = (_cpu_s(pid), time.monotonic())
-    cpu = None if first is None else (_cpu_s(pid) - first[0]) / (time.monotonic() - first[1]) * 100
+            first = (_cpu_s(pid), _children_cpu_s(pid), time.monotonic())
+    cpu = kids = None
+    if first is not None:
+        wall = time.monotonic() - first[2]
+        cpu = (_cpu_s(pid) - first[0]) / wall * 100
+        kids = (_children_cpu_s(pid) - first[1]) / wall * 100
     if proc.returncode != 0:
         raise RuntimeError(f"the benchmark publisher failed with {proc.returncode}")
     spin_for(node, 2.0)
     got = (accepted[-1] if accepted else 0) - start_acc
     arr = np.array(lat) * 1e3
     return {"rate_hz": rate, "sent": n, "accepted_by_node": got, "drops": n - got,
-            "cpu_percent_of_one_core": cpu,
+            "cpu_percent_of_one_core": cpu, "children_cpu_percent_of_one_core": kids,
             "latency_p50_ms": float(np.percentile(arr, 50)) if arr.size else None,
             "latency_p99_ms": float(np.percentile(arr, 99)) if arr.size else None}
 
@@ -345,7 +364,10 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float,
         "max_rate_without_drops_hz": max(no_drop) if no_drop else 0.0,
         "max_rate_in_real_time_hz": max(real_time) if real_time else 0.0,
         "cpu_percent_of_one_core_at_1kHz": at_1k["cpu_percent_of_one_core"],
+        # the Foxglove server's own process, beside the node's figure
+        "children_cpu_percent_of_one_core_at_1kHz": at_1k["children_cpu_percent_of_one_core"],
         "runs": results,
         "note": "the node, a publisher process and this probe share the 2-core VM; cpu is "
-                "the node's from its first output to the publisher's exit",
+                "the node's from its first output to the publisher's exit (its children's, "
+                "the Foxglove server process, apart)",
     }

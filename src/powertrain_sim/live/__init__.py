@@ -1,8 +1,7 @@
-"""The live estimator without ROS: the monitor (estimator, rates, levels, events) and the
-session (input queue and decoding, publishing and recording, counters, latency)."""
+"""The live estimator without ROS: the monitor (``monitor``: estimator, rates, levels,
+events), the session (``session``: input queue and decoding, publishing and recording,
+counters, latency) and the Foxglove live view (``foxglove``, ``foxglove_server``).
 
-from .monitor import ERROR, OK, STALE, WARN, Monitor, Status, Thresholds
-from .session import InputSpec, LiveSession, RecordingSpec
-
-__all__ = ["ERROR", "OK", "STALE", "WARN", "InputSpec", "LiveSession", "Monitor", "RecordingSpec",
-           "Status", "Thresholds"]
+Nothing is imported here: the Foxglove server's own process imports this package and
+needs none of the estimator.
+"""

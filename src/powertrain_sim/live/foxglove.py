@@ -1,41 +1,56 @@
 """A Foxglove WebSocket server beside the live session: a live view with no ROS on the
-viewer's side (foxglove-sdk, whose Rust core speaks the protocol on its own threads).
+viewer's side (foxglove-sdk, in a process of its own: live/foxglove_server.py).
 
 Each topic it serves is a channel with its ros2msg schema (rosbags' definitions, as in the
 recording) and CDR messages exactly as the node publishes them. The input path pays one
 set look-up per message, and a ``deque.append`` while some client subscribes to that topic:
-``tap`` only enqueues (bounded, the oldest dropped and counted); a sender thread hands the
-messages to the server, whose per-client backlog drops a slow client's oldest data without
-holding anyone else up. The server advertises no capability: client publishing,
+``tap`` only enqueues (bounded, the oldest dropped and counted). A sender thread writes
+the queue to the server process's stdin every ``SEND_POLL_S``, one write for all that
+waited; a reader thread takes the process's reports (which topics have a subscriber, what
+it sent). The server process runs at a lower priority: the SDK's per-message work (~6 us
+under its GIL) and its threads' framing and sending take neither the node's GIL nor, on
+a busy machine, its CPU. Its per-client backlog drops a slow client's oldest data
+without holding anyone else up. It advertises no capability: client publishing,
 parameters and services are refused by the SDK itself (its "does not support" status).
-No rclpy here: the node only wires it (``ros/node.py``).
+If the server process dies the node goes on; ``report`` says so. No rclpy here: the
+node only wires it (``ros/wiring.py``).
 """
 
 from __future__ import annotations
 
-import logging
+import contextlib
+import fcntl
+import importlib.util
+import json
+import os
+import queue
+import subprocess
+import sys
 import threading
-import time
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 from ..bag.schemas import schema_text
+from .foxglove_server import FRAME
 
 #: messages held for the sender thread: ~1.4 s of everything the node says at 1 kHz
 QUEUE = 10_000
 #: outgoing messages buffered per client by the SDK, its oldest dropped beyond (a client
 #: that never reads costs this much memory, then nothing)
 CLIENT_BACKLOG = 2048
-#: the sender looks at the queue this often when it is empty: the viewer's added delay
+#: the sender writes what waits this often: the viewer's added delay
 SEND_POLL_S = 0.005
-#: the sender releases the GIL after this many messages (~6 us each): a waiting input
-#: callback would otherwise wait for the whole batch, or for Python's 5 ms switch interval
-YIELD_EVERY = 8
-#: which channels have a subscriber is refreshed this often (a new subscriber's first
-#: messages wait at most this long)
-ACTIVE_POLL_S = 0.1
+#: the pipe to the server process (Linux's default 64 KiB is ~0.1 s of everything at 1 kHz);
+#: 1 MiB is the most an unprivileged process may ask for
+PIPE_BYTES = 1 << 20
+#: the server process's first word (its port, or why not) is awaited this long: its start
+#: takes ~0.2 s on a quiet machine
+START_S = 60.0
+#: the server process is given this long to drain and stop at close, then killed
+STOP_S = 10.0
+_F_SETPIPE_SZ = 1031  # Linux's fcntl command (not in Python's fcntl module before 3.10)
 
 
 class FoxgloveError(ValueError):
@@ -55,43 +70,49 @@ class FoxgloveBridge:
     """The server, its channels (``topics``: resolved name -> ROS type) and its sender."""
 
     def __init__(self, spec: FoxgloveSpec, topics: Iterable[tuple[str, str]]) -> None:
-        try:
-            import foxglove
-        except ImportError as exc:
+        if importlib.util.find_spec("foxglove") is None:
             raise FoxgloveError("foxglove_port is set but foxglove-sdk is not installed "
-                                "(pip install 'powertrain_sim[foxglove]')") from exc
-        # The SDK logs every bad frame, through Python's logging (and the GIL): a client
-        # sending garbage would make the node print and hold the GIL once per frame. Its Rust
-        # log filter off (it logs nothing at CRITICAL); must precede the server's start.
-        foxglove.set_log_level(logging.CRITICAL)
+                                "(pip install 'powertrain_sim[foxglove]')")
         self.spec = spec
         self.dropped = 0  # messages dropped from the queue (the sender fell behind)
-        self.errors = 0  # messages the SDK refused
-        self.sent = 0
-        self._queue: deque[tuple[Any, int, bytes]] = deque(maxlen=QUEUE)
+        self.errors = 0  # messages the SDK refused (the server process's count)
+        self.sent = 0  # messages the server process handed to the SDK (its count)
+        self.failure = ""  # why the server process stopped serving, if it did
+        self._topics = list(dict(topics).items())
+        self._index = {t: i for i, (t, _) in enumerate(self._topics)}
+        self._queue: deque[tuple[str, int, bytes]] = deque(maxlen=QUEUE)
         self._active: frozenset[str] = frozenset()  # topics with a subscriber: replaced whole
         self._stop = threading.Event()
-        # a context of our own: nothing else in the process (an MCAP sink) sees these channels
-        self._context = foxglove.Context()
-        self._channels: dict[str, Any] = {}
-        for topic, typ in topics:
-            schema = foxglove.Schema(name=typ, encoding="ros2msg", data=schema_text(typ).encode())
-            self._channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr",
-                                                     context=self._context)
+        self._proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim.live.foxglove_server"],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        with contextlib.suppress(OSError):
+            fcntl.fcntl(self._proc.stdin.fileno(), _F_SETPIPE_SZ, PIPE_BYTES)
+        first: queue.Queue[dict[str, Any] | None] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, args=(first,), name="foxglove-reader",
+                                        daemon=True)
+        self._reader.start()
+        config = {"name": spec.name, "host": spec.host, "port": spec.port, "backlog": CLIENT_BACKLOG,
+                  "channels": [(t, typ, schema_text(typ)) for t, typ in self._topics]}
         try:
-            self.server = foxglove.start_server(
-                name=spec.name, host=spec.host, port=spec.port, capabilities=[],
-                context=self._context, message_backlog_size=CLIENT_BACKLOG)
-        except Exception as exc:  # the SDK raises a bare RuntimeError for a bind failure
-            raise FoxgloveError(f"foxglove server cannot listen on {spec.host}:{spec.port}: "
-                                f"{exc}") from exc
-        self._thread = threading.Thread(target=self._run, name="foxglove-sender", daemon=True)
+            self._proc.stdin.write(json.dumps(config).encode() + b"\n")
+            self._proc.stdin.flush()
+            doc = first.get(timeout=START_S)
+        except (OSError, queue.Empty):
+            doc = None
+        if doc is None or "port" not in doc:
+            self._end_process()
+            why = doc["error"] if doc else (f"the foxglove server process did not start "
+                                            f"(exit status {self._proc.returncode})")
+            raise FoxgloveError(why)
+        self._port = int(doc["port"])
+        self._thread = threading.Thread(target=self._send, name="foxglove-sender", daemon=True)
         self._thread.start()
 
     @property
     def port(self) -> int:
         """The port it listens on (the one chosen when ``spec.port`` was 0)."""
-        return int(self.server.port)
+        return self._port
 
     @property
     def url(self) -> str:
@@ -99,7 +120,7 @@ class FoxgloveBridge:
 
     @property
     def topics(self) -> list[str]:
-        return list(self._channels)
+        return [t for t, _ in self._topics]
 
     def tap(self, topic: str, typ: str, stamp_ns: int, data: bytes) -> None:
         """``LiveSession``'s tap: on the input path, so it only enqueues, and only what some
@@ -109,33 +130,77 @@ class FoxgloveBridge:
                 self.dropped += 1  # the append below pushes the oldest out
             self._queue.append((topic, stamp_ns, data))
 
-    def _run(self) -> None:
-        next_poll = 0.0
-        while not self._stop.is_set():
-            now = time.monotonic()
-            if now >= next_poll:
-                self._active = frozenset(t for t, ch in self._channels.items() if ch.has_sinks())
-                next_poll = now + ACTIVE_POLL_S
-            if not self._queue:
-                self._stop.wait(SEND_POLL_S)
+    def _send(self) -> None:
+        """Every ``SEND_POLL_S``, what waits, framed, in one write (the GIL is released while
+        the write blocks on a full pipe; the queue then drops its oldest, counted)."""
+        fd = self._proc.stdin.fileno()  # type: ignore[union-attr]
+        pack, index, q = FRAME.pack, self._index, self._queue
+        while True:
+            stopping = self._stop.wait(SEND_POLL_S)  # at the stop, what waits still goes
+            if not q:
+                if stopping:
+                    return
                 continue
-            for i in range(len(self._queue)):
-                topic, stamp_ns, data = self._queue.popleft()
-                try:
-                    self._channels[topic].log(data, log_time=stamp_ns)
-                    self.sent += 1
-                except Exception:  # counted in report(): the stream goes on
-                    self.errors += 1
-                if i % YIELD_EVERY == YIELD_EVERY - 1:
-                    time.sleep(0)  # hand the GIL to the input thread if it waits for it
+            parts: list[bytes] = []
+            for _ in range(len(q)):
+                topic, stamp_ns, data = q.popleft()
+                parts += (pack(index[topic], stamp_ns, len(data)), data)
+            try:
+                view = memoryview(b"".join(parts))
+                while view:
+                    view = view[os.write(fd, view):]
+            except OSError as exc:  # the server process is gone: the node goes on without it
+                self._fail(f"the foxglove server process stopped ({exc.strerror or exc})")
+                return
+            if stopping:
+                return
+
+    def _read(self, first: queue.Queue[dict[str, Any] | None]) -> None:
+        """The server process's reports: its first word to ``first``, then the active set
+        and the counts."""
+        told = False
+        for line in self._proc.stdout:  # type: ignore[union-attr]
+            try:
+                doc = json.loads(line)
+            except ValueError:
+                continue
+            if not told:
+                first.put(doc)
+                told = True
+            elif "active" in doc:
+                self._active = frozenset(self._topics[i][0] for i in doc["active"])
+                self.sent, self.errors = int(doc["sent"]), int(doc["errors"])
+        if not told:
+            first.put(None)
+        elif not self._stop.is_set():
+            self._fail("the foxglove server process exited")
+
+    def _fail(self, why: str) -> None:
+        if not self.failure:
+            self.failure = why
+        self._active = frozenset()
 
     def report(self) -> dict[str, str]:
         """Its values for /diagnostics."""
-        return {"foxglove": self.url, "foxglove_sent": str(self.sent),
-                "foxglove_dropped": str(self.dropped), "foxglove_errors": str(self.errors)}
+        out = {"foxglove": self.url, "foxglove_sent": str(self.sent),
+               "foxglove_dropped": str(self.dropped), "foxglove_errors": str(self.errors)}
+        if self.failure:
+            out["foxglove_failure"] = self.failure
+        return out
+
+    def _end_process(self) -> None:
+        """Its stdin closed (EOF: it drains, stops the server and exits), then waited for."""
+        with contextlib.suppress(OSError):
+            self._proc.stdin.close()  # type: ignore[union-attr]
+        try:
+            self._proc.wait(timeout=STOP_S)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+        self._reader.join()
 
     def close(self) -> None:
-        """Stop and join the sender, then stop the server (its threads end with it)."""
+        """Stop and join the sender, then end the server process and join its reader."""
         self._stop.set()
         self._thread.join()
-        self.server.stop()
+        self._end_process()

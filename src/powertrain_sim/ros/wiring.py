@@ -49,10 +49,9 @@ from .. import interrupt
 from ..bag import RELIABLE, SENSOR_DATA
 from ..bag.schemas import schema_text, type_hash
 from ..estimator import GateConfig
-from ..live import STALE, InputSpec, LiveSession, Monitor, RecordingSpec, Thresholds
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
-from ..live.monitor import Event
-from ..live.session import DIAGNOSTICS, EMITTED, EVENTS, ORDERS
+from ..live.monitor import STALE, Event, Monitor, Thresholds
+from ..live.session import DIAGNOSTICS, EMITTED, EVENTS, ORDERS, InputSpec, LiveSession, RecordingSpec
 from ..observe import Observer, ObserverConfig
 from ..offline import provenance
 from ..outputs import (
