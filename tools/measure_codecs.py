@@ -34,7 +34,7 @@ from powertrain_sim.bag import BagWriter, Topic, WriteBatch
 from powertrain_sim.bag.cdr import JointStateLayout, decode_joint_states, decode_joint_velocity
 from powertrain_sim.bag.mcapfile import McapFile
 from powertrain_sim.bag.schemas import schema_text
-from powertrain_sim.messages import JOINTS
+from powertrain_sim.outputs import JOINTS
 
 JS = "sensor_msgs/msg/JointState"
 T0 = 1_767_225_600_000_000_000
