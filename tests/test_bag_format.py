@@ -322,3 +322,31 @@ def test_write_batch_writes_what_single_calls_write(tmp_path: Path) -> None:
     assert meta[0]["rosbag2_bagfile_information"]["message_count"] == 1002
     assert (meta[0]["rosbag2_bagfile_information"]["topics_with_message_count"]
             == meta[1]["rosbag2_bagfile_information"]["topics_with_message_count"])
+
+
+def test_interleaved_streams_are_parsed_once_each(monkeypatch) -> None:
+    """The observer's node decodes flywheel and hub messages in turn, one at a time: each
+    layout is parsed once, then recognised (the values are those of a fresh parse)."""
+    from powertrain_sim.bag import cdr
+    from powertrain_sim.bag.cdr import JointStateLayout, decode_joint_velocity
+
+    parsed: list[bytes] = []
+    parse = cdr._parse_joint_state
+
+    def counting(raw: bytes):  # type: ignore[no-untyped-def]
+        parsed.append(raw)
+        return parse(raw)
+
+    monkeypatch.setattr(cdr, "_parse_joint_state", counting)
+    monkeypatch.setattr(cdr, "_LAYOUTS", [])
+    ns = np.arange(50, dtype=np.int64) * 1_000_000
+    streams = {}
+    for joint in ("flywheel", "clutch_hub_joint"):
+        lay = JointStateLayout.build((joint,))
+        v = np.arange(50.0)[:, None] + len(joint)
+        streams[joint] = lay.encode(ns, np.zeros((50, 1)), v, np.zeros((50, 1)))
+    for i in range(50):
+        for joint, raws in streams.items():
+            t, w, status = decode_joint_velocity([raws[i]], joint)
+            assert (int(t[0]), float(w[0]), int(status[0])) == (int(ns[i]), i + len(joint), 0)
+    assert len(parsed) == 2

@@ -242,16 +242,30 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
 
 
 SMALL_BATCH = 8  # up to this many messages, one by one: ~7 us each against ~95 us a group
-_LAST_LAYOUT: list[_JsLayout | None] = [None]  # the layout of the last message decoded alone
+#: the layouts of the last messages decoded alone, the latest first: a stream keeps its
+#: layout, and the observer's node interleaves two (flywheel and hub), which a single
+#: remembered layout would parse again at every message (~40 us each)
+_LAYOUTS: list[_JsLayout] = []
+_KEEP_LAYOUTS = 4
+
+
+def _layout_of(raw: bytes) -> _JsLayout | None:
+    for i, lay in enumerate(_LAYOUTS):
+        if lay.fits(raw):
+            if i:
+                _LAYOUTS.insert(0, _LAYOUTS.pop(i))
+            return lay
+    new = _parse_joint_state(raw)
+    if new is not None:
+        _LAYOUTS.insert(0, new)
+        del _LAYOUTS[_KEEP_LAYOUTS:]
+    return new
 
 
 def _velocity_of(raw: bytes, joint: str) -> tuple[int, float, int]:
     """``decode_joint_velocity`` of one message, with the same arithmetic and status codes."""
     t, w = 0, math.nan
-    lay = _LAST_LAYOUT[0]
-    if lay is None or not lay.fits(raw):  # a stream keeps its layout: parse it once
-        lay = _parse_joint_state(raw)
-        _LAST_LAYOUT[0] = lay or _LAST_LAYOUT[0]
+    lay = _layout_of(raw)
     if lay is None:
         status = 3
     elif joint not in lay.names:

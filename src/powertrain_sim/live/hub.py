@@ -12,6 +12,9 @@ measurement up to ``max_age_ns`` old taken as the current one.
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
+
 import numpy as np
 
 __all__ = ["HubHold"]
@@ -20,15 +23,18 @@ JUMP_NS = 1_000_000_000  # a hub stamp this far behind the latest held: time wen
 
 
 class HubHold:
-    """The hub samples received, and their values at flywheel stamps (int64 ns, rad/s)."""
+    """The hub samples received, and their values at flywheel stamps (int64 ns, rad/s).
+
+    Plain Python lists, not numpy: the node calls it with one message at a time, where
+    numpy's per-call overhead was ~50 us a sample of the observer's input path."""
 
     def __init__(self, max_age_ns: int, keep: int = 64) -> None:
         if max_age_ns < 0:
             raise ValueError(f"max_age_ns must be >= 0, got {max_age_ns!r}")
         self.max_age_ns = int(max_age_ns)
         self._keep = keep
-        self._ns = np.empty(0, dtype=np.int64)  # sorted by stamp
-        self._w = np.empty(0)
+        self._ns: list[int] = []  # sorted by stamp
+        self._w: list[float] = []
         self.received = 0
         self.used = 0  # flywheel samples that got a hub value
         self.missing = 0  # flywheel samples stepped without one (predict only)
@@ -36,33 +42,35 @@ class HubHold:
 
     def add(self, stamps_ns: np.ndarray, omega1: np.ndarray) -> None:
         """Hub samples (any order; non-finite speeds are ignored)."""
-        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
-        w = np.broadcast_to(np.asarray(omega1, dtype=np.float64), ns.shape)
-        ok = np.isfinite(w)
-        self.received += int(ok.sum())
-        if not ok.any():
+        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1).tolist()
+        w = np.broadcast_to(np.asarray(omega1, dtype=np.float64), (len(ns),)).tolist()
+        new = [(a, b) for a, b in zip(ns, w, strict=True) if math.isfinite(b)]
+        self.received += len(new)
+        if not new:
             return
-        ns, w = ns[ok], w[ok]
-        if self._ns.size and int(ns.min()) < int(self._ns[-1]) - JUMP_NS:
-            self._ns, self._w = self._ns[:0], self._w[:0]  # time went back: start over
-        ns, w = np.concatenate([self._ns, ns]), np.concatenate([self._w, w])
-        if ns.size > 1 and np.any(np.diff(ns) < 0):
-            order = np.argsort(ns, kind="stable")
-            ns, w = ns[order], w[order]
-        self._ns, self._w = ns[-self._keep:], w[-self._keep:]
+        if self._ns and min(a for a, _ in new) < self._ns[-1] - JUMP_NS:
+            self._ns, self._w = [], []  # time went back: start over
+        if self._ns and new[0][0] >= self._ns[-1] and all(
+                new[k][0] <= new[k + 1][0] for k in range(len(new) - 1)):
+            self._ns += [a for a, _ in new]  # in order after the held: the usual case
+            self._w += [b for _, b in new]
+        else:  # stable: of equal stamps, the one received first stays first
+            both = sorted([*zip(self._ns, self._w, strict=True), *new], key=lambda p: p[0])
+            self._ns, self._w = [a for a, _ in both], [b for _, b in both]
+        if len(self._ns) > self._keep:
+            del self._ns[:-self._keep], self._w[:-self._keep]
 
     def at(self, stamps_ns: np.ndarray) -> np.ndarray:
         """The hub speed for each flywheel stamp: the latest hub sample at or before it and
         at most ``max_age_ns`` older, else NaN."""
-        ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
-        out = np.full(ns.shape, np.nan)
-        if self._ns.size:
-            j = np.searchsorted(self._ns, ns, side="right") - 1
-            ok = (j >= 0) & (ns - self._ns[np.maximum(j, 0)] <= self.max_age_ns)
-            out[ok] = self._w[j[ok]]
-        n_ok = int(np.isfinite(out).sum())
+        held, w, age = self._ns, self._w, self.max_age_ns
+        out = []
+        for s in np.asarray(stamps_ns, dtype=np.int64).reshape(-1).tolist():
+            j = bisect_right(held, s) - 1
+            out.append(w[j] if j >= 0 and s - held[j] <= age else math.nan)
+        n_ok = sum(not math.isnan(v) for v in out)
         self.used += n_ok
-        self.missing += ns.size - n_ok
-        if ns.size:
-            self.last_ok = bool(np.isfinite(out[-1]))
-        return out
+        self.missing += len(out) - n_ok
+        if out:
+            self.last_ok = not math.isnan(out[-1])
+        return np.array(out, dtype=np.float64)
