@@ -37,8 +37,9 @@ RCLError = _rclpy.RCLError
 POLL_S = 0.1
 
 
-class _ServedHere(ReentrantCallbackGroup):
-    """A callback group that rclpy's executor leaves alone: ``spin`` serves its entities."""
+class ServedHere(ReentrantCallbackGroup):
+    """A callback group that rclpy's executor leaves alone: ``spin`` serves its entities (or
+    their owner takes their messages itself, as the observer's hub input does)."""
 
     def can_execute(self, entity: Any) -> bool:
         return False
@@ -59,7 +60,7 @@ class DirectSubscription:
                  qos: Any, on_batch: Callable[[list[bytes]], None] | None = None,
                  **kwargs: Any) -> None:
         self.sub = node.create_subscription(msg_type, topic, callback, qos, raw=True,
-                                            callback_group=_ServedHere(), **kwargs)
+                                            callback_group=ServedHere(), **kwargs)
         self.callback = callback
         # with ``on_batch``, each wake-up's messages in one call instead (one take fewer
         # per wake-up than a callback that takes the rest itself, and one Python call)
@@ -68,6 +69,12 @@ class DirectSubscription:
         # ``stop`` ends a wait at once
         self._wake: GuardCondition | None = GuardCondition(None, None, node.context)
         self._stop = threading.Event()
+        self._beside: list[EventHandler] = []
+
+    def serve_events_of(self, sub: Any) -> None:
+        """Serve the QoS events of ``sub`` too, a subscription in ``ServedHere`` whose
+        messages its owner takes (before ``spin``)."""
+        self._beside += list(cast("list[EventHandler]", sub.event_handlers))
 
     @property
     def topic_name(self) -> str:
@@ -87,7 +94,7 @@ class DirectSubscription:
         shutdown."""
         # rclpy 7 annotates Subscription.event_handlers as one EventHandler; it is the list
         # that QoSSubscriptionEventHandlers.create_event_handlers returns
-        events = list(cast("list[EventHandler]", self.sub.event_handlers))
+        events = [*cast("list[EventHandler]", self.sub.event_handlers), *self._beside]
         ws = _rclpy.WaitSet(1, 1, 0, 0, 0, len(events), self._context.handle)
         handle = self.sub.handle
         wake = self._wake

@@ -65,7 +65,7 @@ from ..resources import config_path
 from ..signals.inputs import RPM
 from ..warmup import warm_live as compile_kernels
 from . import parameters as P
-from .direct import DirectSubscription
+from .direct import DirectSubscription, ServedHere
 
 NAME = "driveline_estimator"
 INPUT_TOPIC = "flywheel/joint_states"
@@ -258,8 +258,14 @@ class Wiring:
         self.direct = DirectSubscription(node, TYPES[spec.msgtype], INPUT_TOPIC,
                                          lambda raw: on_input([raw]), qos, on_batch=on_input,
                                          event_callbacks=events)
-        self.hub_sub = node.create_subscription(TYPES[hub_spec.msgtype], HUB_TOPIC,
-                                                self.guarded(self._on_hub), qos, raw=True)
+        # observer mode: the input's thread takes the hub messages before each step
+        # (_take_hub), so rclpy's executor must not wake for them (~0.25 ms of CPU a message
+        # at 1 kHz, measured); its QoS events are served with the input's
+        self.hub_sub = node.create_subscription(
+            TYPES[hub_spec.msgtype], HUB_TOPIC, self.guarded(self._on_hub), qos, raw=True,
+            callback_group=ServedHere() if s.observer else None)
+        if s.observer:
+            self.direct.serve_events_of(self.hub_sub)
         if self.threaded_input:
             self._thread = threading.Thread(target=self.direct.spin, name="flywheel-input", daemon=True)
             self._thread.start()
@@ -364,9 +370,10 @@ class Wiring:
 
     def _take_hub(self, session: LiveSession, most: int = 1000) -> None:
         """Observer mode: the hub messages DDS holds, taken on the input's thread before the
-        flywheel samples step. The executor serves the hub subscription on another thread,
-        one message per wake-up: behind a busy input it falls behind, and the observer
-        would only predict (measured: 76 % of the samples at load 9, before this)."""
+        flywheel samples step, and at each tick. Served by the executor, on another thread
+        and one message per wake-up, the hub input fell behind a busy input and the
+        observer only predicted (76 % of the samples at load 9, measured), and each wake-up
+        cost ~0.25 ms of CPU; the executor leaves it alone since (``ServedHere``)."""
         sub = self.hub_sub
         if sub is None:
             return
