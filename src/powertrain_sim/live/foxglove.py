@@ -50,7 +50,6 @@ PIPE_BYTES = 1 << 20
 START_S = 60.0
 #: the server process is given this long to drain and stop at close, then killed
 STOP_S = 10.0
-_F_SETPIPE_SZ = 1031  # Linux's fcntl command (not in Python's fcntl module before 3.10)
 
 
 class FoxgloveError(ValueError):
@@ -87,7 +86,7 @@ class FoxgloveBridge:
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         assert self._proc.stdin is not None and self._proc.stdout is not None
         with contextlib.suppress(OSError):
-            fcntl.fcntl(self._proc.stdin.fileno(), _F_SETPIPE_SZ, PIPE_BYTES)
+            fcntl.fcntl(self._proc.stdin.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)
         first: queue.Queue[dict[str, Any] | None] = queue.Queue()
         self._reader = threading.Thread(target=self._read, args=(first,), name="foxglove-reader",
                                         daemon=True)
@@ -102,9 +101,8 @@ class FoxgloveBridge:
             doc = None
         if doc is None or "port" not in doc:
             self._end_process()
-            why = doc["error"] if doc else (f"the foxglove server process did not start "
-                                            f"(exit status {self._proc.returncode})")
-            raise FoxgloveError(why)
+            raise FoxgloveError((doc or {}).get("error") or f"the foxglove server process did "
+                                f"not start (exit status {self._proc.returncode})")
         self._port = int(doc["port"])
         self._thread = threading.Thread(target=self._send, name="foxglove-sender", daemon=True)
         self._thread.start()
@@ -170,6 +168,8 @@ class FoxgloveBridge:
             elif "active" in doc:
                 self._active = frozenset(self._topics[i][0] for i in doc["active"])
                 self.sent, self.errors = int(doc["sent"]), int(doc["errors"])
+            elif "error" in doc:
+                self._fail(str(doc["error"]))
         if not told:
             first.put(None)
         elif not self._stop.is_set():

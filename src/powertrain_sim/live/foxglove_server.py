@@ -112,6 +112,10 @@ def main() -> int:
         return serve(sys.stdin.buffer, sys.stdout)
     except BrokenPipeError:  # the node is gone: nothing left to serve
         return 0
+    except Exception as exc:  # one line for the node (its first word, or its report)
+        with contextlib.suppress(OSError):
+            print(json.dumps({"error": f"foxglove server process failed: {exc}"}), flush=True)
+        return 2
 
 
 if __name__ == "__main__":
