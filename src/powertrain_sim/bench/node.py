@@ -201,7 +201,7 @@ def spin_for(node: Any, seconds: float) -> None:
         rclpy.spin_once(node, timeout_sec=0.02)
 
 
-def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0),
+def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5000.0),
                    seconds: float = DURATION_S, batch_period_s: float = 0.0, record: bool = False,
                    baseline: bool = False, foxglove: bool = False,
                    orders: str = "on", observer: bool = False) -> dict[str, Any]:
