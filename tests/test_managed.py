@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import signal
+import socket
 import time
 from pathlib import Path
 
@@ -313,3 +314,50 @@ def test_reset_metrics_and_orders_follow_the_lifecycle(ros) -> None:
     log = "".join(early) + out
     assert node.returncode == 0 and "Traceback" not in log, log[-3000:]
     assert log.count("metrics reset (~/reset_metrics)") == 1, log[-3000:]
+
+
+def _children(pid: int) -> list[int]:
+    with open(f"/proc/{pid}/task/{pid}/children") as fh:
+        return [int(k) for k in fh.read().split()]
+
+
+def test_foxglove_server_lives_from_configure_to_cleanup(ros) -> None:
+    """With foxglove_port set, configure starts the server's own process (a client
+    connects and sees the node's topics) and cleanup ends it (the port refuses, the
+    process is gone); configure again starts it again."""
+    pytest.importorskip("foxglove")
+    from . import fox
+
+    port = fox.free_port()
+    node = ros.spawn("node", "--managed", "--ros-args", "-p", "record_dir:=''",
+                     "-p", f"foxglove_port:={port}")
+    early = dds.wait_for_line(node, "ready", dds.READY_S)
+    lc = None
+
+    def refused() -> bool:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=2).close()
+        except OSError:
+            return True
+        return False
+
+    try:
+        lc = Lifecycle(ros)
+        assert not _children(node.pid) and refused()  # unconfigured: no server
+        for _ in range(2):
+            assert lc.transition(T.TRANSITION_CONFIGURE)
+            assert len(_children(node.pid)) == 1
+            c = fox.Client(port)
+            assert "/driveline/clutch" in c.channels
+            c.close()
+            assert lc.transition(T.TRANSITION_CLEANUP)
+            assert lc.state() == "unconfigured"
+            end = time.monotonic() + 30
+            while _children(node.pid) and time.monotonic() < end:
+                time.sleep(0.05)
+            assert not _children(node.pid) and refused()
+    finally:
+        if lc is not None:
+            lc.close()
+        log = "".join(early) + dds.stop(node)
+    assert node.returncode == 0, log[-3000:]
