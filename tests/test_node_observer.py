@@ -150,8 +150,9 @@ def test_node_in_observer_mode_publishes_and_records_every_sample(compiled, case
         outs: list[bytes] = []
         uncs: list[JointState] = []
         diags: list[DiagnosticArray] = []
-        ros.node.create_subscription(JointState, "driveline/clutch", outs.append, qos, raw=True)
-        ros.node.create_subscription(JointState, "driveline/uncertainty", uncs.append, qos)
+        out_sub = ros.node.create_subscription(JointState, "driveline/clutch", outs.append, qos,
+                                               raw=True)
+        unc_sub = ros.node.create_subscription(JointState, "driveline/uncertainty", uncs.append, qos)
         ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
         fly_pub = ros.node.create_publisher(JointState, "flywheel/joint_states", qos)
         hub_pub = ros.node.create_publisher(JointState, "clutch_hub/joint_states", qos)
@@ -160,8 +161,13 @@ def test_node_in_observer_mode_publishes_and_records_every_sample(compiled, case
                          "diagnostics_period_s:=0.2")
         try:
             early = dds.wait_for_line(node, "ready", dds.READY_S)
+            # both sides of discovery: the node's inputs matched our publishers, and our
+            # subscriptions its outputs (a volatile writer sends nothing to a reader it has
+            # not matched yet: 299 of 300 once, under load)
             assert ros.spin_until(lambda: fly_pub.get_subscription_count() > 0
-                                  and hub_pub.get_subscription_count() > 0, 30)
+                                  and hub_pub.get_subscription_count() > 0
+                                  and out_sub.get_publisher_count() > 0
+                                  and unc_sub.get_publisher_count() > 0, 30)
             for raw_hub, raw in zip(hub, fly, strict=True):  # the hub first: corrected
                 hub_pub.publish(raw_hub)
                 time.sleep(0.0005)
