@@ -40,7 +40,7 @@ REPORT_S = 1.0
 
 
 def _say(out: IO[str], lock: threading.Lock, doc: dict[str, Any]) -> None:
-    with lock:
+    with lock, contextlib.suppress(OSError):  # a broken pipe: the node is gone, EOF follows
         out.write(json.dumps(doc) + "\n")
         out.flush()
 
@@ -110,12 +110,11 @@ def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         return serve(sys.stdin.buffer, sys.stdout)
-    except BrokenPipeError:  # the node is gone: nothing left to serve
-        return 0
     except Exception as exc:  # one line for the node (its first word, or its report)
-        with contextlib.suppress(OSError):
-            print(json.dumps({"error": f"foxglove server process failed: {exc}"}), flush=True)
+        _say(sys.stdout, threading.Lock(), {"error": f"foxglove server process failed: {exc}"})
         return 2
+    finally:  # what a broken pipe left unflushed goes nowhere, not to a line at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 if __name__ == "__main__":
