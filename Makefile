@@ -3,8 +3,10 @@
 # compile its kernels into numba's cache (`powertrain-sim warmup`: the one wait of a fresh
 # machine, here and not in the middle of the first estimate or live stream).
 # The suite runs in 4 processes (pytest-xdist: most tests wait on DDS or on subprocesses),
-# each test file in one of them (its module fixtures computed once): `make test` with the
-# venv in place took 5 min 31 s on this 2-core machine (pytest 5 min 13 s, 2026-12-24).
+# each test file in one of them (its module fixtures computed once): on fresh clones of
+# this 2-core machine, `.ci/run` (install and warm-up included) took 5 min 25 s to 8 min
+# 33 s and pytest 3 min 57 s to 5 min 45 s (six runs, 2026-12-24 13:36-15:01 UTC; the
+# machine's speed moved by ~25 % between those hours).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
