@@ -244,7 +244,8 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
 SMALL_BATCH = 8  # up to this many messages, one by one: ~7 us each against ~95 us a group
 #: the layouts of the last messages decoded alone, the latest first: a stream keeps its
 #: layout, and the observer's node interleaves two (flywheel and hub), which a single
-#: remembered layout would parse again at every message (~40 us each)
+#: remembered layout would parse again at every message (a parse ~19 us, a message of a
+#: known layout decoded in ~8 us, measured beside a test run)
 _LAYOUTS: list[_JsLayout] = []
 _KEEP_LAYOUTS = 4
 

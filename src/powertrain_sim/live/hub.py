@@ -26,7 +26,8 @@ class HubHold:
     """The hub samples received, and their values at flywheel stamps (int64 ns, rad/s).
 
     Plain Python lists, not numpy: the node calls it with one message at a time, where
-    numpy's per-call overhead was ~50 us a sample of the observer's input path."""
+    numpy's per-call overhead made ``add`` and ``at`` cost 61 us a sample (12 us on lists,
+    measured in one run beside a test suite)."""
 
     def __init__(self, max_age_ns: int, keep: int = 64) -> None:
         if max_age_ns < 0:

@@ -259,8 +259,8 @@ class Wiring:
                                          lambda raw: on_input([raw]), qos, on_batch=on_input,
                                          event_callbacks=events)
         # observer mode: the input's thread takes the hub messages before each step
-        # (_take_hub), so rclpy's executor must not wake for them (~0.25 ms of CPU a message
-        # at 1 kHz, measured); its QoS events are served with the input's
+        # (_take_hub), so rclpy's executor must not wake for them (a wake-up per message:
+        # CPU the filter needs, docs/performance.md); its QoS events are served with the input's
         self.hub_sub = node.create_subscription(
             TYPES[hub_spec.msgtype], HUB_TOPIC, self.guarded(self._on_hub), qos, raw=True,
             callback_group=ServedHere() if s.observer else None)
@@ -373,7 +373,7 @@ class Wiring:
         flywheel samples step, and at each tick. Served by the executor, on another thread
         and one message per wake-up, the hub input fell behind a busy input and the
         observer only predicted (76 % of the samples at load 9, measured), and each wake-up
-        cost ~0.25 ms of CPU; the executor leaves it alone since (``ServedHere``)."""
+        cost CPU; the executor leaves it alone since (``ServedHere``)."""
         sub = self.hub_sub
         if sub is None:
             return
