@@ -19,6 +19,15 @@ from websockets.typing import Subprotocol
 SUBPROTOCOLS = [Subprotocol("foxglove.sdk.v1"), Subprotocol("foxglove.websocket.v1")]
 
 
+def refused(port: int) -> bool:
+    """Whether a TCP connection to ``port`` on 127.0.0.1 is refused (nothing listens)."""
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+    except OSError:
+        return True
+    return False
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

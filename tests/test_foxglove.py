@@ -193,10 +193,8 @@ def test_close_joins_the_sender_and_stops_the_server(bridge) -> None:
     bridge.close()
     assert not bridge._thread.is_alive()
 
-    def refused() -> bool:  # the SDK closes its listener on its own threads, soon after stop()
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=2).close()
-        except OSError:
+    def refused() -> bool:  # the server process closes its listener soon after its stdin's EOF
+        if fox.refused(port):
             return True
         time.sleep(0.1)
         return False

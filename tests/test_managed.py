@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import signal
-import socket
 import time
 from pathlib import Path
 
@@ -333,17 +332,9 @@ def test_foxglove_server_lives_from_configure_to_cleanup(ros) -> None:
                      "-p", f"foxglove_port:={port}")
     early = dds.wait_for_line(node, "ready", dds.READY_S)
     lc = None
-
-    def refused() -> bool:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=2).close()
-        except OSError:
-            return True
-        return False
-
     try:
         lc = Lifecycle(ros)
-        assert not _children(node.pid) and refused()  # unconfigured: no server
+        assert not _children(node.pid) and fox.refused(port)  # unconfigured: no server
         for _ in range(2):
             assert lc.transition(T.TRANSITION_CONFIGURE)
             assert len(_children(node.pid)) == 1
@@ -355,7 +346,7 @@ def test_foxglove_server_lives_from_configure_to_cleanup(ros) -> None:
             end = time.monotonic() + 30
             while _children(node.pid) and time.monotonic() < end:
                 time.sleep(0.05)
-            assert not _children(node.pid) and refused()
+            assert not _children(node.pid) and fox.refused(port)
     finally:
         if lc is not None:
             lc.close()
