@@ -7,7 +7,7 @@ set look-up per message, and a ``deque.append`` while some client subscribes to 
 ``tap`` only enqueues (bounded, the oldest dropped and counted). A sender thread writes
 the queue to the server process's stdin every ``SEND_POLL_S``, one write for all that
 waited; a reader thread takes the process's reports (which topics have a subscriber, what
-it sent). The server process runs at a lower priority: the SDK's per-message work (~6 us
+it sent). The server process runs at a lower priority: the SDK's per-message work (3.5 us
 under its GIL) and its threads' framing and sending take neither the node's GIL nor, on
 a busy machine, its CPU. Its per-client backlog drops a slow client's oldest data
 without holding anyone else up. It advertises no capability: client publishing,

@@ -3,8 +3,9 @@ started by ``FoxgloveBridge`` (live/foxglove.py) and fed through its stdin.
 
 A process of its own, at a lower CPU priority, so that serving a viewer costs the node's
 input path neither the GIL nor the CPU it needs: foxglove-sdk logs each message under the
-GIL (~6 us) and its Rust threads frame and send them; with everything subscribed that is
-~7 000 messages/s at 1 kHz. Nice ``NICE``: on a busy machine the viewer is what waits.
+GIL (3.5 us a message with one client subscribed, measured) and its Rust threads frame
+and send them; with everything subscribed that is ~7 000 messages/s at 1 kHz. Nice
+``NICE``: on a busy machine the viewer is what waits.
 
 Protocol (all of it between the bridge and this process, nothing else reads it):
 - stdin, first line: JSON ``{"name", "host", "port", "backlog", "channels": [[topic, type,
