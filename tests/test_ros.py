@@ -165,9 +165,10 @@ def test_bad_input_counted_node_survives(tmp_path: Path, ros) -> None:
         for m in sent:
             pub.publish(m)
             time.sleep(0.0005)
-        def done() -> bool:
+        def done() -> bool:  # all 200 taken: the last one sent is accepted, counted last
             v = _diag_values(diags)
-            return int(v.get("input_accepted", 0)) >= 190 and int(v.get("skipped_wrong_type", 0)) >= 1
+            return (int(v.get("input_accepted", 0)) >= 200 - 8
+                    and int(v.get("skipped_wrong_type", 0)) >= 1)
         assert ros.spin_until(done, 15), str(_diag_values(diags))[-900:]
         v = _diag_values(diags)
         assert v["input_nonfinite"] == "2" and v["input_negative"] == "1" and v["input_absurd"] == "1"
