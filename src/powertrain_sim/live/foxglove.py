@@ -37,9 +37,14 @@ from .foxglove_server import FRAME
 
 #: messages held for the sender thread: ~1.4 s of everything the node says at 1 kHz
 QUEUE = 10_000
-#: outgoing messages buffered per client by the SDK, its oldest dropped beyond (a client
-#: that never reads costs this much memory, then nothing)
-CLIENT_BACKLOG = 2048
+#: outgoing messages buffered per client by the SDK, its oldest dropped beyond: ~3 s of
+#: everything the node says at 1 kHz, so a viewer whose link or CPU stalls that long loses
+#: nothing. In its own process the server no longer waits for the node's GIL and outruns a
+#: slow client: at 2048 (0.3 s) a client reading on a loaded machine lost 7 558 of 10 400
+#: once. A client that never reads costs at most this many messages of memory (measured:
+#: +0.2 MB of the server's RSS for 30 000 it never read; the kernel's socket buffers hold
+#: the rest), then nothing.
+CLIENT_BACKLOG = 20_000
 #: the sender writes what waits this often: the viewer's added delay
 SEND_POLL_S = 0.005
 #: the pipe to the server process (Linux's default 64 KiB is ~0.1 s of everything at 1 kHz);
