@@ -35,13 +35,13 @@ DEFAULT_METHOD = "exp"  # exact flow per mode (kernel.py); "rk4" for the curve
 
 def as_samples(t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """Stamps and speeds as two float64 arrays of one length (scalars become one sample)."""
-    ts, ws = _float_array(t), _float_array(omega0)
+    ts, ws = float_array(t), float_array(omega0)
     if ts.shape != ws.shape or ts.ndim != 1:
         raise ValueError("t and omega0 must be 1-D and of equal length")
     return ts, ws
 
 
-def _float_array(v: np.ndarray | float) -> np.ndarray:
+def float_array(v: np.ndarray | float) -> np.ndarray:
     """A writable C-contiguous float64 array: numba compiles a version of the kernel for
     each layout and each read-only flag of its arrays (~7 s each, none of which the
     warm-up had made for a read-only trace or a decoded buffer); so the kernel sees one."""

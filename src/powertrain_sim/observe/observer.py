@@ -23,7 +23,7 @@ import numpy as np
 from ..estimator import Block, Estimator, model_origin_ns
 from ..gate import GateConfig, InputCounts, InputGate
 from ..integrate import DEFAULT_H_MAX
-from ..integrate.stepper import as_samples, frame_record
+from ..integrate.stepper import as_samples, float_array, frame_record
 from ..models import frame as F
 from ..params import DrivelineParams
 from ..signals.metrics import TransientMetrics
@@ -75,6 +75,7 @@ class Observer:
         self._rng = np.random.default_rng(cfg.seed)
         self._g = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, -params.ratio_head, params.ratio_out])
         self._q = np.array([cfg.q_drift, cfg.q_torque, cfg.q_theta01])
+        self._i_red, self._r_var = params.I_reduced, cfg.hub_noise**2
         self.z = np.zeros((cfg.members, NZ))
         self.modes = np.zeros((cfg.members, 4), dtype=np.int64)
         self.member_resets = 0
@@ -130,28 +131,34 @@ class Observer:
              hub_omega: np.ndarray | float) -> Block:
         """Samples at model times t (s): flywheel and measured hub speeds (rad/s)."""
         ts, ws = as_samples(t, omega0)
-        hub = np.asarray(hub_omega, dtype=np.float64)
+        hub = float_array(hub_omega)
         if hub.ndim > 1 or hub.size not in (1, ts.size):
             raise ValueError("hub_omega must be one value or one per sample")
-        hub = np.broadcast_to(hub.reshape(-1), ts.shape)
+        if hub.size != ts.size:
+            hub = np.full(ts.shape, hub[0])
         if not np.isfinite(hub).all():  # +-inf counts as missing, as NaN does
             hub = np.where(np.isfinite(hub), hub, np.nan)
-        self._hub.update(zip(ts.tolist(), hub.tolist(), strict=True))
+        segments = self._est.gate.split(ts, ws)
+        if len(segments) == 1 and segments[0].t is ts and not self._hub:
+            ys = [hub]  # the gate passed the call as it came (the usual case): no look-up
+        else:
+            self._hub.update(zip(ts.tolist(), hub.tolist(), strict=True))
+            ys = [np.array([self._hub.pop(v, np.nan) for v in seg.t.tolist()])
+                  for seg in segments]
+            self._forget_held()
         pieces: list[np.ndarray] = []
         stds: list[np.ndarray] = []
-        for seg in self._est.gate.split(ts, ws):
-            ys = np.array([self._hub.pop(v, np.nan) for v in seg.t.tolist()])
+        for seg, y in zip(segments, ys, strict=True):
             seg_t, seg_w = seg.t, seg.w
             if not self.stepper.started or seg.restart is not None:
                 self._start(float(seg_t[0]), float(seg_w[0]))
                 pieces.append(self.stepper.frame_now())
                 stds.append(self._std_now())
-                seg_t, seg_w, ys = seg_t[1:], seg_w[1:], ys[1:]
+                seg_t, seg_w, y = seg_t[1:], seg_w[1:], y[1:]
             if seg_t.size:
-                frames, std = self._run(seg_t, seg_w, ys)
+                frames, std = self._run(seg_t, seg_w, y)
                 pieces.append(frames)
                 stds.append(std)
-        self._forget_held()
         frames = F.joined(pieces)
         std = F.joined(stds)
         sub = frame_record(frames, self.params.b) if frames.size else np.empty((0, F.NSUB))
@@ -181,23 +188,24 @@ class Observer:
     def _run(self, ts: np.ndarray, ws: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         st, cfg = self.stepper, self.config
         assert st.t is not None
-        if ts[0] <= st.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
+        if float(ts[0]) <= st.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
             raise ValueError("sample stamps must increase strictly")
-        # writable copies: a read-only view would be another type to the compiled loop
-        ts, ws = np.require(ts, requirements="W"), np.require(ws, requirements="W")
+        # writable C-contiguous arrays: any other kind is another type to the compiled loop
+        ts, ws, ys = float_array(ts), float_array(ws), float_array(ys)
         noise = self._rng.standard_normal((ts.size, cfg.members, NOISE))
         frames = np.empty((ts.size, F.NCOL))
         std = np.empty((ts.size, F.NCOL))
         resets = np.zeros(ts.size, dtype=np.int64)
         theta0 = run_block(self.z, self.modes, st._p, st._limits, ts, ws, ys, st.t, st.omega0,
                            st.theta0, st.h_max, st.max_events, st._cache, st._counts, noise,
-                           self._g, self.params.I_reduced, self._q, cfg.hub_noise**2,
+                           self._g, self._i_red, self._q, self._r_var,
                            cfg.inflation, frames, std, resets)
-        self.member_resets += int(resets.sum())
-        st.a0 = (float(ws[-1]) - (st.omega0 if ts.size == 1 else float(ws[-2]))) / (
-            float(ts[-1]) - (st.t if ts.size == 1 else float(ts[-2])))
+        self.member_resets += int(resets[0]) if ts.size == 1 else int(resets.sum())
+        t_b, w_b = (st.t, st.omega0) if ts.size == 1 else (float(ts[-2]), float(ws[-2]))
         st.t, st.omega0, st.theta0 = float(ts[-1]), float(ws[-1]), float(theta0)
-        st.x = self.z[:, :NX].mean(axis=0)
+        st.a0 = (st.omega0 - w_b) / (st.t - t_b)
+        # the ensemble's mean state: the frame's state columns are the members' mean
+        st.x = frames[-1, F.THETA01:F.THETA01 + NX].copy()
         return frames, std
 
     def _forget_held(self) -> None:
