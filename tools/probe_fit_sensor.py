@@ -1,0 +1,95 @@
+"""Probe (not the shipped fit): the bundled truth bags fitted with the sensor as the
+observation model and the state at the span's start fitted along (docs/performance.md,
+"Fitting: three truth cases", the probe of 2026-12-24).
+
+    .venv/bin/python tools/probe_fit_sensor.py [T0 T1]      (default span 0.1 0.35 s)
+
+For each of bags/truth_a, _b, _c: the base is the bag's truth.yaml with phi_I_d, K_II_c and
+T_D2 at the config's values. The model is driven by the bag's (tooth-timed) flywheel speed
+from T0, its state there the drag equilibrium with theta01 and omega1 free (two nuisance
+unknowns); its hub angle, on the synthesiser's fine grid (truth.FINE), goes through the
+bag's hub sensor (its teeth and stamp, no jitter) and is compared with the measured hub
+speed in the fit's 5 ms windows. Prints one JSON line per bag: fitted, sigma (from the
+residual, as ``fit``), z = (fitted - truth) / sigma, the residual rms.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy.optimize import least_squares
+
+from powertrain_sim.estimator import Estimator
+from powertrain_sim.fit.features import HubFeatures, read_recording, within
+from powertrain_sim.models import fourdof
+from powertrain_sim.models import frame as F
+from powertrain_sim.params import load_params
+from powertrain_sim.sensors import ToothSensor, measure
+from powertrain_sim.truth import FINE, travelled
+
+ROOT = Path(__file__).resolve().parents[1] / "src/powertrain_sim/data"
+FREE = ("phi_I_d", "K_II_c", "T_D2")
+BACK_S = 0.02  # s of angle before T0 at the initial speed: the model's sensor is not blind at T0
+
+
+def probe(name: str, span: tuple[float, float]) -> dict[str, object]:
+    bag = ROOT / "bags" / name
+    truth = load_params(bag / "truth.yaml")
+    config = load_params(ROOT / "config/truck_4dof.yaml")
+    base = truth.replace(**{k: getattr(config, k) for k in FREE})
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    hub_sensor = json.loads(meta["custom_data"]["powertrain_sim.sensors"])["clutch_hub"]
+    sensor = ToothSensor(hub_sensor["teeth"], stamp=hub_sensor["stamp"])
+    rec = within(read_recording(bag), span)
+    feats = HubFeatures(rec)
+    scale = np.array([getattr(base, k) for k in FREE])
+    hub0 = float(np.nanmean(rec.hub[:3]))
+
+    def model_hub(z: np.ndarray) -> np.ndarray:
+        p = base.replace(**{k: float(v) for k, v in zip(FREE, z[:3] * scale, strict=True)})
+        theta01, omega1 = 0.01 * z[3], hub0 + z[4]
+        est = Estimator(p, n_out=FINE, average=False)
+        est.push_ns(rec.stamps_ns[:1], rec.omega0[:1])
+        x = fourdof.equilibrium(p, float(rec.omega0[0]))
+        x[0], x[4], x[5] = theta01, omega1, omega1
+        x[6], x[7] = -p.ratio_head * omega1, p.ratio_out * omega1
+        est.stepper.set_state(x)
+        frames = np.concatenate([est.stepper.frame_now(),
+                                 est.push_ns(rec.stamps_ns[1:], rec.omega0[1:]).frames])
+        t = np.r_[frames[0, F.T] - BACK_S, frames[:, F.T]]
+        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01])
+        angle = np.r_[angle[0] - max(omega1, 1.0) * BACK_S, angle]
+        assert est.origin_ns is not None
+        return measure(sensor, t, angle, rec.stamps_ns - est.origin_ns)
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        model = model_hub(z)[feats._has]
+        return (feats._meas - np.bincount(feats._bin, weights=model) / feats._count) * feats._weight
+
+    best = None
+    for theta in (-2.0, 0.0, 2.0, 4.0):  # theta01 in units of 10 mrad
+        for s in (0.85, 1.0, 1.15):
+            trial = least_squares(residual, np.array([s, s, s, theta, 0.0]), diff_step=1e-3,
+                                  bounds=([0.2] * 3 + [-10, -20], [5] * 3 + [10, 20]))
+            if best is None or trial.cost < best.cost:
+                best = trial
+    assert best is not None
+    jac, m = best.jac, best.fun.size
+    sigma = np.sqrt(np.diag(2 * best.cost / (m - 5) * np.linalg.inv(jac.T @ jac)))
+    out: dict[str, object] = {"bag": name, "span_s": list(span),
+                              "residual_rms_rad_s": float(np.sqrt(2 * best.cost / feats._count.sum()))}
+    for i, k in enumerate(FREE):
+        v, sd, tv = best.x[i] * scale[i], sigma[i] * scale[i], getattr(truth, k)
+        out[k] = {"truth": tv, "fitted": round(float(v), 6), "sigma": round(float(sd), 6),
+                  "z": round(float((v - tv) / sd), 2)}
+    return out
+
+
+if __name__ == "__main__":
+    span = (float(sys.argv[1]), float(sys.argv[2])) if len(sys.argv) > 2 else (0.1, 0.35)
+    for bag_name in ("truth_a", "truth_b", "truth_c"):
+        print(json.dumps(probe(bag_name, span)), flush=True)
