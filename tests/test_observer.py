@@ -72,6 +72,24 @@ def test_deterministic_with_seed_and_block_split(case, observed) -> None:  # typ
     assert not np.array_equal(other.frames, observed.frames[:400])
 
 
+def test_one_sample_pushes_through_gate_holds_equal_the_batch(case) -> None:  # type: ignore[no-untyped-def]
+    """The node's path (one sample a call: the gate passes most as they come, holds the
+    samples after a jump and an outlier) gives the batch's frames, sigmas and counts."""
+    n = 120
+    t, w, y = case.trace.t[:n].copy(), case.trace.omega0[:n], case.hub[:n].copy()
+    t[60:] += 2.0  # a forward jump: held, then confirmed as the new timeline
+    t[30] += 1.0  # a lone far-future outlier: held, then discarded
+    y[40:45] = np.nan  # no hub measurement there
+    batch_ob = Observer(NOMINAL, ObserverConfig(seed=3))
+    batch = batch_ob.push(t, w, y)
+    live_ob = Observer(NOMINAL, ObserverConfig(seed=3))
+    parts = [live_ob.push(t[k], w[k], y[k]) for k in range(n)]
+    np.testing.assert_array_equal(np.concatenate([p.frames for p in parts]), batch.frames)
+    np.testing.assert_array_equal(np.concatenate([p.std for p in parts]), batch.std)
+    assert live_ob.counts == batch_ob.counts
+    assert batch_ob.counts.gaps == 1 and batch.frames.shape[0] == n - 1  # the outlier's row is not there
+
+
 def test_zero_process_noise_truth_params_tracks_truth(case) -> None:  # type: ignore[no-untyped-def]
     cfg = ObserverConfig(q_drift=0.0, q_torque=0.0, q_theta01=0.0, init_torque=0.0)
     block = Observer(case.params, cfg).push(case.trace.t, case.trace.omega0, case.hub)
