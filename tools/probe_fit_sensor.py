@@ -3,6 +3,7 @@ observation model and the state at the span's start fitted along (docs/performan
 "Fitting: three truth cases", the probe of 2026-12-24).
 
     .venv/bin/python tools/probe_fit_sensor.py [T0 T1]      (default span 0.1 0.35 s)
+    .venv/bin/python tools/probe_fit_sensor.py rest [T1]    (from rest, 0 to T1, default 0.35 s)
 
 For each of bags/truth_a, _b, _c: the base is the bag's truth.yaml with phi_I_d, K_II_c and
 T_D2 at the config's values. The model is driven by the bag's (tooth-timed) flywheel speed
@@ -11,6 +12,11 @@ unknowns); its hub angle, on the synthesiser's fine grid (truth.FINE), goes thro
 bag's hub sensor (its teeth and stamp, no jitter) and is compared with the measured hub
 speed in the fit's 5 ms windows. Prints one JSON line per bag: fitted, sigma (from the
 residual, as ``fit``), z = (fitted - truth) / sigma, the residual rms.
+
+``rest``: the model starts at rest at the recording's start instead, and the flywheel
+speed the pickup could not see (zero until its first tooth period) is taken as
+w(t) = w_first (t / t_first)^m up to the first measured sample, m fitted along (one
+nuisance unknown instead of the state).
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ FREE = ("phi_I_d", "K_II_c", "T_D2")
 BACK_S = 0.02  # s of angle before T0 at the initial speed: the model's sensor is not blind at T0
 
 
-def probe(name: str, span: tuple[float, float]) -> dict[str, object]:
+def probe(name: str, span: tuple[float, float], from_rest: bool = False) -> dict[str, object]:
     bag = ROOT / "bags" / name
     truth = load_params(bag / "truth.yaml")
     config = load_params(ROOT / "config/truck_4dof.yaml")
@@ -48,8 +54,22 @@ def probe(name: str, span: tuple[float, float]) -> dict[str, object]:
     feats = HubFeatures(rec)
     scale = np.array([getattr(base, k) for k in FREE])
     hub0 = float(np.nanmean(rec.hub[:3]))
+    t_rec = (rec.stamps_ns - rec.stamps_ns[0]) * 1e-9
+    first = int(np.argmax(rec.omega0 > 0))  # the first sample the pickup measured
+
+    def rest_hub(z: np.ndarray) -> np.ndarray:
+        p = base.replace(**{k: float(v) for k, v in zip(FREE, z[:3] * scale, strict=True)})
+        fly = rec.omega0.copy()
+        fly[:first] = rec.omega0[first] * (t_rec[:first] / t_rec[first]) ** z[3]
+        est = Estimator(p, n_out=FINE, average=False)
+        frames = est.push_ns(rec.stamps_ns, fly).frames
+        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01])
+        assert est.origin_ns is not None
+        return measure(sensor, frames[:, F.T], angle, rec.stamps_ns - est.origin_ns)
 
     def model_hub(z: np.ndarray) -> np.ndarray:
+        if from_rest:
+            return rest_hub(z)
         p = base.replace(**{k: float(v) for k, v in zip(FREE, z[:3] * scale, strict=True)})
         theta01, omega1 = 0.01 * z[3], hub0 + z[4]
         est = Estimator(p, n_out=FINE, average=False)
@@ -70,17 +90,23 @@ def probe(name: str, span: tuple[float, float]) -> dict[str, object]:
         model = model_hub(z)[feats._has]
         return (feats._meas - np.bincount(feats._bin, weights=model) / feats._count) * feats._weight
 
+    if from_rest:  # (scales..., m)
+        starts = [np.array([s, s, s, m]) for s in (0.85, 1.0, 1.15) for m in (2.0, 3.0)]
+        bounds = ([0.2] * 3 + [1.0], [5] * 3 + [6.0])
+    else:  # (scales..., theta01 in units of 10 mrad, omega1 - the first hub speed)
+        starts = [np.array([s, s, s, th, 0.0]) for th in (-2.0, 0.0, 2.0, 4.0)
+                  for s in (0.85, 1.0, 1.15)]
+        bounds = ([0.2] * 3 + [-10, -20], [5] * 3 + [10, 20])
     best = None
-    for theta in (-2.0, 0.0, 2.0, 4.0):  # theta01 in units of 10 mrad
-        for s in (0.85, 1.0, 1.15):
-            trial = least_squares(residual, np.array([s, s, s, theta, 0.0]), diff_step=1e-3,
-                                  bounds=([0.2] * 3 + [-10, -20], [5] * 3 + [10, 20]))
-            if best is None or trial.cost < best.cost:
-                best = trial
+    for z0 in starts:
+        trial = least_squares(residual, z0, diff_step=1e-3, bounds=bounds)
+        if best is None or trial.cost < best.cost:
+            best = trial
     assert best is not None
     jac, m = best.jac, best.fun.size
-    sigma = np.sqrt(np.diag(2 * best.cost / (m - 5) * np.linalg.inv(jac.T @ jac)))
-    out: dict[str, object] = {"bag": name, "span_s": list(span),
+    n = jac.shape[1]
+    sigma = np.sqrt(np.diag(2 * best.cost / (m - n) * np.linalg.inv(jac.T @ jac)))
+    out: dict[str, object] = {"bag": name, "span_s": list(span), "from_rest": from_rest,
                               "residual_rms_rad_s": float(np.sqrt(2 * best.cost / feats._count.sum()))}
     for i, k in enumerate(FREE):
         v, sd, tv = best.x[i] * scale[i], sigma[i] * scale[i], getattr(truth, k)
@@ -90,6 +116,11 @@ def probe(name: str, span: tuple[float, float]) -> dict[str, object]:
 
 
 if __name__ == "__main__":
-    span = (float(sys.argv[1]), float(sys.argv[2])) if len(sys.argv) > 2 else (0.1, 0.35)
+    args = sys.argv[1:]
+    rest = bool(args) and args[0] == "rest"
+    if rest:
+        span = (0.0, float(args[1]) if len(args) > 1 else 0.35)
+    else:
+        span = (float(args[0]), float(args[1])) if len(args) > 1 else (0.1, 0.35)
     for bag_name in ("truth_a", "truth_b", "truth_c"):
-        print(json.dumps(probe(bag_name, span)), flush=True)
+        print(json.dumps(probe(bag_name, span, rest)), flush=True)
