@@ -4,6 +4,7 @@ observation model and the state at the span's start fitted along (docs/performan
 
     .venv/bin/python tools/probe_fit_sensor.py [T0 T1]      (default span 0.1 0.35 s)
     .venv/bin/python tools/probe_fit_sensor.py rest [T1]    (from rest, 0 to T1, default 0.35 s)
+    .venv/bin/python tools/probe_fit_sensor.py knots [T1]   (from rest, the blind start in knots)
 
 For each of bags/truth_a, _b, _c: the base is the bag's truth.yaml with phi_I_d, K_II_c and
 T_D2 at the config's values. The model is driven by the bag's (tooth-timed) flywheel speed
@@ -16,7 +17,8 @@ residual, as ``fit``), z = (fitted - truth) / sigma, the residual rms.
 ``rest``: the model starts at rest at the recording's start instead, and the flywheel
 speed the pickup could not see (zero until its first tooth period) is taken as
 w(t) = w_first (t / t_first)^m up to the first measured sample, m fitted along (one
-nuisance unknown instead of the state).
+nuisance unknown instead of the state). ``knots``: that speed piecewise linear instead,
+through 0 at the start, a free value every 5 ms (relative to w_first) and w_first.
 """
 
 from __future__ import annotations
@@ -42,7 +44,9 @@ FREE = ("phi_I_d", "K_II_c", "T_D2")
 BACK_S = 0.02  # s of angle before T0 at the initial speed: the model's sensor is not blind at T0
 
 
-def probe(name: str, span: tuple[float, float], from_rest: bool = False) -> dict[str, object]:
+def probe(name: str, span: tuple[float, float], blind: str = "") -> dict[str, object]:
+    """``blind``: '' (start at span[0], state fitted), 'rest' or 'knots' (from rest)."""
+    from_rest = bool(blind)
     bag = ROOT / "bags" / name
     truth = load_params(bag / "truth.yaml")
     config = load_params(ROOT / "config/truck_4dof.yaml")
@@ -56,11 +60,16 @@ def probe(name: str, span: tuple[float, float], from_rest: bool = False) -> dict
     hub0 = float(np.nanmean(rec.hub[:3]))
     t_rec = (rec.stamps_ns - rec.stamps_ns[0]) * 1e-9
     first = int(np.argmax(rec.omega0 > 0))  # the first sample the pickup measured
+    knots = np.arange(0.005, t_rec[first] - 1e-9, 0.005)  # s, the blind start's knots
 
     def rest_hub(z: np.ndarray) -> np.ndarray:
         p = base.replace(**{k: float(v) for k, v in zip(FREE, z[:3] * scale, strict=True)})
         fly = rec.omega0.copy()
-        fly[:first] = rec.omega0[first] * (t_rec[:first] / t_rec[first]) ** z[3]
+        w1, t1 = rec.omega0[first], t_rec[first]
+        if blind == "knots":
+            fly[:first] = np.interp(t_rec[:first], np.r_[0.0, knots, t1], np.r_[0.0, z[3:] * w1, w1])
+        else:
+            fly[:first] = w1 * (t_rec[:first] / t1) ** z[3]
         est = Estimator(p, n_out=FINE, average=False)
         frames = est.push_ns(rec.stamps_ns, fly).frames
         angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01])
@@ -90,7 +99,11 @@ def probe(name: str, span: tuple[float, float], from_rest: bool = False) -> dict
         model = model_hub(z)[feats._has]
         return (feats._meas - np.bincount(feats._bin, weights=model) / feats._count) * feats._weight
 
-    if from_rest:  # (scales..., m)
+    if blind == "knots":  # (scales..., knot values relative to w_first)
+        k0 = (knots / t_rec[first]) ** 2.3
+        starts = [np.r_[[s] * 3, k0] for s in (0.85, 1.0, 1.15)]
+        bounds = (np.r_[[0.2] * 3, [0.0] * knots.size], np.r_[[5.0] * 3, [1.5] * knots.size])
+    elif from_rest:  # (scales..., m)
         starts = [np.array([s, s, s, m]) for s in (0.85, 1.0, 1.15) for m in (2.0, 3.0)]
         bounds = ([0.2] * 3 + [1.0], [5] * 3 + [6.0])
     else:  # (scales..., theta01 in units of 10 mrad, omega1 - the first hub speed)
@@ -105,8 +118,9 @@ def probe(name: str, span: tuple[float, float], from_rest: bool = False) -> dict
     assert best is not None
     jac, m = best.jac, best.fun.size
     n = jac.shape[1]
-    sigma = np.sqrt(np.diag(2 * best.cost / (m - n) * np.linalg.inv(jac.T @ jac)))
-    out: dict[str, object] = {"bag": name, "span_s": list(span), "from_rest": from_rest,
+    sigma = np.sqrt(np.diag(2 * best.cost / (m - n) * np.linalg.pinv(jac.T @ jac)))
+    out: dict[str, object] = {"bag": name, "span_s": list(span),
+                              "blind_start": blind or "state at the span's start fitted",
                               "residual_rms_rad_s": float(np.sqrt(2 * best.cost / feats._count.sum()))}
     for i, k in enumerate(FREE):
         v, sd, tv = best.x[i] * scale[i], sigma[i] * scale[i], getattr(truth, k)
@@ -117,10 +131,10 @@ def probe(name: str, span: tuple[float, float], from_rest: bool = False) -> dict
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    rest = bool(args) and args[0] == "rest"
-    if rest:
+    mode = args[0] if args and args[0] in ("rest", "knots") else ""
+    if mode:
         span = (0.0, float(args[1]) if len(args) > 1 else 0.35)
     else:
         span = (float(args[0]), float(args[1])) if len(args) > 1 else (0.1, 0.35)
     for bag_name in ("truth_a", "truth_b", "truth_c"):
-        print(json.dumps(probe(bag_name, span, rest)), flush=True)
+        print(json.dumps(probe(bag_name, span, mode)), flush=True)
