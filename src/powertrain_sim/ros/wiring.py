@@ -9,9 +9,8 @@ lifecycle's stages, so that both nodes run the same code:
 - ``activate``: a fresh ``LiveSession`` (model state, counters, a new bag) and the input
   subscription (``direct``), served on the calling thread (plain node) or on a thread of
   its own (managed node, whose main thread serves the lifecycle services); the optional
-  measured hub speed (``clutch_hub/joint_states``, a plain subscription served by the
-  executor: a second input at the same rate would need its own wait set to be as cheap);
-  timers run;
+  measured hub speed (``clutch_hub/joint_states``: its messages taken on the input's
+  thread before each step, ``_take_hub``; the executor leaves it alone); timers run;
 - ``deactivate``: the input stopped and its thread joined before anything is destroyed,
   what was received stepped, the recording finalised; timers paused;
 - with ``estimator_mode`` observer the monitor drives an ``Observer`` (the hub speed held
@@ -258,14 +257,14 @@ class Wiring:
         self.direct = DirectSubscription(node, TYPES[spec.msgtype], INPUT_TOPIC,
                                          lambda raw: on_input([raw]), qos, on_batch=on_input,
                                          event_callbacks=events)
-        # observer mode: the input's thread takes the hub messages before each step
-        # (_take_hub), so rclpy's executor must not wake for them (a wake-up per message:
-        # CPU the filter needs, docs/performance.md); its QoS events are served with the input's
+        # the input's thread takes the hub messages before each step (_take_hub), so rclpy's
+        # executor must not wake for them: a wake-up per message cost the open-loop node
+        # 33 % of a core and its p99 2-4 -> 24-28 ms (docs/performance.md); its QoS events
+        # are served with the input's
         self.hub_sub = node.create_subscription(
             TYPES[hub_spec.msgtype], HUB_TOPIC, self.guarded(self._on_hub), qos, raw=True,
-            callback_group=ServedHere() if s.observer else None)
-        if s.observer:
-            self.direct.serve_events_of(self.hub_sub)
+            callback_group=ServedHere())
+        self.direct.serve_events_of(self.hub_sub)
         if self.threaded_input:
             self._thread = threading.Thread(target=self.direct.spin, name="flywheel-input", daemon=True)
             self._thread.start()
@@ -288,6 +287,9 @@ class Wiring:
             self.node.destroy_subscription(self.direct.sub)
             self.direct = None
         if self.hub_sub is not None:
+            with self.lock:  # the hub messages DDS holds: recorded and used, not lost
+                if self.session is not None:
+                    self._take_hub(self.session)
             self.node.destroy_subscription(self.hub_sub)
             self.hub_sub = None
         for t in self.timers:
@@ -369,10 +371,10 @@ class Wiring:
             self._drain()
 
     def _take_hub(self, session: LiveSession, most: int = 1000) -> None:
-        """Observer mode: the hub messages DDS holds, taken on the input's thread before the
-        flywheel samples step, and at each tick. Served by the executor, on another thread
-        and one message per wake-up, the hub input fell behind a busy input and the
-        observer only predicted (76 % of the samples at load 9, measured), and each wake-up
+        """The hub messages DDS holds, taken on the input's thread before the flywheel
+        samples step, at each tick and at the stop. Served by the executor, on another
+        thread and one message per wake-up, the hub input fell behind a busy input (the
+        observer only predicted 76 % of the samples at load 9, measured), and each wake-up
         cost CPU; the executor leaves it alone since (``ServedHere``)."""
         sub = self.hub_sub
         if sub is None:
@@ -385,6 +387,7 @@ class Wiring:
             session.receive_hub(taken[0])
 
     def _on_hub(self, raw: bytes) -> None:
+        """The subscription's callback, which rclpy requires; ``ServedHere`` never runs it."""
         if self.session is not None:
             self.session.receive_hub(raw)
 
@@ -393,16 +396,14 @@ class Wiring:
 
     def _drain(self) -> None:
         if self.session is not None and self.settings is not None:
-            if self.settings.observer:
-                self._take_hub(self.session)
+            self._take_hub(self.session)
             self._publish_events(self.session.drain(self._publish, step=self.settings.input_driven))
             self._publish_orders()
 
     def _on_tick(self) -> None:
         if self.session is None or self.settings is None:
             return
-        if self.settings.observer:
-            self._take_hub(self.session)
+        self._take_hub(self.session)
         events = self.session.tick(self._publish, 1.0 / self.settings.rate_hz,
                                    float(self._p("stale_after_s")), self.last_tick)
         self.last_tick = time.monotonic()
