@@ -259,10 +259,10 @@ class Wiring:
                                          event_callbacks=events)
         # the input's thread takes the hub messages before each step (_take_hub), so rclpy's
         # executor must not wake for them: a wake-up per message cost the open-loop node
-        # 33 % of a core and its p99 2-4 -> 24-28 ms (docs/performance.md); its QoS events
-        # are served with the input's
+        # ~33 % of a core and its p99 1.8-2.8 -> 28-33 ms (docs/performance.md); its QoS
+        # events are served with the input's. rclpy requires a callback; none runs here.
         self.hub_sub = node.create_subscription(
-            TYPES[hub_spec.msgtype], HUB_TOPIC, self.guarded(self._on_hub), qos, raw=True,
+            TYPES[hub_spec.msgtype], HUB_TOPIC, lambda _raw: None, qos, raw=True,
             callback_group=ServedHere())
         self.direct.serve_events_of(self.hub_sub)
         if self.threaded_input:
@@ -385,11 +385,6 @@ class Wiring:
             if taken is None:
                 return
             session.receive_hub(taken[0])
-
-    def _on_hub(self, raw: bytes) -> None:
-        """The subscription's callback, which rclpy requires; ``ServedHere`` never runs it."""
-        if self.session is not None:
-            self.session.receive_hub(raw)
 
     def _uncertainty_name(self, s: Settings) -> str:
         return self.node.resolve_topic_name(UNCERTAINTY_TOPIC[0]) if s.observer else ""
