@@ -30,9 +30,16 @@ def case():  # type: ignore[no-untyped-def]
     return truth_case(NOMINAL, seed=1, duration_s=DURATION)
 
 
+@pytest.fixture(scope="module", params=["substep_end", "located"])
+def events(request) -> str:  # type: ignore[no-untyped-def]
+    """Both ways of the members' switches meet the goals (the default: "substep_end")."""
+    return str(request.param)
+
+
 @pytest.fixture(scope="module")
-def observed(case):  # type: ignore[no-untyped-def]
-    return Observer(NOMINAL, ObserverConfig(seed=1)).push(case.trace.t, case.trace.omega0, case.hub)
+def observed(case, events):  # type: ignore[no-untyped-def]
+    cfg = ObserverConfig(seed=1, member_events=events)
+    return Observer(NOMINAL, cfg).push(case.trace.t, case.trace.omega0, case.hub)
 
 
 def test_truth_hides_parameters_20_percent_off(case) -> None:  # type: ignore[no-untyped-def]
@@ -62,13 +69,14 @@ def test_theta01_within_two_sigma(case, observed) -> None:  # type: ignore[no-un
     assert np.all(observed.std[:, [F.T, F.THETA0, F.OMEGA0]] == 0)  # the input is known
 
 
-def test_deterministic_with_seed_and_block_split(case, observed) -> None:  # type: ignore[no-untyped-def]
+def test_deterministic_with_seed_and_block_split(case, observed, events) -> None:  # type: ignore[no-untyped-def]
     t, w, y = case.trace.t[:400], case.trace.omega0[:400], case.hub[:400]
-    ob = Observer(NOMINAL, ObserverConfig(seed=1))
+    ob = Observer(NOMINAL, ObserverConfig(seed=1, member_events=events))
     parts = [ob.push(t[a:b], w[a:b], y[a:b]) for a, b in ((0, 1), (1, 137), (137, 138), (138, 400))]
     np.testing.assert_array_equal(np.concatenate([p.frames for p in parts]), observed.frames[:400])
     np.testing.assert_array_equal(np.concatenate([p.std for p in parts]), observed.std[:400])
-    other = Observer(NOMINAL, ObserverConfig(seed=2)).push(t, w, y)
+    other = Observer(NOMINAL, ObserverConfig(seed=2, member_events=events)).push(
+        t, w, y)
     assert not np.array_equal(other.frames, observed.frames[:400])
 
 
@@ -91,7 +99,11 @@ def test_one_sample_pushes_through_gate_holds_equal_the_batch(case) -> None:  # 
 
 
 def test_zero_process_noise_truth_params_tracks_truth(case) -> None:  # type: ignore[no-untyped-def]
-    cfg = ObserverConfig(q_drift=0.0, q_torque=0.0, q_theta01=0.0, init_torque=0.0)
+    """The truth's own model (its parameters, switches located as the truth's): with no
+    process noise the filter tracks it. The default members' switches at the substep's end
+    are a model error that only the process noise covers (4.4 rad/s rms here without it)."""
+    cfg = ObserverConfig(q_drift=0.0, q_torque=0.0, q_theta01=0.0, init_torque=0.0,
+                         member_events="located")
     block = Observer(case.params, cfg).push(case.trace.t, case.trace.omega0, case.hub)
     err = F.dtheta01(block.frames) - F.dtheta01(case.frames)
     late = block.frames[:, F.T] > 0.1  # after the initial spread (10 mrad in theta01) is resolved
@@ -102,18 +114,25 @@ def test_zero_process_noise_truth_params_tracks_truth(case) -> None:  # type: ig
     assert np.median(sd) < 1e-3 and np.mean(e01 <= 2 * sd) >= 0.9  # it knows it
 
 
-def test_no_hub_measurement_is_prediction_only(case) -> None:  # type: ignore[no-untyped-def]
+def test_no_hub_measurement_is_prediction_only(case, events: str) -> None:  # type: ignore[no-untyped-def]
+    """Zero spread, nothing to fuse: the open loop ("located": the same kernel; "substep_end":
+    its switches up to a substep late, a first-order error)."""
     cfg = ObserverConfig(q_drift=0.0, q_torque=0.0, q_theta01=0.0, init_theta01=0.0,
-                         init_torque=0.0)
-    n = 300
-    t, w = case.trace.t[:n], case.trace.omega0[:n]
+                         init_torque=0.0, member_events=events)
+    t, w = case.trace.t, case.trace.omega0
     block = Observer(NOMINAL, cfg).push(t, w, np.nan)
+    n = 300
     hub = np.full(n, np.inf)
     hub[::2] = np.nan
-    np.testing.assert_array_equal(Observer(NOMINAL, cfg).push(t, w, hub).frames, block.frames)
-    ol = Estimator(NOMINAL).push(t, w).frames  # zero spread, nothing to fuse: open loop
-    np.testing.assert_allclose(block.frames[:, F.THETA01:F.OMEGA4 + 1],
-                               ol[:, F.THETA01:F.OMEGA4 + 1], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(Observer(NOMINAL, cfg).push(t[:n], w[:n], hub).frames,
+                                  block.frames[:n])
+    ol = Estimator(NOMINAL).push(t, w).frames
+    cols = slice(F.THETA01, F.OMEGA4 + 1)
+    if events == "located":
+        np.testing.assert_allclose(block.frames[:n, cols], ol[:n, cols], rtol=0, atol=1e-9)
+    else:  # 4 % rms on this start-up (measured: 3.9 %), not the same
+        d, ref = F.dtheta01(block.frames) - F.dtheta01(ol), F.dtheta01(ol)
+        assert 1e-4 < np.sqrt(np.mean(d**2) / np.mean(ref**2)) < 0.06
 
 
 def test_config_checked() -> None:
@@ -123,6 +142,8 @@ def test_config_checked() -> None:
         ObserverConfig(hub_noise=0.0)
     with pytest.raises(ValueError, match="q_theta01"):
         ObserverConfig(q_theta01=-1.0)
+    with pytest.raises(ValueError, match="member_events"):
+        ObserverConfig(member_events="interpolated")
     with pytest.raises(ValueError, match="hub_omega"):
         Observer(NOMINAL).push([0.0, 0.001, 0.002], [1.0, 1.0, 1.0], [1.0, 1.0])
 

@@ -115,6 +115,22 @@ def test_stepper_model_error_against_exact_reference(params, name: str) -> None:
     assert max(e["rattle_23"], e["rattle_34"]) < 0.02
 
 
+def test_unlocated_switches_first_order(params) -> None:
+    """Method "exp_unlocated" (the observer's members): the exact flow with each switch
+    taken at the end of its substep. Its trace error is the late switches' (measured 3.2 %
+    rms here at 40 us, the located kernel 0.02 %), not the flow's: it falls with the substep."""
+    tr = startup_trace(duration_s=1.0)
+    ref = F.dtheta01(exact_reference(params, tr.t, tr.omega0, rtol=1e-10, n_sub=25).frames)
+
+    def err(method: str, h: float) -> float:
+        w = F.dtheta01(Stepper(params, method=method, h_max=h).step(tr.t, tr.omega0).frames)
+        return float(np.sqrt(np.mean((w - ref) ** 2) / np.mean(ref**2)))
+
+    located, late = err("exp", 4e-5), err("exp_unlocated", 4e-5)
+    assert located < 0.002 and 10 * located < late < 0.06
+    assert err("exp_unlocated", 1e-5) < 0.6 * late
+
+
 def test_metrics_do_not_depend_on_output_rate(params) -> None:
     """Taken at every substep end: the same max, min, t_max at 1, 5 and 25 frames a sample,
     the rattle to rounding; and a recording's frames at the substep rate give them again."""

@@ -6,7 +6,7 @@ and the ``Observer`` (nominal parameters + the measured hub speed) run on the sa
 flywheel input; errors are against the truth's frames. Cost: the observer fed one sample
 per call, as the node does, wall-clock per call (p50, p99, worst) and the real-time factor
 of that loop; then the accuracy and cost (batch, best of ``REPEAT`` per case) of ensemble
-sizes 12, 24, 48 and of a 250 Hz update.
+sizes 12, 24, 48, of a 250 Hz update and of members whose switches are located.
 """
 
 from __future__ import annotations
@@ -28,8 +28,11 @@ from .timing import best_of
 DURATION_S = 2.0  # of each truth case (the start-up's transient and the run to the flare)
 SEEDS = (0, 1, 2, 3)
 REPEAT = 3  # batch timings of the variants: the best of this many runs per case
-VARIANTS: tuple[tuple[str, int, int], ...] = (("members_12", 12, 1), ("members_24", 24, 1),
-                                              ("members_48", 48, 1), ("update_250hz", 24, 4))
+#: (name, members, update every n-th sample, the members' switches)
+VARIANTS: tuple[tuple[str, int, int, str], ...] = (
+    ("members_12", 12, 1, "substep_end"), ("members_24", 24, 1, "substep_end"),
+    ("members_48", 48, 1, "substep_end"), ("update_250hz", 24, 4, "substep_end"),
+    ("members_24_located", 24, 1, "located"))
 
 
 def _rms(e: np.ndarray) -> float:
@@ -90,14 +93,14 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
                      "theta01_ratio": e_ob["theta01_rms"] / e_ol["theta01_rms"]})
     cost = np.concatenate([_per_sample(params, c, replace(cfg, seed=c.seed)) for c in cases])
     variants = {}
-    for name, members, every in VARIANTS:
-        v = replace(cfg, members=members)
+    for name, members, every, events in VARIANTS:
+        v = replace(cfg, members=members, member_events=events)
         res = [_observe(params, c, replace(v, seed=c.seed), every, REPEAT) for c in cases]
         ratios = [r[0]["dtheta01_rms"] / row["open_loop"]["dtheta01_rms"]
                   for r, row in zip(res, rows, strict=True)]
         wall = sum(r[1] for r in res)
         variants[name] = {
-            "members": members, "update_rate_hz": 1000.0 / every,
+            "members": members, "update_rate_hz": 1000.0 / every, "member_events": events,
             "dtheta01_ratio_max": max(ratios),
             "theta01_in_2sigma_min": min(r[0]["theta01_in_2sigma"] for r in res),
             "member_resets": sum(r[2] for r in res),
@@ -106,7 +109,7 @@ def run_observer_bench(params: DrivelineParams, duration_s: float = DURATION_S,
     cover: list[float] = [r["observer"]["theta01_in_2sigma"] for r in rows]
     return {
         "cases": len(cases), "case_duration_s": duration_s, "hub_noise_rad_s": HUB_NOISE,
-        "members": cfg.members, "update_rate_hz": 1000.0,
+        "members": cfg.members, "update_rate_hz": 1000.0, "member_events": cfg.member_events,
         "dtheta01_ratio_max": max(ratio), "dtheta01_ratio_mean": float(np.mean(ratio)),
         "goal_ratio_le_1_3": max(ratio) <= 1.0 / 3.0,
         "theta01_in_2sigma_min": min(cover), "goal_coverage_ge_0_9": min(cover) >= 0.9,

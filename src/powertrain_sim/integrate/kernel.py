@@ -20,6 +20,8 @@ on the exact flow), the step is redone up to the crossing, the mode changes ther
 rest of the substep follows in the new mode. At most ``max_events`` switches per substep
 are located (the bound that keeps the cost per sample bounded, see ``Stepper``); beyond it
 the substep completes in the mode it is in, and the count of such substeps is returned.
+Method "exp_unlocated" (the observer's members, docs/model.md) skips the location: a switch
+is taken at the end of the substep in which its function turned negative.
 
 Metrics at the integrator's resolution: every substep end adds to a record per output
 row (``models.frame.SUB_COLUMNS``), so that the metrics do not depend on the output rate.
@@ -81,8 +83,10 @@ def _rk4(rhs, x, w0, a0, h, mode, p, k1, k2, k3, k4, xt, xn):
 
 
 
-#: Integration methods of the kernel.
-METHOD_CODES: dict[str, int] = {"exp": 0, "rk4": 1}
+#: Integration methods of the kernel. "exp_unlocated": the exact flow, but a switch is taken
+#: at the end of the substep in which it fired (not located: the state is put onto the
+#: boundary there, as at a located one); first order in the substep, ~20x cheaper an event.
+METHOD_CODES: dict[str, int] = {"exp": 0, "rk4": 1, "exp_unlocated": 2}
 #: An interval up to 0.1 % longer than n substeps of h_max still gets n: stamps rounded to
 #: the clock's resolution (ns, or a float's ulp at the epoch) then keep the substep grid.
 STAMP_SLACK = 1e-3
@@ -263,7 +267,9 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
     matrix-vector product with the mode's cached exponential); partial steps at events use
     the Taylor series of the flow on the vector, and the crossing time found on the cubic
     Hermite interpolant is refined by one Newton step on the exact flow. ``method`` 1
-    ("rk4"): classical RK4 in the mode, crossing on the Hermite interpolant.
+    ("rk4"): classical RK4 in the mode, crossing on the Hermite interpolant. ``method`` 2
+    ("exp_unlocated"): method 0's flow, but a switching function negative at a substep's
+    end changes the mode there (``transition`` at the end state), without location.
 
     ``out`` receives the instantaneous frame at each output instant. ``mean``, if it has
     as many rows as ``out`` (else it is ignored), receives the average of the frames at
@@ -299,7 +305,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
         h = dt / n
         slope = (ws[k] - w_a) / dt
         tol = 8.0 * 2.220446049250313e-16 * (abs(ts[k]) + 1.0) / n
-        if method == 0:
+        if method != 1:
             # Substeps of the kept length grid[0] (whose exponentials are cached), the last
             # one taking up the rest of the interval: jittery stamps then cost one Taylor
             # flow a sample instead of new exponentials. A new length when h moves by > 5 %.
@@ -308,7 +314,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                 grid[0] = h
             h = grid[0]
         _reset_record(rec)
-        if method == 0:  # this mode's matrices, fetched again only where the mode changes
+        if method != 1:  # this mode's matrices, fetched again only where the mode changes
             m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
         for i in range(n):
             tau, tau_end = i * h, (i + 1) * h
@@ -319,7 +325,7 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
             while True:
                 hh = tau_end - tau
                 w_start = w_a + slope * tau
-                if method == 0:
+                if method != 1:
                     for q in range(nx):
                         z0[q] = x[q]
                     z0[nx], z0[nx + 1], z0[nx + 2] = w_start, slope, 1.0
@@ -345,6 +351,24 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                     counts[1] += 1
                     located += 1
                 if not fired:
+                    break
+                if method == 2:  # not located: the mode changes at the substep's end,
+                    while fired:  # once for each function still negative in the new mode
+                        for j in range(NSWITCH):
+                            if g1[j] < 0.0:
+                                transition(xn, w_end, slope, mode, p, j)
+                                break
+                        located += 1
+                        counts[0] += 1
+                        fired = False
+                        if located < max_events:
+                            switching(xn, w_end, slope, mode, p, g1)
+                            for j in range(NSWITCH):
+                                if g1[j] < 0.0:
+                                    fired = True
+                        elif located == max_events:
+                            counts[1] += 1
+                    m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
                     break
                 switching(x, w_start, slope, mode, p, g0)
                 if method == 0:

@@ -128,7 +128,7 @@ class Stepper:
         nz = self._model.NSTATE + 3
         self._cache = (np.zeros((NMODES, nz, nz)), np.zeros((NMODES, nz, nz)),
                        np.zeros(NMODES, dtype=np.int64), np.zeros(NMODES), np.zeros(1))
-        if method == "exp":  # every mode's exponential for the substep of a 1 kHz input
+        if method != "rk4":  # every mode's exponential for the substep of a 1 kHz input
             h_1k = 1e-3 / max(1, math.ceil(1e-3 / self.h_max * (1.0 - STAMP_SLACK)))
             prefill(MODEL_CODES[model], self._p, h_1k, self._cache)
         self.x = np.zeros(self._model.NSTATE)

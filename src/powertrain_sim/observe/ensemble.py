@@ -4,7 +4,7 @@ Member state z (``NZ`` = 9): the model's 8 states (models/fourdof.py) and a dist
 torque d (N m) acting on the secondary side (hub and gearbox as one body). Per input
 sample k (interval dt from the previous one):
 
-    predict  x_i <- kernel(x_i, mode_i; omega0 linear over dt)        each member, exactly
+    predict  x_i <- kernel(x_i, mode_i; omega0 linear over dt)        each member (exact flow)
              d_i <- d_i + q_d sqrt(dt) xi_0                           random walk of d
              x_i <- x_i + g (d_i dt + q_tau sqrt(dt) xi_1) / I_red    torque impulse, rigid mode
              theta01_i <- theta01_i + q_th sqrt(dt) xi_2
@@ -41,9 +41,10 @@ NOISE = 3  # standard normals per member and sample: drift, torque, theta01
 
 
 @njit(cache=True, error_model="numpy")
-def run_block(z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_events, cache,
+def run_block(method, z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_events, cache,
               counts, noise, g, i_red, q, r_var, inflation, frames, std, resets):
-    """Filter through samples ``ts, ws`` (flywheel) with hub measurements ``ys`` (NaN: none).
+    """Filter through samples ``ts, ws`` (flywheel) with hub measurements ``ys`` (NaN: none);
+    ``method`` is the kernel's for the members (``METHOD_CODES``: "exp" or "exp_unlocated").
 
     ``z`` (members x NZ) and ``modes`` (members x 4) are updated in place; ``q`` =
     (q_d, q_tau, q_th); ``noise`` (samples x members x NOISE) standard normals. ``frames``
@@ -62,9 +63,9 @@ def run_block(z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_even
         slope = (ws[k] - w_a) / dt
         one_t[0], one_w[0] = ts[k], ws[k]
         n_bad = 0
-        # x_i <- kernel(x_i, mode_i; omega0 linear over dt), exactly, every member
+        # x_i <- kernel(x_i, mode_i; omega0 linear over dt), every member
         for i in range(n_mem):
-            k_bad, _ = advance(0, 0, z[i, :NX], modes[i], p, limits, t_a, w_a, 0.0, one_t,
+            k_bad, _ = advance(0, method, z[i, :NX], modes[i], p, limits, t_a, w_a, 0.0, one_t,
                                one_w, h_max, 1, max_events, out, mean0, sub, counts, cache)
             bad[i] = 1 if k_bad >= 0 else 0
             n_bad += bad[i]

@@ -23,6 +23,7 @@ import numpy as np
 from ..estimator import Block, Estimator, model_origin_ns
 from ..gate import GateConfig, InputCounts, InputGate
 from ..integrate import DEFAULT_H_MAX
+from ..integrate.kernel import METHOD_CODES
 from ..integrate.stepper import as_samples, float_array, frame_record
 from ..models import frame as F
 from ..params import DrivelineParams
@@ -31,6 +32,9 @@ from ..signals.residuals import ResidualTracker
 from .ensemble import NOISE, NX, NZ, run_block
 
 __all__ = ["Observer", "ObserverConfig"]
+
+#: ``ObserverConfig.member_events``: the kernel's method for the members
+MEMBER_EVENTS = {"substep_end": METHOD_CODES["exp_unlocated"], "located": METHOD_CODES["exp"]}
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,9 @@ class ObserverConfig:
     inflation: float = 1.0  # of the anomalies, per sample
     init_theta01: float = 0.01  # rad, initial spread of the damper angle
     init_torque: float = 2.0  # N m, initial spread of the disturbance torque
+    # how the members take a switch of the nonsmooth laws: "substep_end", at the end of the
+    # 40 us substep in which it fired (half the cost); "located", as the open loop does
+    member_events: str = "substep_end"
 
     def __post_init__(self) -> None:
         if int(self.members) != self.members or self.members < 2:
@@ -57,6 +64,9 @@ class ObserverConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if not self.inflation >= 1.0:
             raise ValueError(f"inflation must be >= 1, got {self.inflation!r}")
+        if self.member_events not in MEMBER_EVENTS:
+            raise ValueError(f"member_events must be one of {sorted(MEMBER_EVENTS)}, "
+                             f"got {self.member_events!r}")
 
 
 class Observer:
@@ -76,6 +86,7 @@ class Observer:
         self._g = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, -params.ratio_head, params.ratio_out])
         self._q = np.array([cfg.q_drift, cfg.q_torque, cfg.q_theta01])
         self._i_red, self._r_var = params.I_reduced, cfg.hub_noise**2
+        self._method = MEMBER_EVENTS[cfg.member_events]
         self.z = np.zeros((cfg.members, NZ))
         self.modes = np.zeros((cfg.members, 4), dtype=np.int64)
         self.member_resets = 0
@@ -196,7 +207,7 @@ class Observer:
         frames = np.empty((ts.size, F.NCOL))
         std = np.empty((ts.size, F.NCOL))
         resets = np.zeros(ts.size, dtype=np.int64)
-        theta0 = run_block(self.z, self.modes, st._p, st._limits, ts, ws, ys, st.t, st.omega0,
+        theta0 = run_block(self._method, self.z, self.modes, st._p, st._limits, ts, ws, ys, st.t, st.omega0,
                            st.theta0, st.h_max, st.max_events, st._cache, st._counts, noise,
                            self._g, self._i_red, self._q, self._r_var,
                            cfg.inflation, frames, std, resets)
