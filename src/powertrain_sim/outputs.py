@@ -41,7 +41,7 @@ from numba import njit
 
 from .bag import BagError, bag_summary, open_bag
 from .bag.cdr import ENCAPSULATION, JointStateLayout, decode_joint_states, write_stamp
-from .bag.reader import _why
+from .bag.reader import _why, scan_topics
 from .estimator import Block, Residuals, model_origin_ns
 from .models import frame as F
 from .params import DrivelineParams
@@ -333,8 +333,12 @@ def read_driveline(path: str | Path, prefix: str = "") -> DrivelineRecording:
     return DrivelineRecording(fr, t0_ns, running, bag_summary(path)["custom_data"])
 
 
-def _raw(reader: Any, path: Path, topics: list[str]) -> dict[str, tuple[list[int], list[bytes]]]:
-    """Log times and raw messages of several topics, in one pass over the bag."""
+def _raw(reader: Any, path: Path, topics: list[str]) -> dict[str, tuple[np.ndarray, list[bytes]]]:
+    """Log times (int64 ns) and raw messages of several topics, in one pass over the bag
+    (``bag/mcapscan.py``'s fast path where it applies, else rosbags' reader)."""
+    fast = scan_topics(path, topics)
+    if fast is not None:
+        return {t: (logs, raw) for t, (raw, logs) in fast.items()}
     conns = [c for c in reader.connections if c.topic in topics]
     out: dict[str, tuple[list[int], list[bytes]]] = {t: ([], []) for t in topics}
     try:
@@ -344,7 +348,7 @@ def _raw(reader: Any, path: Path, topics: list[str]) -> dict[str, tuple[list[int
             raw.append(bytes(data))
     except Exception as exc:
         raise BagError(f"{path}: cannot read {', '.join(topics)} ({_why(exc)})") from None
-    return out
+    return {t: (np.array(logs, dtype=np.int64), raw) for t, (logs, raw) in out.items()}
 
 
 def _general(reader: Any, path: Path, topic: str, raw: bytes, joints: tuple[str, ...],

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,7 @@ import yaml
 
 from .cdr import decode_joint_velocity
 from .errors import BagError, UnfinalisedBagError
+from .mcapscan import Messages, read_topics
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64 = "std_msgs/msg/Float64"
@@ -90,6 +91,28 @@ def _why(exc: BaseException) -> str:
     return text[0] if text else exc.__class__.__name__
 
 
+def scan_topics(path: Path, topics: list[str]) -> dict[str, Messages] | None:
+    """The topics' messages (payloads, log times) of an open bag by ``mcapscan``'s fast
+    path, in rosbags' order; ``None`` where it does not apply (rosbags' reader then)."""
+    meta = _bag_info(path)
+    if meta.get("storage_identifier") != "mcap":
+        return None
+    return read_topics(path, bag_files(meta), topics)
+
+
+def _bag_info(path: Path) -> dict[str, Any]:
+    """metadata.yaml's ``rosbag2_bagfile_information`` (the bag is open: it parsed)."""
+    return dict(yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"])
+
+
+def bag_files(meta: dict[str, Any]) -> list[str]:
+    """The bag's storage files, in order, as rosbags takes them: the names of
+    ``relative_file_paths`` (v5-v9), else of ``files``."""
+    listed = meta.get("relative_file_paths") or [
+        f["path"] if isinstance(f, dict) else f for f in meta.get("files", [])]
+    return [PurePath(str(x)).name for x in listed]
+
+
 def bag_qos(path: Path, topic: str) -> list[dict[str, Any]] | None:
     """Offered QoS profiles of a topic as metadata.yaml lists them (v9 list or older string)."""
     try:
@@ -130,22 +153,25 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
         msgtype = chosen[0].msgtype
         if msgtype not in INPUT_TYPES:
             raise BagError(f"{path}: topic {topic} is {msgtype}, expected {' or '.join(INPUT_TYPES)}")
-        logs, raw = [], []
-        try:
-            for _, log_ns, data in reader.messages(connections=chosen):
-                raw.append(bytes(data))
-                logs.append(log_ns)
-        except Exception as exc:
-            raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
+        fast = scan_topics(path, [topic])
+        if fast is not None:
+            raw, log_ns = fast[topic]
+        else:
+            raw, logs = [], []
+            try:
+                for _, t_ns, data in reader.messages(connections=chosen):
+                    raw.append(bytes(data))
+                    logs.append(t_ns)
+            except Exception as exc:
+                raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
+            log_ns = np.array(logs, dtype=np.int64)
         if not raw:
             raise BagError(f"{path}: topic {topic} has no messages")
-        t, w, ok, skipped = _decode(reader, chosen[0].msgtype, raw, np.array(logs, dtype=np.int64),
-                                    joint)
+        t, w, ok, skipped = _decode(reader, chosen[0].msgtype, raw, log_ns, joint)
     # ok: decoded samples (a NaN speed is kept for the input gate to count)
     if not ok.any():
         raise BagError(f"{path}: topic {topic} has no usable sample ({skipped})")
-    return FlywheelInput(topic, msgtype, t[ok], w[ok], np.array(logs, dtype=np.int64), raw,
-                         bag_qos(path, topic), skipped)
+    return FlywheelInput(topic, msgtype, t[ok], w[ok], log_ns, raw, bag_qos(path, topic), skipped)
 
 
 def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
@@ -190,9 +216,8 @@ def bag_summary(path: str | Path) -> dict[str, Any]:
                    "serialization_format": "cdr"} for c in reader.connections]
         start, end = reader.start_time, reader.end_time - 1  # rosbags: end is exclusive
         count = reader.message_count
-    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    files = [f["path"] if isinstance(f, dict) else f for f in meta.get("files", [])] or \
-        meta.get("relative_file_paths", [])
+    meta = _bag_info(path)
+    files = bag_files(meta)
     size = sum((path / f).stat().st_size for f in files if (path / f).is_file())
     return {
         "files": files, "bag_size_bytes": size, "storage_id": meta.get("storage_identifier"),
