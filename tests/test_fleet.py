@@ -61,6 +61,24 @@ def fleet(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"tmp": tmp, "bags": bags, "out": out, "summary": json.loads(proc.stdout)}
 
 
+def test_beside_another_cluster_stderr_stays_clean(fleet) -> None:
+    """A second fleet (or any Dask cluster) on the machine holds 8787, the scheduler's
+    default HTTP port: nothing is said about it (it was a warning of four lines)."""
+    held = socket.socket()
+    try:
+        held.bind(("", 8787))
+        held.listen()
+    except OSError:  # something holds it already: the same situation
+        pass
+    try:
+        proc = run("fleet", str(fleet["bags"] / "veh1_20260102_good"), "--out",
+                   str(fleet["tmp"] / "beside"), "--workers", "1")
+    finally:
+        held.close()
+    assert proc.returncode == 0, proc.stderr
+    assert "in use" not in proc.stderr and "Warning" not in proc.stderr, proc.stderr
+
+
 def _rows(out: Path) -> list[dict]:
     return pq.read_table(out / "fleet.parquet").to_pylist()
 

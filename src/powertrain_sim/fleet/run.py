@@ -96,12 +96,16 @@ def _client(opts: FleetOptions) -> Iterator[Any]:
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         # no dashboard, so nobody reads the workers' statistical profiler, which samples
-        # every 10 ms: a cost in bags that are mostly Python (analysis, report)
+        # every 10 ms: a cost in bags that are mostly Python (analysis, report). The
+        # scheduler's HTTP server (health routes) starts anyway, on 8787 unless told: with
+        # another cluster on the machine (a second fleet) it warned "Port 8787 is already
+        # in use" on stderr. A free port on localhost instead.
         with dask.config.set({"distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=opts.workers or os.cpu_count() or 1,
                                    threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR,
-                                   scheduler_port=0)
+                                   dashboard_address="127.0.0.1:0",
+                                   scheduler_kwargs={"dashboard": False},
+                                   silence_logs=logging.ERROR, scheduler_port=0)
     finally:
         signal.signal(signal.SIGINT, old)
     try:
