@@ -6,7 +6,9 @@ interleaved topics, log times out of order, zstd; where it does not apply it say
 from __future__ import annotations
 
 import shutil
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -146,17 +148,23 @@ def _rewrite(mcap: Path, compression: object, index_types: object, chunked: bool
     out.replace(mcap)
 
 
-def test_corrupt_chunk_is_one_line(tmp_path: Path) -> None:
-    bag = tmp_path / "bag"
-    _shuffled_bag(bag, "")
+def _flip(bag: Path, where: Callable[[Any], int], bits: int) -> Path:
+    """XOR ``bits`` into the byte of the bag's MCAP file at ``where(summary)``."""
     mcap = next(bag.glob("*.mcap"))
     with mcap.open("rb") as fh:
         summary = make_reader(fh).get_summary()
         assert summary is not None
-        chunk = summary.chunk_indexes[1]
     data = bytearray(mcap.read_bytes())
-    data[chunk.chunk_start_offset + chunk.chunk_length - 20] ^= 0xFF  # inside a payload
+    data[where(summary)] ^= bits
     mcap.write_bytes(bytes(data))
+    return mcap
+
+
+def test_corrupt_chunk_is_one_line(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    _shuffled_bag(bag, "")
+    mcap = _flip(bag, lambda s: (s.chunk_indexes[1].chunk_start_offset  # inside a payload
+                                 + s.chunk_indexes[1].chunk_length - 20), 0xFF)
     with pytest.raises(BagError, match="checksum") as err:
         read_flywheel(bag, "/flywheel/joint_states")
     assert "\n" not in str(err.value) and str(mcap) in str(err.value)
@@ -166,12 +174,6 @@ def test_message_index_that_disagrees_is_not_trusted(tmp_path: Path) -> None:
     """A message index entry whose log time is not its record's: that chunk is walked."""
     bag = tmp_path / "bag"
     _shuffled_bag(bag, "")
-    mcap = next(bag.glob("*.mcap"))
-    with mcap.open("rb") as fh:
-        summary = make_reader(fh).get_summary()
-        assert summary is not None
-        at = next(iter(summary.chunk_indexes[2].message_index_offsets.values()))
-    data = bytearray(mcap.read_bytes())
-    data[at + 15] ^= 0x01  # the first entry's log time, off by 1 ns
-    mcap.write_bytes(bytes(data))
+    # the first entry's log time, off by 1 ns
+    _flip(bag, lambda s: next(iter(s.chunk_indexes[2].message_index_offsets.values())) + 15, 0x01)
     assert _assert_same(bag) == 3000

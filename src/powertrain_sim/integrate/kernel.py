@@ -236,6 +236,15 @@ def _hermite(s, g0, g1, m0, m1):
             + (-2.0 * s3 + 3.0 * s2) * g1 + (s3 - s2) * m1)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _first_negative(g) -> int:
+    """Index of the first negative switching function, -1 if none."""
+    for j in range(g.shape[0]):
+        if g[j] < 0.0:
+            return j
+    return -1
+
+
 @njit(cache=True, error_model="numpy")
 def crossing(g0: float, g1: float, m0: float, m1: float) -> float:
     """Fraction s in [0, 1] of a step at which a switching function, >= 0 at the start
@@ -341,31 +350,24 @@ def _advance(rhs, write_frame, metric_state, switching, switching_rates, transit
                             xn[q] = z1[q]
                 else:
                     _rk4(rhs, x, w_start, slope, hh, mode, p, k1, k2, k3, k4, xt, xn)
-                fired = False
+                first = -1  # the first switching function negative at the substep's end
                 if located < max_events:
                     switching(xn, w_end, slope, mode, p, g1)
-                    for j in range(NSWITCH):
-                        if g1[j] < 0.0:
-                            fired = True
+                    first = _first_negative(g1)
                 elif located == max_events:
                     counts[1] += 1
                     located += 1
-                if not fired:
+                if first < 0:
                     break
                 if method == 2:  # not located: the mode changes at the substep's end,
-                    while fired:  # once for each function still negative in the new mode
-                        for j in range(NSWITCH):
-                            if g1[j] < 0.0:
-                                transition(xn, w_end, slope, mode, p, j)
-                                break
+                    while first >= 0:  # once for each function still negative in the new mode
+                        transition(xn, w_end, slope, mode, p, first)
                         located += 1
                         counts[0] += 1
-                        fired = False
+                        first = -1
                         if located < max_events:
                             switching(xn, w_end, slope, mode, p, g1)
-                            for j in range(NSWITCH):
-                                if g1[j] < 0.0:
-                                    fired = True
+                            first = _first_negative(g1)
                         elif located == max_events:
                             counts[1] += 1
                     m, e = _matrices(rhs, mode, p, nx, h, tol, cache_m, cache_e, valid, h_cached)
