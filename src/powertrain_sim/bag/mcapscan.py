@@ -3,11 +3,12 @@ and ``read_driveline``.
 
 Why: rosbags reads each message through several Python calls (a sized read, a BytesIO, a
 tuple, a heap merge across chunks): 0.98-1.04 s for the 300 000 messages of a 300 s bag at
-1 kHz, against 0.26-0.28 s here (interleaved, one run: docs/performance.md, "Start-up"). Here the mcap library parses each file's summary (channels, chunk indexes,
-statistics); only the chunks whose index lists one of the topics' channels are read,
-checked (CRC) and decompressed; their messages are located through the message indexes
-after each chunk (numpy, checked against the records they point at), or where a chunk has
-none or they disagree, by walking its records with one ``struct`` call each.
+1 kHz, against 0.26-0.28 s here (interleaved, one run: docs/performance.md, "Start-up").
+Here the mcap library parses each file's summary (channels, chunk indexes, statistics);
+only the chunks whose index lists one of the topics' channels are read, checked (CRC) and
+decompressed; their messages are located through the message indexes after each chunk
+(numpy, checked against the records they point at), or where a chunk has none or they
+disagree, by walking its records with one ``struct`` call each.
 
 The order is rosbags': file after file (as metadata.yaml lists them), each file's
 messages by log time, equal log times in chunk and record order (a stable sort of the

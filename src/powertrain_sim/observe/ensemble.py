@@ -41,8 +41,8 @@ NOISE = 3  # standard normals per member and sample: drift, torque, theta01
 
 
 @njit(cache=True, error_model="numpy")
-def run_block(method, z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_events, cache,
-              counts, noise, g, i_red, q, r_var, inflation, frames, std, resets):
+def run_block(method, z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_events,
+              cache, counts, noise, g, i_red, q, r_var, inflation, frames, std, resets):
     """Filter through samples ``ts, ws`` (flywheel) with hub measurements ``ys`` (NaN: none);
     ``method`` is the kernel's for the members (``METHOD_CODES``: "exp" or "exp_unlocated").
 

@@ -207,9 +207,9 @@ class Observer:
         frames = np.empty((ts.size, F.NCOL))
         std = np.empty((ts.size, F.NCOL))
         resets = np.zeros(ts.size, dtype=np.int64)
-        theta0 = run_block(self._method, self.z, self.modes, st._p, st._limits, ts, ws, ys, st.t, st.omega0,
-                           st.theta0, st.h_max, st.max_events, st._cache, st._counts, noise,
-                           self._g, self._i_red, self._q, self._r_var,
+        theta0 = run_block(self._method, self.z, self.modes, st._p, st._limits, ts, ws, ys,
+                           st.t, st.omega0, st.theta0, st.h_max, st.max_events, st._cache,
+                           st._counts, noise, self._g, self._i_red, self._q, self._r_var,
                            cfg.inflation, frames, std, resets)
         self.member_resets += int(resets[0]) if ts.size == 1 else int(resets.sum())
         t_b, w_b = (st.t, st.omega0) if ts.size == 1 else (float(ts[-2]), float(ws[-2]))
