@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 from powertrain_sim.bag import BagError, BagWriter, Topic, read_flywheel
 from powertrain_sim.bag.cdr import JointStateLayout
 from powertrain_sim.bag.mcapscan import read_topic, read_topics
-from powertrain_sim.bag.reader import _bag_info, bag_files, open_bag
+from powertrain_sim.bag.reader import bag_files, open_bag, read_metadata
 
 from .conftest import ROOT
 from .test_bag_io import _foreign_bag
@@ -33,13 +33,13 @@ def _rosbags(bag: Path, topic: str) -> tuple[list[bytes], list[int]]:
 
 
 def _fast(bag: Path, topic: str) -> tuple[list[bytes], np.ndarray] | None:
-    return read_topic(bag, bag_files(_bag_info(bag)), topic)
+    return read_topic(bag, bag_files(read_metadata(bag)), topic)
 
 
 def _assert_same(bag: Path) -> int:
     with open_bag(bag) as reader:
         topics = sorted({c.topic for c in reader.connections})
-    together = read_topics(bag, bag_files(_bag_info(bag)), topics)  # one pass
+    together = read_topics(bag, bag_files(read_metadata(bag)), topics)  # one pass
     assert together is not None
     n = 0
     for topic in topics:
@@ -79,7 +79,7 @@ def test_bundled_bags_as_rosbags_reads_them(name: str) -> None:
 def test_interleaved_out_of_order_split(tmp_path: Path, compression: str, split_s: float) -> None:
     bag = tmp_path / "bag"
     _shuffled_bag(bag, compression, split_s)
-    assert len(bag_files(_bag_info(bag))) == (1 if not split_s else 5)
+    assert len(bag_files(read_metadata(bag))) == (1 if not split_s else 5)
     assert _assert_same(bag) == 3000
 
 
@@ -111,7 +111,7 @@ def test_where_it_does_not_apply_rosbags_reads(tmp_path: Path) -> None:
 
     bag = tmp_path / "sqlite"
     _foreign_bag(bag, "sqlite3")
-    assert read_topic(bag, bag_files(_bag_info(bag)), "/flywheel/joint_states") is None
+    assert read_topic(bag, bag_files(read_metadata(bag)), "/flywheel/joint_states") is None
     assert read_flywheel(bag).stamps_ns.size == 500
     for name, how in (("lz4", (CompressionType.LZ4, IndexType.ALL)),  # not decompressed here
                       ("unchunked", (CompressionType.NONE, IndexType.ALL, False))):

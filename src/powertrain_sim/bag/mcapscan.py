@@ -151,6 +151,8 @@ def _indexed(records: bytes, block: bytes, c: Any, ids: set[int]
     offs, log = [], []
     for cid in ids & c.message_index_offsets.keys():
         at = c.message_index_offsets[cid] - c.chunk_start_offset
+        if not c.chunk_length <= at <= len(block) - 15:  # not among the chunk's indexes
+            return None
         op, _, channel, size = struct.unpack_from("<BQHI", block, at)
         if op != 0x07 or channel != cid:
             return None

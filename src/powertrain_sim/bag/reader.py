@@ -91,16 +91,18 @@ def _why(exc: BaseException) -> str:
     return text[0] if text else exc.__class__.__name__
 
 
-def scan_topics(path: Path, topics: list[str]) -> dict[str, Messages] | None:
+def scan_topics(path: Path, topics: list[str], meta: dict[str, Any] | None = None
+                ) -> dict[str, Messages] | None:
     """The topics' messages (payloads, log times) of an open bag by ``mcapscan``'s fast
-    path, in rosbags' order; ``None`` where it does not apply (rosbags' reader then)."""
-    meta = _bag_info(path)
+    path, in rosbags' order; ``None`` where it does not apply (rosbags' reader then).
+    ``meta``: the bag's ``read_metadata``, if the caller has it."""
+    meta = read_metadata(path) if meta is None else meta
     if meta.get("storage_identifier") != "mcap":
         return None
     return read_topics(path, bag_files(meta), topics)
 
 
-def _bag_info(path: Path) -> dict[str, Any]:
+def read_metadata(path: Path) -> dict[str, Any]:
     """metadata.yaml's ``rosbag2_bagfile_information`` (the bag is open: it parsed)."""
     return dict(yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"])
 
@@ -113,14 +115,16 @@ def bag_files(meta: dict[str, Any]) -> list[str]:
     return [PurePath(str(x)).name for x in listed]
 
 
-def bag_qos(path: Path, topic: str) -> list[dict[str, Any]] | None:
-    """Offered QoS profiles of a topic as metadata.yaml lists them (v9 list or older string)."""
+def bag_qos(path: Path, topic: str, meta: dict[str, Any] | None = None
+            ) -> list[dict[str, Any]] | None:
+    """Offered QoS profiles of a topic as metadata.yaml lists them (v9 list or older
+    string); ``meta``: the bag's ``read_metadata``, if the caller has it."""
     try:
-        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        info = read_metadata(path) if meta is None else meta
         for entry in info.get("topics_with_message_count", []):
-            meta = entry["topic_metadata"]
-            if meta["name"] == topic:
-                qos = meta.get("offered_qos_profiles")
+            tm = entry["topic_metadata"]
+            if tm["name"] == topic:
+                qos = tm.get("offered_qos_profiles")
                 return yaml.safe_load(qos) if isinstance(qos, str) else qos
     except (OSError, KeyError, TypeError, yaml.YAMLError):
         return None
@@ -153,7 +157,8 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
         msgtype = chosen[0].msgtype
         if msgtype not in INPUT_TYPES:
             raise BagError(f"{path}: topic {topic} is {msgtype}, expected {' or '.join(INPUT_TYPES)}")
-        fast = scan_topics(path, [topic])
+        meta = read_metadata(path)
+        fast = scan_topics(path, [topic], meta)
         if fast is not None:
             raw, log_ns = fast[topic]
         else:
@@ -171,7 +176,8 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
     # ok: decoded samples (a NaN speed is kept for the input gate to count)
     if not ok.any():
         raise BagError(f"{path}: topic {topic} has no usable sample ({skipped})")
-    return FlywheelInput(topic, msgtype, t[ok], w[ok], log_ns, raw, bag_qos(path, topic), skipped)
+    return FlywheelInput(topic, msgtype, t[ok], w[ok], log_ns, raw, bag_qos(path, topic, meta),
+                         skipped)
 
 
 def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
@@ -216,7 +222,7 @@ def bag_summary(path: str | Path) -> dict[str, Any]:
                    "serialization_format": "cdr"} for c in reader.connections]
         start, end = reader.start_time, reader.end_time - 1  # rosbags: end is exclusive
         count = reader.message_count
-    meta = _bag_info(path)
+    meta = read_metadata(path)
     files = bag_files(meta)
     size = sum((path / f).stat().st_size for f in files if (path / f).is_file())
     return {

@@ -85,7 +85,8 @@ def _rk4(rhs, x, w0, a0, h, mode, p, k1, k2, k3, k4, xt, xn):
 
 #: Integration methods of the kernel. "exp_unlocated": the exact flow, but a switch is taken
 #: at the end of the substep in which it fired (not located: the state is put onto the
-#: boundary there, as at a located one); first order in the substep, ~20x cheaper an event.
+#: boundary there, as at a located one); first order in the substep, and an order of
+#: magnitude cheaper an event (docs/model.md).
 METHOD_CODES: dict[str, int] = {"exp": 0, "rk4": 1, "exp_unlocated": 2}
 #: An interval up to 0.1 % longer than n substeps of h_max still gets n: stamps rounded to
 #: the clock's resolution (ns, or a float's ulp at the epoch) then keep the substep grid.
