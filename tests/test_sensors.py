@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from powertrain_sim.sensors import ToothSensor, measure, tooth_speeds
+from powertrain_sim.sensors import ToothSensor, deconvolve, measure, tooth_speeds
 
 TWO_PI = 2.0 * np.pi
 
@@ -98,3 +98,85 @@ def test_bad_history() -> None:
         measure(s, np.array([0.0, 1.0, 2.0]), np.array([0.0, 2.0, 1.0]), np.array([0]))
     with pytest.raises(ValueError, match="integer"):
         measure(s, np.array([0.0, 1.0]), np.array([0.0, 2.0]), np.array([0.5]))
+
+
+# --- the sensor model inverted (sensors/invert.py) ---------------------------------------
+
+def _grid(duration: float, rate: float = 1000.0) -> np.ndarray:
+    return np.rint(np.arange(round(duration * rate) + 1) / rate * 1e9).astype(np.int64)
+
+
+def test_deconvolve_leaves_a_constant_speed() -> None:
+    """Constant from t = 0: exact once the start's step (read as a ramp from rest) has
+    passed the low pass."""
+    t = _fine(1.0)
+    ns = _grid(1.0)
+    m = measure(ToothSensor(60), t, 80.0 * t, ns)
+    u = deconvolve(ToothSensor(60), ns, m)
+    np.testing.assert_allclose(u[100:], m[100:], rtol=1e-9)
+    assert u[0] == m[0] == 0.0
+
+
+@pytest.mark.parametrize(("stamp", "amp_tol", "phase_tol"), [("middle", 0.01, 0.01), ("end", 0.03, 0.06)])
+def test_deconvolve_undoes_the_tooth_average_of_a_sinusoid(stamp: str, amp_tol: float,
+                                                           phase_tol: float) -> None:
+    """omega = wbar + a sin(2 pi f t) through 12 teeth at 1 kHz: measured 0.88 a (the
+    period's average and the linear resampling) and, stamped at the period's end, a lag of
+    about 2 pi f T / 2 (0.49 rad); inverted, the truth's amplitude and phase. The end stamp's
+    lag slows the fixed-point iteration (|1 - G| = 0.47 against 0.12), hence its wider bounds."""
+    wbar, a, f, teeth = 100.0, 5.0, 30.0, 12
+    t = _fine(2.0)
+    theta = wbar * t - a / (TWO_PI * f) * np.cos(TWO_PI * f * t)
+    ns = _grid(2.0)
+    sensor = ToothSensor(teeth, stamp=stamp)
+    m = measure(sensor, t, theta, ns)
+    u = deconvolve(sensor, ns, m)
+    ts = ns * 1e-9
+    mid = (ts > 0.2) & (ts < 1.8)  # the filter's and the record's ends left out
+    _, amp_m, ph_m = _fit(ts[mid], m[mid], f)
+    mean_u, amp_u, ph_u = _fit(ts[mid], u[mid], f)
+    assert amp_m < 0.9 * a  # the case attenuates
+    assert amp_u == pytest.approx(a, rel=amp_tol)
+    assert abs(ph_u) < phase_tol
+    assert stamp == "middle" or abs(ph_m) > 0.4
+    assert mean_u == pytest.approx(wbar, rel=1e-4)
+
+
+def test_deconvolve_keeps_the_blind_start_and_bounds_the_noise() -> None:
+    """From rest the first samples read 0 (no two edges yet): returned as measured. Without
+    jitter the inversion removes the tooth average's bias (over 5 ms means, 4.8x here); with
+    2 us of edge jitter on 12 teeth the noise dominates that bias, and the inversion
+    amplifies it in its pass band by at most 1.5x (1.34x here), its sample-to-sample noise
+    not at all (the low pass): it pays where the bias exceeds the noise (docs/model.md)."""
+    t = _fine(1.0)
+    w_true = 150.0 * (1.0 - np.exp(-t / 0.2))  # a run-up from rest: w'' = -w'/tau
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (w_true[1:] + w_true[:-1]) * np.diff(t))])
+    ns = _grid(1.0)
+    ts = ns * 1e-9
+    truth = np.interp(ts, t, w_true)
+    clean = measure(ToothSensor(12), t, theta, ns)
+    noisy = measure(ToothSensor(12, jitter_s=2e-6, seed=3), t, theta, ns)
+    blind = clean == 0
+    assert blind[:5].all() and not blind[-100:].any()
+    u_clean = deconvolve(ToothSensor(12), ns, clean)
+    u_noisy = deconvolve(ToothSensor(12), ns, noisy)
+    assert np.array_equal(u_clean[blind], clean[blind])
+    sel = (ts > 0.1) & (ts < 0.9)
+    err = lambda w: float(np.sqrt(np.mean(((w - truth)[sel][:795].reshape(-1, 5).mean(1)) ** 2)))  # noqa: E731
+    assert err(u_clean) < 0.25 * err(clean)
+    assert err(u_noisy) < 1.5 * err(noisy)
+    assert np.std(np.diff(u_noisy[sel])) < 1.5 * np.std(np.diff(noisy[sel]))
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"cutoff_hz": 600.0}, "cutoff"), ({"cutoff_hz": 0.0}, "cutoff")])
+def test_deconvolve_bad_arguments(kwargs: dict, match: str) -> None:
+    ns = _grid(0.1)
+    with pytest.raises(ValueError, match=match):
+        deconvolve(ToothSensor(60), ns, np.full(ns.size, 50.0), **kwargs)
+    with pytest.raises(ValueError, match="equal length"):
+        deconvolve(ToothSensor(60), ns, np.full(ns.size - 1, 50.0))
+    with pytest.raises(ValueError, match="finite"):
+        deconvolve(ToothSensor(60), ns, np.r_[np.full(ns.size - 1, 50.0), np.nan])
+    with pytest.raises(ValueError, match="increase"):
+        deconvolve(ToothSensor(60), ns[::-1].copy(), np.full(ns.size, 50.0))

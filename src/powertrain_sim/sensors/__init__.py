@@ -2,9 +2,11 @@
 
 ``tooth``: a tooth-timing (magnetic pickup / Hall) speed sensor on a toothed wheel,
 teeth per revolution, capture-timer resolution and edge jitter; the speed computed per
-tooth period and resampled onto a uniform grid (docs/model.md, "Speed sensors"). No rclpy.
+tooth period and resampled onto a uniform grid (docs/model.md, "Speed sensors"). ``invert``: the speed a
+tooth-timed measurement came from (the sensor model inverted). No rclpy.
 """
 
+from .invert import deconvolve
 from .tooth import ToothSensor, measure, tooth_speeds, tooth_times
 
-__all__ = ["ToothSensor", "measure", "tooth_speeds", "tooth_times"]
+__all__ = ["ToothSensor", "deconvolve", "measure", "tooth_speeds", "tooth_times"]
