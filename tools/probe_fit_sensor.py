@@ -1,30 +1,29 @@
-"""Probe (not the shipped fit): the bundled truth bags fitted with the sensor as the
-observation model and the state at the span's start fitted along (docs/performance.md,
-"Fitting: three truth cases", the probe of 2026-12-24).
+"""Probe (not the shipped fit): the bundled truth bags fitted through the speed sensors
+(docs/performance.md, "Fitting: three truth cases", the probes of 2026-12-24).
 
-    .venv/bin/python tools/probe_fit_sensor.py [T0 T1]      (default span 0.1 0.35 s)
-    .venv/bin/python tools/probe_fit_sensor.py rest [T1]    (from rest, 0 to T1, default 0.35 s)
-    .venv/bin/python tools/probe_fit_sensor.py knots [T1]   (from rest, the blind start in knots)
+    .venv/bin/python tools/probe_fit_sensor.py [T1] [--input deconvolved|measured|true]
+                                               [--phase-hub X] [--phase-flywheel X]
 
 For each of bags/truth_a, _b, _c: the base is the bag's truth.yaml with phi_I_d, K_II_c and
-T_D2 at the config's values. The model is driven by the bag's (tooth-timed) flywheel speed
-from T0, its state there the drag equilibrium with theta01 and omega1 free (two nuisance
-unknowns); its hub angle, on the synthesiser's fine grid (truth.FINE), goes through the
-bag's hub sensor (its teeth and stamp, no jitter) and is compared with the measured hub
-speed in the fit's 5 ms windows. Prints one JSON line per bag: fitted, sigma (from the
-residual, as ``fit``), z = (fitted - truth) / sigma, the residual rms.
-
-``rest``: the model starts at rest at the recording's start instead, and the flywheel
-speed the pickup could not see (zero until its first tooth period) is taken as
-w(t) = w_first (t / t_first)^m up to the first measured sample, m fitted along (one
-nuisance unknown instead of the state). ``knots``: that speed piecewise linear instead,
-through 0 at the start, a free value every 5 ms (relative to w_first) and w_first.
+T_D2 at the config's values. The model starts at rest at the recording's start and runs to
+T1 (default 0.35 s) plus MARGIN_S, so that the sensor's last periods inside the span see
+its angle. Its input: the bag's flywheel speed inverted through the flywheel's sensor
+(``sensors.deconvolve``, default), as measured, or the synthesiser's true input (``true``,
+a reference only a truth bag has); before the first measured sample (the pickup's blind
+start) a free speed every 5 ms (nuisance unknowns). Its hub angle, on the synthesiser's
+fine grid, goes through the bag's hub sensor (teeth and stamp, no jitter) and is compared
+with the measured hub speed in 5 ms windows. The wheels' phases (angle from a tooth at the
+start) are the synthesiser's, 0, unless given (a fraction of the pitch): on a vehicle they
+are unknown, and the fitted-phase variant did not converge (performance.md). The
+optimiser: a first pass of relative step 0.02 from three starts, then 1e-3 from the best.
+Prints per bag one JSON line: fitted, sigma (central differences of 1 %, as ``fit``),
+z = (fitted - truth) / sigma, the residual rms.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -32,109 +31,123 @@ import yaml
 from scipy.optimize import least_squares
 
 from powertrain_sim.estimator import Estimator
-from powertrain_sim.fit.features import HubFeatures, read_recording, within
-from powertrain_sim.models import fourdof
+from powertrain_sim.fit.features import read_recording
 from powertrain_sim.models import frame as F
 from powertrain_sim.params import load_params
-from powertrain_sim.sensors import ToothSensor, measure
+from powertrain_sim.sensors import ToothSensor, deconvolve, measure
+from powertrain_sim.sensors.invert import angle_of
+from powertrain_sim.signals.inputs import startup_trace
 from powertrain_sim.truth import FINE, travelled
 
 ROOT = Path(__file__).resolve().parents[1] / "src/powertrain_sim/data"
 FREE = ("phi_I_d", "K_II_c", "T_D2")
-BACK_S = 0.02  # s of angle before T0 at the initial speed: the model's sensor is not blind at T0
+MARGIN_S, WINDOW, KNOT_S = 0.02, 5, 0.005
 
 
-def probe(name: str, span: tuple[float, float], blind: str = "") -> dict[str, object]:
-    """``blind``: '' (start at span[0], state fitted), 'rest' or 'knots' (from rest)."""
-    from_rest = bool(blind)
+def probe(name: str, t1: float, source: str, ph_hub: float, ph_fly: float,
+          noise_runs: int = 0, skip: float = 0.0) -> dict[str, object]:
     bag = ROOT / "bags" / name
     truth = load_params(bag / "truth.yaml")
     config = load_params(ROOT / "config/truck_4dof.yaml")
     base = truth.replace(**{k: getattr(config, k) for k in FREE})
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    hub_sensor = json.loads(meta["custom_data"]["powertrain_sim.sensors"])["clutch_hub"]
-    sensor = ToothSensor(hub_sensor["teeth"], stamp=hub_sensor["stamp"])
-    rec = within(read_recording(bag), span)
-    feats = HubFeatures(rec)
+    spec = json.loads(meta["custom_data"]["powertrain_sim.sensors"])
+    hub_s = ToothSensor(spec["clutch_hub"]["teeth"], stamp=spec["clutch_hub"]["stamp"])
+    fly_s = ToothSensor(spec["flywheel"]["teeth"], stamp=spec["flywheel"]["stamp"])
+    full = read_recording(bag)
+    ns_all = full.stamps_ns
+    n = int(np.searchsorted(ns_all, ns_all[0] + round(t1 * 1e9), side="right"))
+    nm = min(ns_all.size, n + round(MARGIN_S * 1e3))
+    ns = ns_all[:nm]
+    t = (ns - ns[0]) * 1e-9
+    raw = full.omega0[:nm]
+    first = int(np.argmax(raw > 0))
+    if source == "true":
+        w_in = startup_trace(rate_hz=1000.0, duration_s=2.0).omega0[:nm]
+    elif source == "measured":
+        w_in = raw.copy()
+    else:
+        w_in = deconvolve(fly_s, ns_all, full.omega0, phase_rad=ph_fly * fly_s.pitch_rad)[:nm]
+    knots = np.arange(KNOT_S, t[first] - 1e-9, KNOT_S) if source != "true" else np.empty(0)
+    has = np.isfinite(full.hub[:n]) & (t[:n] >= skip)
+    _, bins = np.unique(np.arange(n)[has] // WINDOW, return_inverse=True)
+    count = np.bincount(bins).astype(np.float64)
+    meas = np.bincount(bins, weights=full.hub[:n][has]) / count
     scale = np.array([getattr(base, k) for k in FREE])
-    hub0 = float(np.nanmean(rec.hub[:3]))
-    t_rec = (rec.stamps_ns - rec.stamps_ns[0]) * 1e-9
-    first = int(np.argmax(rec.omega0 > 0))  # the first sample the pickup measured
-    knots = np.arange(0.005, t_rec[first] - 1e-9, 0.005)  # s, the blind start's knots
 
-    def rest_hub(z: np.ndarray) -> np.ndarray:
+    def residual(z: np.ndarray, du: np.ndarray | None = None) -> np.ndarray:
         p = base.replace(**{k: float(v) for k, v in zip(FREE, z[:3] * scale, strict=True)})
-        fly = rec.omega0.copy()
-        w1, t1 = rec.omega0[first], t_rec[first]
-        if blind == "knots":
-            fly[:first] = np.interp(t_rec[:first], np.r_[0.0, knots, t1], np.r_[0.0, z[3:] * w1, w1])
-        else:
-            fly[:first] = w1 * (t_rec[:first] / t1) ** z[3]
+        fly = w_in.copy() if du is None else w_in + du
+        if knots.size:
+            fly[:first] = np.interp(t[:first], np.r_[0.0, knots, t[first]],
+                                    np.r_[0.0, z[3:] * raw[first], raw[first]])
         est = Estimator(p, n_out=FINE, average=False)
-        frames = est.push_ns(rec.stamps_ns, fly).frames
-        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01])
+        frames = est.push_ns(ns, fly).frames
         assert est.origin_ns is not None
-        return measure(sensor, frames[:, F.T], angle, rec.stamps_ns - est.origin_ns)
+        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01]) + ph_hub * hub_s.pitch_rad
+        model = measure(hub_s, frames[:, F.T], angle, ns - est.origin_ns)[:n][has]
+        return (meas - np.bincount(bins, weights=model) / count) * np.sqrt(count)
 
-    def model_hub(z: np.ndarray) -> np.ndarray:
-        if from_rest:
-            return rest_hub(z)
-        p = base.replace(**{k: float(v) for k, v in zip(FREE, z[:3] * scale, strict=True)})
-        theta01, omega1 = 0.01 * z[3], hub0 + z[4]
-        est = Estimator(p, n_out=FINE, average=False)
-        est.push_ns(rec.stamps_ns[:1], rec.omega0[:1])
-        x = fourdof.equilibrium(p, float(rec.omega0[0]))
-        x[0], x[4], x[5] = theta01, omega1, omega1
-        x[6], x[7] = -p.ratio_head * omega1, p.ratio_out * omega1
-        est.stepper.set_state(x)
-        frames = np.concatenate([est.stepper.frame_now(),
-                                 est.push_ns(rec.stamps_ns[1:], rec.omega0[1:]).frames])
-        t = np.r_[frames[0, F.T] - BACK_S, frames[:, F.T]]
-        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01])
-        angle = np.r_[angle[0] - max(omega1, 1.0) * BACK_S, angle]
-        assert est.origin_ns is not None
-        return measure(sensor, t, angle, rec.stamps_ns - est.origin_ns)
-
-    def residual(z: np.ndarray) -> np.ndarray:
-        model = model_hub(z)[feats._has]
-        return (feats._meas - np.bincount(feats._bin, weights=model) / feats._count) * feats._weight
-
-    if blind == "knots":  # (scales..., knot values relative to w_first)
-        k0 = (knots / t_rec[first]) ** 2.3
-        starts = [np.r_[[s] * 3, k0] for s in (0.85, 1.0, 1.15)]
-        bounds = (np.r_[[0.2] * 3, [0.0] * knots.size], np.r_[[5.0] * 3, [1.5] * knots.size])
-    elif from_rest:  # (scales..., m)
-        starts = [np.array([s, s, s, m]) for s in (0.85, 1.0, 1.15) for m in (2.0, 3.0)]
-        bounds = ([0.2] * 3 + [1.0], [5] * 3 + [6.0])
-    else:  # (scales..., theta01 in units of 10 mrad, omega1 - the first hub speed)
-        starts = [np.array([s, s, s, th, 0.0]) for th in (-2.0, 0.0, 2.0, 4.0)
-                  for s in (0.85, 1.0, 1.15)]
-        bounds = ([0.2] * 3 + [-10, -20], [5] * 3 + [10, 20])
-    best = None
-    for z0 in starts:
-        trial = least_squares(residual, z0, diff_step=1e-3, bounds=bounds)
-        if best is None or trial.cost < best.cost:
-            best = trial
-    assert best is not None
-    jac, m = best.jac, best.fun.size
-    n = jac.shape[1]
-    sigma = np.sqrt(np.diag(2 * best.cost / (m - n) * np.linalg.pinv(jac.T @ jac)))
-    out: dict[str, object] = {"bag": name, "span_s": list(span),
-                              "blind_start": blind or "state at the span's start fitted",
-                              "residual_rms_rad_s": float(np.sqrt(2 * best.cost / feats._count.sum()))}
+    k0 = (knots / t[first]) ** 2 if knots.size else knots
+    bounds = (np.r_[[0.2] * 3, [0.0] * knots.size], np.r_[[5.0] * 3, [1.5] * knots.size])
+    coarse = min((least_squares(residual, np.r_[[s] * 3, k0], diff_step=0.02, bounds=bounds)
+                  for s in (0.85, 1.0, 1.15)), key=lambda r: r.cost)
+    best = least_squares(residual, coarse.x, diff_step=1e-3, bounds=bounds)
+    x = best.x
+    cols = []
+    for j in range(x.size):
+        h = 1e-2 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] = min(x[j] + h, bounds[1][j])
+        xm[j] = max(x[j] - h, bounds[0][j])
+        cols.append((residual(xp) - residual(xm)) / (xp[j] - xm[j]))
+    jac = np.column_stack(cols)
+    cov = 2 * best.cost / (best.fun.size - x.size) * np.linalg.pinv(jac.T @ jac)
+    if noise_runs and source == "deconvolved":
+        # the flywheel sensor's noise through the inversion and the model: fresh edge jitter
+        # and ticks (the bag's spec) on the model's flywheel angle, inverted, the residual's
+        # change mapped to the unknowns (first order); its covariance added
+        fspec = spec["flywheel"]
+        fly = w_in.copy()
+        if knots.size:
+            fly[:first] = np.interp(t[:first], np.r_[0.0, knots, t[first]],
+                                    np.r_[0.0, x[3:] * raw[first], raw[first]])
+        tf, theta = angle_of(t, fly, ph_fly * fly_s.pitch_rad)
+        clean = deconvolve(fly_s, ns, measure(fly_s, tf, theta, ns - ns[0]))
+        r0, pj = residual(x), np.linalg.pinv(jac)
+        dx = []
+        for k in range(noise_runs):
+            noisy = ToothSensor(fly_s.teeth, fspec["timer_resolution_s"], fspec["jitter_s"], 1000 + k,
+                                fly_s.stamp)
+            du = deconvolve(fly_s, ns, measure(noisy, tf, theta, ns - ns[0])) - clean
+            du[:first] = 0.0
+            dx.append(-pj @ (residual(x, du) - r0))
+        cov_in = np.cov(np.array(dx).T, bias=True)
+        print("  input-noise sigma / residual sigma:", np.round(np.sqrt(np.diag(cov_in)[:3] / np.diag(cov)[:3]), 2), flush=True)
+        cov = cov + cov_in
+    sigma = np.sqrt(np.diag(cov))
+    out: dict[str, object] = {"bag": name, "span_s": [0.0, t1], "input": source,
+                              "phase_hub": ph_hub, "phase_flywheel": ph_fly,
+                              "residual_rms_rad_s": float(np.sqrt(2 * best.cost / count.sum()))}
     for i, k in enumerate(FREE):
-        v, sd, tv = best.x[i] * scale[i], sigma[i] * scale[i], getattr(truth, k)
+        v, sd, tv = x[i] * scale[i], sigma[i] * scale[i], getattr(truth, k)
         out[k] = {"truth": tv, "fitted": round(float(v), 6), "sigma": round(float(sd), 6),
                   "z": round(float((v - tv) / sd), 2)}
     return out
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    mode = args[0] if args and args[0] in ("rest", "knots") else ""
-    if mode:
-        span = (0.0, float(args[1]) if len(args) > 1 else 0.35)
-    else:
-        span = (float(args[0]), float(args[1])) if len(args) > 1 else (0.1, 0.35)
-    for bag_name in ("truth_a", "truth_b", "truth_c"):
-        print(json.dumps(probe(bag_name, span, mode)), flush=True)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("t1", nargs="?", type=float, default=0.35)
+    ap.add_argument("--input", choices=("deconvolved", "measured", "true"), default="deconvolved")
+    ap.add_argument("--phase-hub", type=float, default=0.0)
+    ap.add_argument("--phase-flywheel", type=float, default=0.0)
+    ap.add_argument("--input-noise", type=int, default=0, metavar="K",
+                    help="add the flywheel sensor's noise to sigma, from K draws")
+    ap.add_argument("--skip", type=float, default=0.0, metavar="S",
+                    help="leave out the hub windows before S seconds")
+    ap.add_argument("--bags", nargs="+", default=["truth_a", "truth_b", "truth_c"])
+    a = ap.parse_args()
+    for bag_name in a.bags:
+        print(json.dumps(probe(bag_name, a.t1, a.input, a.phase_hub, a.phase_flywheel,
+                                a.input_noise, a.skip)), flush=True)

@@ -6,15 +6,25 @@ from the parameter's rule (> 0 or >= 0: x >= 0; the trust-region method of
 features of ``HubFeatures`` (measured minus model hub speed over short windows) from the
 base values and from ``STARTS - 1`` starts drawn log-normally about them (``SPREAD``,
 seeded), keeping the lowest cost; forward differences of relative step ``DIFF_STEP``.
+With ``SensedFeatures`` (the residual through the speed sensors) the unknowns go on with
+the features' nuisance unknowns (the blind start's speeds), the starts take a first pass
+of relative step ``feats.coarse_step`` (a secant across the kinks of the blind start's
+stick-slip, where the fine step stops in a near minimum) and the best is polished with
+``DIFF_STEP``. Its cost has many local minima (on the truth bags, 1 to 4 of 9 starts end
+in the lowest), so for up to ``CORNERS_UP_TO`` free parameters the starts are the base
+and every corner of the box base * (1 +- ``SPREAD``) (the doubt about an [E] value).
 
 Covariance: C = s^2 (J'J)^-1 in x, s^2 = 2 cost / (m - n), with J from central differences
 of relative step ``COV_STEP`` (1 %) at the solution: the model is event-driven (stage,
 stick-slip and flank switching located exactly), so its features are piecewise smooth
 with small jumps at the 0.1 % scale, and a Jacobian taken there measures the jumps rather
-than the slope that sets the spread of the estimate (docs/model.md, "Fitting").
+than the slope that sets the spread of the estimate (docs/model.md, "Fitting"). With
+nuisances, C is over every unknown and the parameters' block is reported (their
+uncertainty included); with ``SensedFeatures`` the flywheel sensor's noise adds its own
+covariance (``_Problem.input_covariance``, errors in the input), reported apart too.
 
 Identifiability: the singular value decomposition of J (columns relative to the base
-values). A direction v with singular value sigma_k has a one-sigma of s / sigma_k in
+values; the nuisances' effect projected out). A direction v with singular value sigma_k has a one-sigma of s / sigma_k in
 relative units; above ``max_rel_sigma`` (default 0.2: 20 %, the doubt about an [E]
 value of the config) it is not identifiable. A
 column of zeros is a parameter with no effect; otherwise the weakest direction's
@@ -28,6 +38,7 @@ the held ones), the others ``identifiable``.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -38,11 +49,15 @@ from scipy.optimize import OptimizeResult, least_squares
 
 from ..params import _CHOICES, DEPRECATED, FIELDS, NON_NEGATIVE, POSITIVE, DrivelineParams, ParamError
 from .features import HubFeatures
+from .sensed import SensedFeatures
+
+Features = HubFeatures | SensedFeatures
 
 DIFF_STEP = 1e-3
 COV_STEP = 1e-2  # relative step of the covariance's Jacobian (docs/model.md: why not smaller)
 MAX_REL_SIGMA = 0.2  # a 20 % one-sigma: no better than the doubt about an [E] value
 STARTS = 4  # optimiser starts: the base values and 3 drawn about them
+CORNERS_UP_TO = 4  # sensed fits of up to this many parameters start at the box's corners
 SPREAD = 0.2  # relative one-sigma of the drawn starts
 WEIGHT_SHOWN = 0.2  # a parameter is named in a combination above this share of its weight
 RULES: dict[str, str] = {f.name: f.metadata["rule"] for f in _fields(DrivelineParams)}
@@ -103,6 +118,9 @@ class FitResult:
     success: bool = True
     message: str = ""
     held: list[str] = field(default_factory=list)
+    std_from_input: dict[str, float] = field(default_factory=dict)  # part of std (sensed)
+    observation: str = "speed"  # "speed": HubFeatures; "sensor": SensedFeatures
+    nuisance: dict[str, float] = field(default_factory=dict)  # fitted along (sensed)
 
     @property
     def not_identifiable(self) -> list[str]:
@@ -117,7 +135,9 @@ class FitResult:
                 "base": {n: getattr(self.base, n) for n in self.free},
                 "noise_rms_rad_s": self.noise_rms, "features": self.features,
                 "window_s": self.window_s, "evaluations": self.evaluations,
-                "success": self.success, "message": self.message}
+                "success": self.success, "message": self.message,
+                "observation": self.observation, "std_from_flywheel_sensor": self.std_from_input,
+                "nuisance": self.nuisance}
 
 
 def check_free(names: Sequence[str]) -> tuple[str, ...]:
@@ -136,15 +156,24 @@ def check_free(names: Sequence[str]) -> tuple[str, ...]:
 
 
 class _Problem:
-    def __init__(self, base: DrivelineParams, feats: HubFeatures, free: tuple[str, ...]) -> None:
+    """Unknowns: the active free parameters (relative to their base) then the features'
+    nuisance unknowns, if they have any (``SensedFeatures``: the blind start's speeds)."""
+
+    def __init__(self, base: DrivelineParams, feats: Features, free: tuple[str, ...]) -> None:
         self.base, self.feats, self.free = base, feats, free
         v = np.array([getattr(base, n) for n in free])
         self.scale = np.where(np.abs(v) > 0, np.abs(v), 1.0)
         self.x0 = v / self.scale
+        self.sensed = isinstance(feats, SensedFeatures)
+        if isinstance(feats, SensedFeatures):
+            self.nu = np.array(feats.nuisance_start, dtype=np.float64)
+            self.nu_lb, self.nu_ub = feats.nuisance_bounds(base)
+        else:
+            self.nu, self.nu_lb, self.nu_ub = np.empty(0), np.empty(0), np.empty(0)
 
     def params(self, x: np.ndarray, active: Sequence[int]) -> DrivelineParams:
         full = self.x0.copy()
-        full[list(active)] = x
+        full[list(active)] = x[: len(active)]
         changes: dict[str, float | str] = {}
         for i, n in enumerate(self.free):
             val = float(full[i] * self.scale[i])
@@ -155,22 +184,54 @@ class _Problem:
             changes[n] = val
         return self.base.replace(**changes)
 
-    def fun(self, active: Sequence[int]) -> Callable[[np.ndarray], np.ndarray]:
-        return lambda x: self.feats.residual(self.params(x, active))
+    def fun(self, active: Sequence[int],
+            input_change: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
+        feats, k = self.feats, len(active)
+        if isinstance(feats, SensedFeatures):
+            return lambda x: feats.residual(self.params(x, active), x[k:], input_change)
+        return lambda x: feats.residual(self.params(x, active))
+
+    def bounds(self, active: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        return (np.r_[np.zeros(len(active)), self.nu_lb],
+                np.r_[np.full(len(active), np.inf), self.nu_ub])
 
     def jacobian(self, x: np.ndarray, active: Sequence[int],
                  step: float = DIFF_STEP) -> tuple[np.ndarray, np.ndarray]:
-        """Central differences of relative step ``step`` (one-sided at a bound)."""
+        """Central differences of relative step ``step`` (one-sided at a bound), over every
+        unknown (``x``: the active parameters, then the nuisances)."""
         f = self.fun(active)
+        lb, ub = self.bounds(active)
         r0 = f(x)
         jac = np.empty((r0.size, x.size))
         for j in range(x.size):
             h = step * max(1.0, abs(x[j]))
             xp, xm = x.copy(), x.copy()
-            xp[j] += h
-            xm[j] = max(x[j] - h, 0.0)
+            xp[j] = min(x[j] + h, ub[j])
+            xm[j] = max(x[j] - h, lb[j])
             jac[:, j] = (f(xp) - f(xm)) / (xp[j] - xm[j])
         return r0, jac
+
+    def input_covariance(self, x: np.ndarray, active: Sequence[int], r0: np.ndarray,
+                         jac: np.ndarray) -> np.ndarray | None:
+        """The unknowns' covariance from the input's noise (``SensedFeatures.input_noise``):
+        each perturbation's residual change mapped by -J^+ (first order), their mean square."""
+        if not isinstance(self.feats, SensedFeatures):
+            return None
+        changes = self.feats.input_noise(x[len(active):])
+        if not changes:
+            return None
+        pinv = np.linalg.pinv(jac)
+        dx = np.array([-pinv @ (self.fun(active, du)(x) - r0) for du in changes])
+        return dx.T @ dx / len(changes)
+
+
+def _physical(jac: np.ndarray, k: int) -> np.ndarray:
+    """The parameters' columns with the nuisances' effect projected out: what the data fix
+    of the parameters whatever the nuisances (its J'J is the Schur complement)."""
+    jp, jn = jac[:, :k], jac[:, k:]
+    if not jn.size:
+        return jp
+    return jp - jn @ np.linalg.lstsq(jn, jp, rcond=None)[0]
 
 
 def _hold(free: tuple[str, ...], active: list[int], jac: np.ndarray, noise: float,
@@ -204,7 +265,7 @@ def _hold(free: tuple[str, ...], active: list[int], jac: np.ndarray, noise: floa
     return combos
 
 
-def fit(base: DrivelineParams, feats: HubFeatures, free: Sequence[str],
+def fit(base: DrivelineParams, feats: Features, free: Sequence[str],
         max_rel_sigma: float = MAX_REL_SIGMA, starts: int = STARTS, seed: int = 0,
         spread: float = SPREAD, max_rounds: int = 4, max_nfev: int | None = None) -> FitResult:
     """Fit ``free`` to the recording of ``feats`` from ``base``; see the module doc."""
@@ -220,25 +281,34 @@ def fit(base: DrivelineParams, feats: HubFeatures, free: Sequence[str],
     rng = np.random.default_rng(seed)
     firsts = [x.copy()] + [x * np.exp(spread * rng.standard_normal(x.size))
                            for _ in range(starts - 1)]
+    if prob.sensed and x.size <= CORNERS_UP_TO:  # a rugged cost: the prior box's corners too
+        firsts = [x.copy()] + [x * np.array(c) for c in
+                               itertools.product((1.0 - spread, 1.0 + spread), repeat=x.size)]
     res: OptimizeResult | None = None
+    coarse = feats.coarse_step if isinstance(feats, SensedFeatures) else None
     for r in range(max_rounds):
         if not active:
             break
-        lb = np.zeros(len(active))
+        k = len(active)
+        fun, bounds = prob.fun(active), prob.bounds(active)
         best: OptimizeResult | None = None
         for x_start in (firsts if r == 0 else [x]):
-            trial = least_squares(prob.fun(active), np.clip(x_start[active], 1e-9, None),
-                                  jac="2-point", bounds=(lb, np.inf), diff_step=DIFF_STEP,
+            trial = least_squares(fun, np.r_[np.clip(x_start[active], 1e-9, None), prob.nu],
+                                  jac="2-point", bounds=bounds, diff_step=coarse or DIFF_STEP,
                                   x_scale=1.0, method="trf", max_nfev=max_nfev)
             if best is None or trial.cost < best.cost:
                 best = trial
         assert best is not None
         res = best
-        x[active] = res.x
-        dof = max(1, res.fun.size - len(active))
+        if coarse:  # polished from the best start with the fine step
+            res = least_squares(fun, best.x, jac="2-point", bounds=bounds, diff_step=DIFF_STEP,
+                                x_scale=1.0, method="trf", max_nfev=max_nfev)
+        x[active] = res.x[:k]
+        prob.nu = res.x[k:]
+        dof = max(1, res.fun.size - res.x.size)
         noise = math.sqrt(2.0 * res.cost / dof)
         _, jac = prob.jacobian(res.x, active, COV_STEP)  # the covariance's own Jacobian
-        new = _hold(names, active, jac, noise, max_rel_sigma)
+        new = _hold(names, active, _physical(jac, k), noise, max_rel_sigma)
         if not new:
             break
         combos += new
@@ -252,19 +322,28 @@ def fit(base: DrivelineParams, feats: HubFeatures, free: Sequence[str],
 
 def _result(prob: _Problem, names: tuple[str, ...], active: list[int], x: np.ndarray,
             res: OptimizeResult | None, combos: list[Combination],
-            feats: HubFeatures) -> FitResult:
+            feats: Features) -> FitResult:
     params = prob.params(x[active], active)
     held = [n for c in combos for n in c.held]
     fitted_names = [names[i] for i in active]
     in_combo = {n for c in combos for n in c.parameters} - set(held)
     fitted = {n: float(getattr(params, n)) for n in fitted_names}
     std: dict[str, float] = {}
+    std_input: dict[str, float] = {}
     corr: dict[str, dict[str, float]] = {}
     if res is not None and active:
-        r, jac = prob.jacobian(x[active], active, COV_STEP)  # at the solution, held in place
-        dof = max(1, r.size - len(active))
+        k = len(active)  # at the solution, held in place
+        xf = np.r_[x[active], prob.nu]
+        r, jac = prob.jacobian(xf, active, COV_STEP)
+        dof = max(1, r.size - xf.size)
         s2 = float(r @ r) / dof
-        cov = s2 * np.linalg.pinv(jac.T @ jac)
+        full = s2 * np.linalg.pinv(jac.T @ jac)
+        from_input = prob.input_covariance(xf, active, r, jac)
+        if from_input is not None:
+            sd_in = np.sqrt(np.clip(np.diag(from_input)[:k], 0.0, None))
+            std_input = {n: float(sd_in[j] * prob.scale[active[j]]) for j, n in enumerate(fitted_names)}
+            full = full + from_input
+        cov = full[:k, :k]  # the parameters' block: the nuisances' uncertainty included
         sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
         for j, n in enumerate(fitted_names):
             std[n] = float(sd[j] * prob.scale[active[j]])
@@ -274,7 +353,7 @@ def _result(prob: _Problem, names: tuple[str, ...], active: list[int], x: np.nda
                     for j, b in enumerate(fitted_names)} for i, a in enumerate(fitted_names)}
         cost, noise = 0.5 * float(r @ r), math.sqrt(s2)
     else:
-        r = feats.residual(params)
+        r = prob.fun(active)(np.r_[x[active], prob.nu])
         cost, noise = 0.5 * float(r @ r), math.sqrt(float(r @ r) / max(1, r.size))
     return FitResult(
         base=prob.base, params=params, free=names, fitted=fitted, std=std, correlation=corr,
@@ -283,4 +362,6 @@ def _result(prob: _Problem, names: tuple[str, ...], active: list[int], x: np.nda
         noise_rms=noise, features=feats.size, evaluations=feats.evaluations,
         window_s=feats.window_s, success=bool(res.success) if res is not None else False,
         message=str(res.message) if res is not None else "every free parameter held",
-        held=held)
+        held=held, std_from_input=std_input,
+        observation="sensor" if prob.sensed else "speed",
+        nuisance=dict(zip(getattr(feats, "nuisance_names", []), map(float, prob.nu), strict=True)))
