@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..fsutil import replacing
-from ..params import DEFAULT_CONFIG, UNITS, load_params
+from ..params import DEFAULT_CONFIG, UNITS, ParamError, load_params
 from ._common import (
     LibDefault,
     claim_output,
@@ -16,6 +17,7 @@ from ._common import (
     input_args,
     json_arg,
     lib,
+    non_negative,
     non_negative_int,
     out_arg,
     positive,
@@ -26,33 +28,60 @@ from ._common import (
 )
 from .io import input_bag, measurement_args
 
+if TYPE_CHECKING:
+    from ..fit.sensed import WheelSensors
+
 
 def cmd_fit(args: argparse.Namespace) -> None:
     from ..fit import HubFeatures, check_free, fit, read_recording
     from ..fit.features import within
+    from ..fit.sensed import SensedFeatures
     from ..fit.yamlout import write_fitted
 
     free = check_free(args.free)  # an unknown name: one line, before anything is read
+    span = window_pair(args.span, "--span") if args.span is not None else None
     claim_output(args.out, args.force, folder=False, inputs=(args.bag,))
     base = load_params(args.config)
     with input_bag(args) as bag:
         rec = read_recording(bag, args.input_topic, args.joint)
-    if args.span is not None:
-        rec = within(rec, window_pair(args.span, "--span"))
-    feats = HubFeatures(rec, resolve(args.window_s))
+        sensors = _sensors(args, bag)
+    feats: HubFeatures | SensedFeatures
+    if sensors is not None:
+        feats = SensedFeatures(rec, sensors, span, resolve(args.window_s))
+    else:
+        feats = HubFeatures(within(rec, span) if span else rec, resolve(args.window_s))
     result = fit(base, feats, free, max_rel_sigma=resolve(args.max_rel_sigma))
     write_fitted(args.config, result, args.bag.name, args.out)
     if args.json:
         emit({**result.to_json(), "written": str(args.out)})
         return
-    print(f"{args.bag}: {result.features} windows of {result.window_s * 1e3:g} ms, residual rms "
-          f"{result.noise_rms:.3g} rad/s, {result.evaluations} model runs")
+    seen = "through the speed sensors" if result.observation == "sensor" else "as speeds"
+    print(f"{args.bag}: {result.features} windows of {result.window_s * 1e3:g} ms ({seen}), "
+          f"residual rms {result.noise_rms:.3g} rad/s, {result.evaluations} model runs")
     for n, v in result.fitted.items():
         tag = " (given the held parameters)" if n in result.conditional else ""
         print(f"  {n:8s} {v:<12.6g} +- {result.std[n]:.3g} {UNITS[n]}{tag}")
     for c in result.combinations:
         print(f"  not identifiable: {c.describe()}; held {', '.join(c.held)} at the base value")
     print(f"written: {args.out}")
+
+
+def _sensors(args: argparse.Namespace, bag: Path) -> WheelSensors | None:
+    """The speed sensors to fit through (``--observe``): the command line's, else the bag's
+    record; None: compare the model's speed as it is."""
+    from ..fit.sensed import WheelSensors, bag_sensors
+    from ..sensors import ToothSensor
+
+    if args.observe == "speed":
+        return None
+    if args.teeth is not None:
+        s = ToothSensor(args.teeth, args.timer_resolution_s, args.jitter_s, None, args.stamp)
+        return WheelSensors(s, s)
+    found = bag_sensors(bag)
+    if found is None and args.observe == "sensor":
+        raise ParamError(f"{args.bag}: --observe sensor needs the sensors: the bag records none "
+                         "(powertrain_sim.sensors); give --teeth N")
+    return found
 
 
 def cmd_uncertainty(args: argparse.Namespace) -> None:
@@ -104,6 +133,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    default=LibDefault(lambda: lib("fit.solve", "MAX_REL_SIGMA")),
                    help="a direction with a larger relative one-sigma is not identifiable "
                    "(default %(default)s)")
+    g = p.add_argument_group("speed sensors (docs/analysis.md: fitting through the sensors)")
+    g.add_argument("--observe", choices=("auto", "sensor", "speed"), default="auto",
+                   help="compare the hub speed through the tooth-timing sensor models "
+                   "(sensor) or as the model's speed (speed); auto (default): sensor where "
+                   "the bag records its sensors or --teeth is given")
+    g.add_argument("--teeth", type=positive_int, metavar="N",
+                   help="teeth per revolution of both wheels' pickups (default: the bag's record)")
+    g.add_argument("--stamp", choices=("middle", "end"), default="middle",
+                   help="with --teeth: a speed is stamped at its tooth period's middle or end")
+    g.add_argument("--jitter-s", type=non_negative, default=0.0, metavar="S",
+                   help="with --teeth: edge jitter, s rms (adds the flywheel's noise to sigma)")
+    g.add_argument("--timer-resolution-s", type=non_negative, default=0.0, metavar="S",
+                   help="with --teeth: the capture timer's tick, s")
     measurement_args(p)
     json_arg(p)
     p.set_defaults(func=cmd_fit)

@@ -91,7 +91,9 @@ class SensedFeatures:
 
     def __init__(self, rec: Recording, sensors: WheelSensors,
                  span: tuple[float, float] | None = None, window_s: float = WINDOW_S,
-                 skip_s: float = SKIP_S) -> None:
+                 skip_s: float = SKIP_S, phases: tuple[float, float] = (0.0, 0.0)) -> None:
+        """``phases``: the flywheel's and the hub's angle from a tooth at the start, a
+        fraction of the pitch (unknown on a vehicle: 0 assumed, see the module doc)."""
         if not window_s > 0:
             raise ValueError(f"window {window_s!r} s: must be > 0")
         ns = np.asarray(rec.stamps_ns, dtype=np.int64)
@@ -115,7 +117,9 @@ class SensedFeatures:
         self._noisy_fly = sensors.flywheel
         self._ns, self._t = ns[run], t[run]
         self._meas_fly = np.asarray(rec.omega0, dtype=np.float64)[run]
-        self._input = deconvolve(self.fly_sensor, self._ns, self._meas_fly)
+        self._phase_fly = phases[0] * self.fly_sensor.pitch_rad
+        self._phase_hub = phases[1] * self.hub_sensor.pitch_rad
+        self._input = deconvolve(self.fly_sensor, self._ns, self._meas_fly, phase_rad=self._phase_fly)
         self._first = int(np.argmax(self._meas_fly > 0)) if np.any(self._meas_fly > 0) else 0
         self._knots = (np.arange(KNOT_S, self._t[self._first] - 1e-9, KNOT_S) if self._first
                        else np.empty(0))
@@ -158,7 +162,7 @@ class SensedFeatures:
         est = Estimator(params, n_out=FINE, average=False)
         frames = est.push_ns(self._ns, fly).frames
         assert est.origin_ns is not None
-        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01])
+        angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01]) + self._phase_hub
         model = measure(self.hub_sensor, frames[:, F.T], angle, self._ns - est.origin_ns)[self._idx]
         return (self._meas - np.bincount(self._bin, weights=model) / self._count) * np.sqrt(self._count)
 
@@ -170,13 +174,15 @@ class SensedFeatures:
         if s.jitter_s == 0 and s.timer_resolution_s == 0:
             return []
         fly = self.input_speed(nuisance)
-        tf, theta = angle_of(self._t, fly)
+        tf, theta = angle_of(self._t, fly, self._phase_fly)
         rel = self._ns - self._ns[0]
-        clean = deconvolve(self.fly_sensor, self._ns, measure(self.fly_sensor, tf, theta, rel))
+        clean = deconvolve(self.fly_sensor, self._ns, measure(self.fly_sensor, tf, theta, rel),
+                           phase_rad=self._phase_fly)
         out = []
         for k in range(draws):
             noisy = ToothSensor(s.teeth, s.timer_resolution_s, s.jitter_s, seed + k, s.stamp)
-            du = deconvolve(self.fly_sensor, self._ns, measure(noisy, tf, theta, rel)) - clean
+            du = deconvolve(self.fly_sensor, self._ns, measure(noisy, tf, theta, rel),
+                            phase_rad=self._phase_fly) - clean
             du[: self._first] = 0.0  # the blind start is the knots'
             out.append(du)
         return out
