@@ -25,14 +25,15 @@ covariance (``_Problem.input_covariance``, errors in the input), reported apart 
 
 Identifiability: the singular value decomposition of J (columns relative to the base
 values; the nuisances' effect projected out). A direction v with singular value sigma_k
-has a one-sigma of s / sigma_k in relative units; above ``max_rel_sigma`` (default 0.2:
-20 %, the doubt about an [E] value of the config) it is not identifiable. A column of zeros is a parameter with no effect; otherwise the weakest direction's
-largest-weight parameter is held at its base value, its column dropped and the SVD
-repeated, until every direction is identifiable; the rest are then refitted. Each
-direction is reported (``Combination``): its parameters and weights, for two parameters
-the product that alone is fixed (e.g. Kg * r_hi^2), for weights of one sign and size "a
-common scale of ...". Parameters with a weight in one are ``conditional`` (fitted given
-the held ones), the others ``identifiable``.
+has a one-sigma of s / sigma_k in relative units; above ``max_rel_sigma`` (default 0.2: 20
+%, the doubt about an [E] value of the config) it is not identifiable. A column of zeros
+is a parameter with no effect; otherwise the weakest direction's largest-weight parameter
+is held at its base value, its column dropped and the SVD repeated, until every direction
+is identifiable; the rest are then refitted. Each direction is reported (``Combination``):
+its parameters and weights, for two parameters the product that alone is fixed (e.g. Kg *
+r_hi^2), for weights of one sign and size "a common scale of ...". Parameters with a
+weight in one are ``conditional`` (fitted given the held ones), the others
+``identifiable``.
 """
 
 from __future__ import annotations
