@@ -45,11 +45,12 @@ def cmd_fit(args: argparse.Namespace) -> None:
     with input_bag(args) as bag:
         rec = read_recording(bag, args.input_topic, args.joint)
         sensors = _sensors(args, bag)
+    inside = within(rec, span) if span else rec  # a span without samples: one line
     feats: HubFeatures | SensedFeatures
-    if sensors is not None:
+    if sensors is not None:  # the model runs from the recording's start, compared in the span
         feats = SensedFeatures(rec, sensors, span, resolve(args.window_s))
     else:
-        feats = HubFeatures(within(rec, span) if span else rec, resolve(args.window_s))
+        feats = HubFeatures(inside, resolve(args.window_s))
     result = fit(base, feats, free, max_rel_sigma=resolve(args.max_rel_sigma))
     write_fitted(args.config, result, args.bag.name, args.out)
     if args.json:

@@ -11,8 +11,7 @@ the features' nuisance unknowns (the blind start's speeds), the starts take a fi
 of relative step ``feats.coarse_step`` (a secant across the kinks of the blind start's
 stick-slip, where the fine step stops in a near minimum) and the best is polished with
 ``DIFF_STEP``. Its cost has many local minima (on the truth bags, 1 to 4 of 9 starts end
-in the lowest), so for up to ``CORNERS_UP_TO`` free parameters the starts are the base
-and every corner of the box base * (1 +- ``SPREAD``) (the doubt about an [E] value).
+in the lowest), so it takes at least ``SENSED_STARTS`` starts.
 
 Covariance: C = s^2 (J'J)^-1 in x, s^2 = 2 cost / (m - n), with J from central differences
 of relative step ``COV_STEP`` (1 %) at the solution: the model is event-driven (stage,
@@ -38,7 +37,6 @@ weight in one are ``conditional`` (fitted given the held ones), the others
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -57,7 +55,7 @@ DIFF_STEP = 1e-3
 COV_STEP = 1e-2  # relative step of the covariance's Jacobian (docs/model.md: why not smaller)
 MAX_REL_SIGMA = 0.2  # a 20 % one-sigma: no better than the doubt about an [E] value
 STARTS = 4  # optimiser starts: the base values and 3 drawn about them
-CORNERS_UP_TO = 4  # sensed fits of up to this many parameters start at the box's corners
+SENSED_STARTS = 9  # starts of a fit through the sensors (SensedFeatures): its cost is rugged
 SPREAD = 0.2  # relative one-sigma of the drawn starts
 WEIGHT_SHOWN = 0.2  # a parameter is named in a combination above this share of its weight
 RULES: dict[str, str] = {f.name: f.metadata["rule"] for f in _fields(DrivelineParams)}
@@ -279,11 +277,10 @@ def fit(base: DrivelineParams, feats: Features, free: Sequence[str],
     combos: list[Combination] = []
     x = prob.x0.copy()
     rng = np.random.default_rng(seed)
+    if prob.sensed:  # a rugged cost: more starts
+        starts = max(starts, SENSED_STARTS)
     firsts = [x.copy()] + [x * np.exp(spread * rng.standard_normal(x.size))
                            for _ in range(starts - 1)]
-    if prob.sensed and x.size <= CORNERS_UP_TO:  # a rugged cost: the prior box's corners too
-        firsts = [x.copy()] + [x * np.array(c) for c in
-                               itertools.product((1.0 - spread, 1.0 + spread), repeat=x.size)]
     res: OptimizeResult | None = None
     coarse = feats.coarse_step if isinstance(feats, SensedFeatures) else None
     for r in range(max_rounds):
