@@ -11,7 +11,7 @@ the features' nuisance unknowns (the blind start's speeds), the starts take a fi
 of relative step ``feats.coarse_step`` (a secant across the kinks of the blind start's
 stick-slip, where the fine step stops in a near minimum) and the best is polished with
 ``DIFF_STEP``. Its cost has many local minima (on the truth bags, 1 to 4 of 9 starts end
-in the lowest), so it takes at least ``SENSED_STARTS`` starts.
+in the lowest), so it takes at least ``SENSED_STARTS_BASE`` + 4 n starts (n free; 15 for 3).
 
 Covariance: C = s^2 (J'J)^-1 in x, s^2 = 2 cost / (m - n), with J from central differences
 of relative step ``COV_STEP`` (1 %) at the solution: the model is event-driven (stage,
@@ -55,7 +55,7 @@ DIFF_STEP = 1e-3
 COV_STEP = 1e-2  # relative step of the covariance's Jacobian (docs/model.md: why not smaller)
 MAX_REL_SIGMA = 0.2  # a 20 % one-sigma: no better than the doubt about an [E] value
 STARTS = 4  # optimiser starts: the base values and 3 drawn about them
-SENSED_STARTS = 9  # starts of a fit through the sensors (SensedFeatures): its cost is rugged
+SENSED_STARTS_BASE = 3  # a fit through the sensors starts 3 + 4 n times (n free): rugged cost
 SPREAD = 0.2  # relative one-sigma of the drawn starts
 WEIGHT_SHOWN = 0.2  # a parameter is named in a combination above this share of its weight
 RULES: dict[str, str] = {f.name: f.metadata["rule"] for f in _fields(DrivelineParams)}
@@ -278,7 +278,7 @@ def fit(base: DrivelineParams, feats: Features, free: Sequence[str],
     x = prob.x0.copy()
     rng = np.random.default_rng(seed)
     if prob.sensed:  # a rugged cost: more starts
-        starts = max(starts, SENSED_STARTS)
+        starts = max(starts, SENSED_STARTS_BASE + 4 * x.size)
     firsts = [x.copy()] + [x * np.exp(spread * rng.standard_normal(x.size))
                            for _ in range(starts - 1)]
     res: OptimizeResult | None = None
