@@ -19,6 +19,7 @@ from powertrain_sim.fit.sensed import SENSORS_KEY, SensedFeatures, bag_sensors
 from powertrain_sim.offline import INPUT_TOPIC
 from powertrain_sim.outputs import JOINT_STATE
 from powertrain_sim.params import DrivelineParams, load_params
+from powertrain_sim.signals.inputs import startup_trace
 
 from .conftest import ROOT, one_error_line
 from .test_fit import _one_line
@@ -47,8 +48,10 @@ def test_sensed_residual_is_the_noise_at_the_truth() -> None:
     assert sensors is not None and sensors.flywheel.teeth == 60 and sensors.flywheel.jitter_s > 0
     feats = SensedFeatures(rec, sensors, (0.0, 0.35))
     lb, ub = feats.nuisance_bounds(truth)
-    nu = least_squares(lambda z: feats.residual(truth, z), feats.nuisance_start,
-                       bounds=(lb, ub), diff_step=1e-3).x
+    trace = startup_trace(rate_hz=1000.0, duration_s=2.0)  # the synthesiser's input
+    start = np.interp(feats._knots, trace.t, trace.omega0) / feats._meas_fly[feats._first]
+    nu = least_squares(lambda z: feats.residual(truth, z), start, bounds=(lb, ub),
+                       diff_step=1e-3, max_nfev=20).x
     at_truth = _rms(feats, feats.residual(truth, nu))
     assert at_truth < 0.05
     speeds = HubFeatures(within(rec, (0.0, 0.35)))
@@ -57,22 +60,25 @@ def test_sensed_residual_is_the_noise_at_the_truth() -> None:
     assert _rms(feats, feats.residual(off, nu)) > 20 * at_truth
 
 
-def test_sensed_fit_recovers_a_hidden_parameter_on_a_truth_bag() -> None:
-    """truth_b's K_II_c (20 % below the config's) from the config's value, the bag's other
-    parameters given: within 2 sigma, sigma under 5 % (the offset is > 4 sigma), the
-    flywheel sensor's noise part of it; docs/performance.md has three parameters on three bags."""
-    bag = BAGS / "truth_b"
+def test_sensed_fit_recovers_three_hidden_parameters_on_a_truth_bag() -> None:
+    """truth_c's phi_I_d (+20 %), K_II_c and T_D2 (-20 %) from the config's values, the bag's
+    other parameters given, over 0-0.35 s (the goal's case; docs/performance.md has all
+    three bags and the variants): each within 2 sigma, sigma under 5 % (each offset > 4
+    sigma), the flywheel sensor's noise a part of it, the blind start's speeds reported."""
+    bag = BAGS / "truth_c"
     truth = load_params(bag / "truth.yaml")
-    base = _base(truth, ("K_II_c",))
+    free = ("phi_I_d", "K_II_c", "T_D2")
+    base = _base(truth, free)
     sensors = bag_sensors(bag)
     assert sensors is not None
-    res = fit(base, SensedFeatures(read_recording(bag), sensors, (0.0, 0.3)), ("K_II_c",))
-    assert res.observation == "sensor" and res.identifiable == ["K_II_c"]
-    err = res.fitted["K_II_c"] - truth.K_II_c
-    assert abs(err) <= 2.0 * res.std["K_II_c"]
-    assert res.std["K_II_c"] < 0.05 * truth.K_II_c
-    assert abs(base.K_II_c - truth.K_II_c) > 4 * res.std["K_II_c"]
-    assert 0 < res.std_from_input["K_II_c"] <= res.std["K_II_c"]
+    res = fit(base, SensedFeatures(read_recording(bag), sensors, (0.0, 0.35)), free)
+    assert res.observation == "sensor" and res.identifiable == list(free)
+    for n in free:
+        t, sd = getattr(truth, n), res.std[n]
+        assert abs(res.fitted[n] - t) <= 2.0 * sd, n
+        assert sd < 0.05 * t and abs(getattr(base, n) - t) > 4 * sd, n
+        assert 0 < res.std_from_input[n] <= sd, n
+    assert res.noise_rms < 0.1  # the pickups' noise, not the model's error
     assert set(res.nuisance) == {f"blind_start_speed_{k}ms" for k in (5, 10, 15, 20, 25)}
 
 
@@ -98,9 +104,9 @@ def test_fit_cli_sensor_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str
     plain = tmp_path / "plain"
     rec = read_recording(src)
     def write(path: Path, custom: dict[str, str]) -> None:
-        n = rec.stamps_ns.size
-        fly = JointStateLayout.build(("flywheel",)).encode(rec.stamps_ns, np.zeros((n, 1)), rec.omega0[:, None])
-        hub = JointStateLayout.build((HUB_JOINT,)).encode(rec.stamps_ns, np.zeros((n, 1)), rec.hub[:, None])
+        zero = np.zeros((rec.stamps_ns.size, 1))
+        fly = JointStateLayout.build(("flywheel",)).encode(rec.stamps_ns, zero, rec.omega0[:, None])
+        hub = JointStateLayout.build((HUB_JOINT,)).encode(rec.stamps_ns, zero, rec.hub[:, None])
         with BagWriter(path, [Topic(INPUT_TOPIC, JOINT_STATE, SENSOR_DATA),
                               Topic(HUB_TOPIC, JOINT_STATE, SENSOR_DATA)], custom_data=custom) as w:
             w.write_many([INPUT_TOPIC], rec.stamps_ns, fly)
