@@ -56,6 +56,7 @@ COV_STEP = 1e-2  # relative step of the covariance's Jacobian (docs/model.md: wh
 MAX_REL_SIGMA = 0.2  # a 20 % one-sigma: no better than the doubt about an [E] value
 STARTS = 4  # optimiser starts: the base values and 3 drawn about them
 SENSED_STARTS_BASE = 3  # a fit through the sensors starts 3 + 4 n times (n free): rugged cost
+COARSE_NFEV = 60  # each of its coarse starts stops there (a wandering one took 20 000 runs)
 SPREAD = 0.2  # relative one-sigma of the drawn starts
 WEIGHT_SHOWN = 0.2  # a parameter is named in a combination above this share of its weight
 RULES: dict[str, str] = {f.name: f.metadata["rule"] for f in _fields(DrivelineParams)}
@@ -292,7 +293,8 @@ def fit(base: DrivelineParams, feats: Features, free: Sequence[str],
         for x_start in (firsts if r == 0 else [x]):
             trial = least_squares(fun, np.r_[np.clip(x_start[active], 1e-9, None), prob.nu],
                                   jac="2-point", bounds=bounds, diff_step=coarse or DIFF_STEP,
-                                  x_scale=1.0, method="trf", max_nfev=max_nfev)
+                                  x_scale=1.0, method="trf",
+                                  max_nfev=COARSE_NFEV if coarse and max_nfev is None else max_nfev)
             if best is None or trial.cost < best.cost:
                 best = trial
         assert best is not None
