@@ -47,7 +47,7 @@ def test_sensed_residual_is_the_noise_at_the_truth() -> None:
     sensors = bag_sensors(bag)
     assert sensors is not None and sensors.flywheel.teeth == 60 and sensors.flywheel.jitter_s > 0
     feats = SensedFeatures(rec, sensors, (0.0, 0.35))
-    lb, ub = feats.nuisance_bounds(truth)
+    lb, ub = feats.nuisance_bounds()
     trace = startup_trace(rate_hz=1000.0, duration_s=2.0)  # the synthesiser's input
     start = np.interp(feats._knots, trace.t, trace.omega0) / feats._meas_fly[feats._first]
     nu = least_squares(lambda z: feats.residual(truth, z), start, bounds=(lb, ub),

@@ -41,7 +41,7 @@ from ..estimator import Estimator
 from ..models import frame as F
 from ..params import DrivelineParams
 from ..sensors import ToothSensor, deconvolve, measure
-from ..sensors.invert import angle_of
+from ..sensors.invert import CUTOFF_HZ, angle_of
 from ..truth import FINE, travelled
 from .features import WINDOW_S, Recording
 
@@ -119,11 +119,12 @@ class SensedFeatures:
         self._meas_fly = np.asarray(rec.omega0, dtype=np.float64)[run]
         self._phase_fly = phases[0] * self.fly_sensor.pitch_rad
         self._phase_hub = phases[1] * self.hub_sensor.pitch_rad
-        self._input = deconvolve(self.fly_sensor, self._ns, self._meas_fly, phase_rad=self._phase_fly)
+        dt = float(np.median(np.diff(t)))
+        self._cutoff = min(CUTOFF_HZ, 0.4 / dt)  # a slow recording: below its Nyquist rate
+        self._input = self._invert(self._meas_fly)
         self._first = int(np.argmax(self._meas_fly > 0)) if np.any(self._meas_fly > 0) else 0
         self._knots = (np.arange(KNOT_S, self._t[self._first] - 1e-9, KNOT_S) if self._first
                        else np.empty(0))
-        dt = float(np.median(np.diff(t)))
         self._idx = np.flatnonzero(inside)
         _, self._bin = np.unique(self._idx // max(1, round(window_s / dt)), return_inverse=True)
         self._count = np.bincount(self._bin).astype(np.float64)
@@ -132,12 +133,16 @@ class SensedFeatures:
         self.nuisance_start = (self._knots / self._t[self._first]) ** 2 if self._first else np.empty(0)
         self.evaluations = 0
 
+    def _invert(self, measured: np.ndarray) -> np.ndarray:
+        return deconvolve(self.fly_sensor, self._ns, measured, cutoff_hz=self._cutoff,
+                          phase_rad=self._phase_fly)
+
     @property
     def size(self) -> int:
         """Number of features (hub windows)."""
         return int(self._count.size)
 
-    def nuisance_bounds(self, params: DrivelineParams) -> tuple[np.ndarray, np.ndarray]:
+    def nuisance_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The blind start's speeds: 0 to 1.5 times the first measured speed."""
         return np.zeros(self._knots.size), np.full(self._knots.size, 1.5)
 
@@ -176,13 +181,11 @@ class SensedFeatures:
         fly = self.input_speed(nuisance)
         tf, theta = angle_of(self._t, fly, self._phase_fly)
         rel = self._ns - self._ns[0]
-        clean = deconvolve(self.fly_sensor, self._ns, measure(self.fly_sensor, tf, theta, rel),
-                           phase_rad=self._phase_fly)
+        clean = self._invert(measure(self.fly_sensor, tf, theta, rel))
         out = []
         for k in range(draws):
             noisy = ToothSensor(s.teeth, s.timer_resolution_s, s.jitter_s, seed + k, s.stamp)
-            du = deconvolve(self.fly_sensor, self._ns, measure(noisy, tf, theta, rel),
-                            phase_rad=self._phase_fly) - clean
+            du = self._invert(measure(noisy, tf, theta, rel)) - clean
             du[: self._first] = 0.0  # the blind start is the knots'
             out.append(du)
         return out

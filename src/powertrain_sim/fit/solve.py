@@ -166,7 +166,7 @@ class _Problem:
         self.sensed = isinstance(feats, SensedFeatures)
         if isinstance(feats, SensedFeatures):
             self.nu = np.array(feats.nuisance_start, dtype=np.float64)
-            self.nu_lb, self.nu_ub = feats.nuisance_bounds(base)
+            self.nu_lb, self.nu_ub = feats.nuisance_bounds()
         else:
             self.nu, self.nu_lb, self.nu_ub = np.empty(0), np.empty(0), np.empty(0)
 
