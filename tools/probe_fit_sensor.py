@@ -122,8 +122,10 @@ def probe(name: str, t1: float, source: str, ph_hub: float, ph_fly: float,
             du = deconvolve(fly_s, ns, measure(noisy, tf, theta, ns - ns[0])) - clean
             du[:first] = 0.0
             dx.append(-pj @ (residual(x, du) - r0))
-        cov_in = np.cov(np.array(dx).T, bias=True)
-        print("  input-noise sigma / residual sigma:", np.round(np.sqrt(np.diag(cov_in)[:3] / np.diag(cov)[:3]), 2), flush=True)
+        d = np.array(dx)
+        cov_in = d.T @ d / len(dx)  # the mean square, as fit/solve.py's input_covariance
+        ratio = np.sqrt(np.diag(cov_in)[:3] / np.diag(cov)[:3])
+        print("  input-noise sigma / residual sigma:", np.round(ratio, 2), flush=True)
         cov = cov + cov_in
     sigma = np.sqrt(np.diag(cov))
     out: dict[str, object] = {"bag": name, "span_s": [0.0, t1], "input": source,
