@@ -22,7 +22,6 @@ from powertrain_sim.params import DrivelineParams, load_params
 from powertrain_sim.signals.inputs import startup_trace
 
 from .conftest import ROOT, one_error_line
-from .test_fit import _one_line
 
 BAGS = ROOT / "bags"
 
@@ -115,12 +114,13 @@ def test_fit_cli_sensor_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str
     write(plain, {})
     assert bag_sensors(plain) is None
     out = tmp_path / "f.yaml"
-    assert cli.main(["fit", str(plain), "--free", "K_I", "--observe", "sensor", "--out", str(out)]) == 2
-    _one_line(capsys, "--observe sensor", "--teeth")
+    line = one_error_line(capsys, ["fit", str(plain), "--free", "K_I", "--observe", "sensor",
+                                   "--out", str(out)])
+    assert "--observe sensor" in line and "--teeth" in line
     bad = tmp_path / "bad"
     write(bad, {SENSORS_KEY: json.dumps({"flywheel": {"teeth": 60}})})
-    assert cli.main(["fit", str(bad), "--free", "K_I", "--out", str(out)]) == 2
-    _one_line(capsys, SENSORS_KEY, "two tooth sensors")
+    line = one_error_line(capsys, ["fit", str(bad), "--free", "K_I", "--out", str(out)])
+    assert SENSORS_KEY in line and "two tooth sensors" in line
     assert "--teeth" in one_error_line(capsys, ["fit", str(plain), "--free", "K_I", "--teeth", "0",
                                                 "--out", str(out)])
     assert not out.exists()

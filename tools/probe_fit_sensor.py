@@ -34,10 +34,10 @@ from powertrain_sim.estimator import Estimator
 from powertrain_sim.fit.features import read_recording
 from powertrain_sim.models import frame as F
 from powertrain_sim.params import load_params
-from powertrain_sim.sensors import ToothSensor, deconvolve, measure
+from powertrain_sim.sensors import ANGLE_POINTS as FINE
+from powertrain_sim.sensors import ToothSensor, deconvolve, measure, travelled
 from powertrain_sim.sensors.invert import angle_of
 from powertrain_sim.signals.inputs import startup_trace
-from powertrain_sim.truth import FINE, travelled
 
 ROOT = Path(__file__).resolve().parents[1] / "src/powertrain_sim/data"
 FREE = ("phi_I_d", "K_II_c", "T_D2")

@@ -38,17 +38,12 @@ from .offline import INPUT_TOPIC, SYNTH_EPOCH_NS
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, DrivelineRecording, encode_outputs, read_driveline
 from .paper import STARTUP_WINDOW
 from .params import DrivelineParams
-from .sensors import ToothSensor, measure
+from .sensors import ANGLE_POINTS, ToothSensor, measure, travelled
 from .signals.inputs import startup_trace
 
 TRUTH_PREFIX = "truth/"
 #: model outputs per input interval for the true angle histories (20 kHz at a 1 kHz input)
-FINE = 20
-
-
-def travelled(theta: np.ndarray) -> np.ndarray:
-    """The angle a direction-blind pickup sees: theta[0] plus the integral of |dtheta|."""
-    return theta[0] + np.concatenate([[0.0], np.cumsum(np.abs(np.diff(theta)))])
+FINE = ANGLE_POINTS
 
 
 def simulate_truth(truth: DrivelineParams, rate_hz: float = 1000.0,

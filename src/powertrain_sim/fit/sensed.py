@@ -12,7 +12,7 @@ cuts the hub sensor's last periods. ``SensedFeatures`` models them:
 - blind start (a recording that starts at 0): the flywheel speed before its first measured
   sample is free, piecewise linear through 0 at the start, one value every ``KNOT_S`` and
   the first measured speed (nuisance unknowns, relative to that speed, in [0, 1.5]);
-- observation: the model's hub angle on a fine grid (``truth.FINE`` outputs an input
+- observation: the model's hub angle on a fine grid (``sensors.ANGLE_POINTS`` outputs an input
   interval) through the hub's sensor model (``sensors.measure``), compared per window of
   ``window_s`` as in ``HubFeatures`` (mean difference times sqrt(samples)); the model runs
   ``MARGIN_S`` past the span where the recording goes on;
@@ -36,13 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import interrupt
-from ..bag import BagError, bag_summary
+from ..bag import BagError
+from ..bag.reader import read_metadata
 from ..estimator import Estimator
 from ..models import frame as F
 from ..params import DrivelineParams
-from ..sensors import ToothSensor, deconvolve, measure
+from ..sensors import ANGLE_POINTS, ToothSensor, deconvolve, measure, travelled
 from ..sensors.invert import CUTOFF_HZ, angle_of
-from ..truth import FINE, travelled
 from .features import WINDOW_S, Recording
 
 SENSORS_KEY = "powertrain_sim.sensors"  # the synthesiser's record of its sensors
@@ -64,7 +64,7 @@ class WheelSensors:
 def bag_sensors(bag: str | Path) -> WheelSensors | None:
     """The sensors a bag records in ``powertrain_sim.sensors`` (``synth vehicle``); None
     where it records none. A record that does not describe two sensors: ``BagError``."""
-    raw = bag_summary(bag).get("custom_data", {}).get(SENSORS_KEY)
+    raw = (read_metadata(Path(bag)).get("custom_data") or {}).get(SENSORS_KEY)
     if raw is None:
         return None
     try:
@@ -112,7 +112,7 @@ class SensedFeatures:
             raise ValueError(f"{rec.name}: the measured hub speed has fewer than two samples "
                              f"in {start:g}-{t1:g} s")
         run = t <= t1 + MARGIN_S
-        self.rec, self.window_s, self.skip_s = rec, float(window_s), float(skip_s)
+        self.window_s = float(window_s)
         self.fly_sensor, self.hub_sensor = _noise_free(sensors.flywheel), _noise_free(sensors.hub)
         self._noisy_fly = sensors.flywheel
         self._ns, self._t = ns[run], t[run]
@@ -164,7 +164,7 @@ class SensedFeatures:
         fly = self.input_speed(self.nuisance_start if nuisance is None else nuisance)
         if input_change is not None:
             fly = fly + input_change
-        est = Estimator(params, n_out=FINE, average=False)
+        est = Estimator(params, n_out=ANGLE_POINTS, average=False)
         frames = est.push_ns(self._ns, fly).frames
         assert est.origin_ns is not None
         angle = travelled(frames[:, F.THETA0] - frames[:, F.THETA01]) + self._phase_hub

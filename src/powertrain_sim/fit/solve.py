@@ -363,4 +363,5 @@ def _result(prob: _Problem, names: tuple[str, ...], active: list[int], x: np.nda
         message=str(res.message) if res is not None else "every free parameter held",
         held=held, std_from_input=std_input,
         observation="sensor" if prob.sensed else "speed",
-        nuisance=dict(zip(getattr(feats, "nuisance_names", []), map(float, prob.nu), strict=True)))
+        nuisance=dict(zip(feats.nuisance_names if isinstance(feats, SensedFeatures) else [],
+                          map(float, prob.nu), strict=True)))

@@ -7,6 +7,6 @@ tooth-timed measurement came from (the sensor model inverted). No rclpy.
 """
 
 from .invert import deconvolve
-from .tooth import ToothSensor, measure, tooth_speeds, tooth_times
+from .tooth import ANGLE_POINTS, ToothSensor, measure, tooth_speeds, tooth_times, travelled
 
-__all__ = ["ToothSensor", "deconvolve", "measure", "tooth_speeds", "tooth_times"]
+__all__ = ["ANGLE_POINTS", "ToothSensor", "deconvolve", "measure", "tooth_speeds", "tooth_times", "travelled"]

@@ -22,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from .tooth import ToothSensor, measure
+from .tooth import ANGLE_POINTS, ToothSensor, measure
 
-SUBSTEPS = 20  # angle points per sample interval for the inverse interpolation of S
+SUBSTEPS = ANGLE_POINTS  # angle points per sample interval for the inverse interpolation of S
 ITERATIONS = 3
 CUTOFF_HZ = 100.0
 TAIL = 5

@@ -32,6 +32,14 @@ import numpy as np
 
 TWO_PI = 2.0 * np.pi
 STAMPS = ("middle", "end")
+#: points of an angle history per sample interval given to ``measure`` (20 kHz at 1 kHz):
+#: the synthesiser's true angles, the inversion's and the fit's modelled ones
+ANGLE_POINTS = 20
+
+
+def travelled(theta: np.ndarray) -> np.ndarray:
+    """The angle a direction-blind pickup sees: theta[0] plus the integral of |dtheta|."""
+    return theta[0] + np.concatenate([[0.0], np.cumsum(np.abs(np.diff(theta)))])
 
 
 @dataclass(frozen=True)
