@@ -142,11 +142,11 @@ def test_bench_node_options(monkeypatch: pytest.MonkeyPatch,
 
     monkeypatch.setattr(bench, "lib", lib)
     argv = ["bench", "node", "--batch-period", "0.01", "--record", "--duration", "2", "--foxglove",
-            "--orders", "both", "--observer"]
+            "--orders", "both", "--observer", "--input", "sawtooth"]
     assert in_process(argv) == 0
     assert got == [((), {"seconds": 2.0, "batch_period_s": 0.01, "record": True,
                          "baseline": False, "foxglove": True, "orders": "both",
-                         "observer": True})]
+                         "observer": True, "input_kind": "sawtooth"})]
     assert capsys.readouterr().out.split() == ["latency_p99_ms_at_1kHz", "1.0"]
 
 

@@ -64,6 +64,20 @@ def test_hub_hold_takes_the_latest_sample_not_too_old() -> None:
         HubHold(-1)
 
 
+def test_hub_hold_one_at_a_time_is_the_arrays_path() -> None:
+    """``add_one`` (the node's call per message) holds what ``add`` holds for the same
+    samples: in order, out of order, equal stamps, non-finite, a jump back, past ``keep``."""
+    stamps = [1, 5, 3, 3, 7, 7, 2_000_000_000, 500, 600, *range(700, 800)]
+    speeds = [1.0, 5.0, 3.0, 3.5, np.nan, 7.0, 2.0, 0.5, np.inf, *np.arange(100.0)]
+    one, arrays = HubHold(10**9, keep=16), HubHold(10**9, keep=16)
+    for a, b in zip(stamps, speeds, strict=True):
+        one.add_one(a, float(b))
+        arrays.add(np.array([a]), np.array([b]))
+        assert (one._ns, one._w, one.received) == (arrays._ns, arrays._w, arrays.received)
+    queries = np.array([0, 2, 3, 4, 6, 650, 720, 799, 10**10], dtype=np.int64)
+    np.testing.assert_array_equal(one.at(queries), arrays.at(queries))
+
+
 def test_session_drives_the_observer_and_records_its_uncertainty(params, case, tmp_path) -> None:
     """Hub then flywheel message of each sample: the session's outputs are the Observer's
     own for those hub speeds (one code path), driveline/uncertainty holds its sigmas; with

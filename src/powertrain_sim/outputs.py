@@ -86,6 +86,8 @@ _UNC_COLS = np.array([[F.THETA01, F.OMEGA1, F.T01], [F.THETA12, -1, -1],
                       [F.DELTA23, -1, F.F23], [F.DELTA34, -1, F.F34],
                       [-1, F.OMEGA1, -1], [-1, F.OMEGA2, -1], [-1, F.OMEGA3, -1],
                       [-1, F.OMEGA4, -1]])
+#: the same columns in the uncertainty layout's order: positions, velocities, efforts
+_UNC_GATHER = _UNC_COLS.T.reshape(-1)
 
 
 def encode_residuals(res: Residuals) -> np.ndarray:
@@ -101,9 +103,11 @@ def encode_uncertainty(stamps: np.ndarray, std: np.ndarray) -> np.ndarray:
     stamped ``stamps`` (int64 ns), as rows of an (m, size) uint8 array. The sigma of
     dtheta01 is omega1's: omega0 is the measured input."""
     sd = np.asarray(std, dtype=np.float64)
-    padded = np.concatenate([sd, np.full((sd.shape[0], 1), np.nan)], axis=1)  # column -1
-    pos, vel, eff = (padded[:, _UNC_COLS[:, k]] for k in range(3))
-    return _UNCERTAINTY.encode_rows(np.asarray(stamps, dtype=np.int64), pos, vel, eff)
+    padded = np.empty((sd.shape[0], sd.shape[1] + 1))
+    padded[:, :-1] = sd
+    padded[:, -1] = np.nan  # column -1
+    # one gather, the layout's arrays side by side (the node encodes one row at a time)
+    return _UNCERTAINTY.rows_from_values(np.asarray(stamps, dtype=np.int64), padded[:, _UNC_GATHER])
 
 
 def read_uncertainty(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -98,10 +99,8 @@ class JointStateLayout:
 
     def rows_from_values(self, stamps_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Rows from the (m, k n) values of this layout's arrays side by side, in field order."""
-        from .cdr_kernels import fill_rows
-
         out = np.empty((stamps_ns.shape[0], len(self.template)), dtype=np.uint8)
-        fill_rows(self._template_array, np.ascontiguousarray(stamps_ns, dtype=np.int64),
+        _kernels().fill_rows(self._template_array, np.ascontiguousarray(stamps_ns, dtype=np.int64),
                    self._offsets, np.ascontiguousarray(values, dtype=np.float64), self.n, out)
         return out
 
@@ -112,6 +111,15 @@ class JointStateLayout:
     @cached_property
     def _template_array(self) -> np.ndarray:
         return np.frombuffer(self.template, dtype=np.uint8)
+
+
+@cache
+def _kernels() -> Any:
+    """``cdr_kernels``, imported on the first encode (a function-level import statement
+    costs its look-up at every call: the node encodes a row per sample)."""
+    from . import cdr_kernels
+
+    return cdr_kernels
 
 
 def encode_float64(values: np.ndarray) -> list[bytes]:
@@ -140,8 +148,26 @@ class _JsLayout:
 
     def fits(self, raw: bytes) -> bool:
         """Whether ``raw`` has this layout: its length, and the bytes outside ``variable``."""
-        return (len(raw) == self.static[-1][0] + len(self.static[-1][1])
-                and all(raw[a: a + len(b)] == b for a, b in self.static))
+        return len(raw) == self._length and self._slices(raw) == self._static_bytes
+
+    @cached_property
+    def _length(self) -> int:
+        return self.static[-1][0] + len(self.static[-1][1])
+
+    @cached_property
+    def _slices(self) -> Callable[[bytes], tuple[bytes, ...]]:
+        # the static pieces of a message, cut in one C call (a Python loop over them cost
+        # more than the rest of a message's decoding); a dummy piece keeps it a tuple
+        return itemgetter(slice(0, 0), *(slice(a, a + len(b)) for a, b in self.static))
+
+    @cached_property
+    def _static_bytes(self) -> tuple[bytes, ...]:
+        return (b"", *(b for _, b in self.static))
+
+    @cached_property
+    def joints(self) -> dict[str, int]:
+        """Each joint's index in the names (the first, if a name repeats)."""
+        return {name: self.names.index(name) for name in self.names}
 
 
 def _parse_joint_state(raw: bytes) -> _JsLayout | None:
@@ -219,7 +245,10 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     n = len(raws)
     if n == 0:
         return np.empty(0, np.int64), np.empty(0), np.empty(0, np.int8)
-    if n <= SMALL_BATCH:  # the live node's usual calls: plain Python beats numpy's overhead
+    if n == 1:  # the live node's usual call
+        t1, w1, s1 = _velocity_of(raws[0], joint)
+        return np.array([t1], dtype=np.int64), np.array([w1]), np.array([s1], dtype=np.int8)
+    if n <= SMALL_BATCH:  # a few: plain Python beats numpy's overhead
         ts, ws, statuses = zip(*(_velocity_of(raw, joint) for raw in raws), strict=True)
         return np.array(ts, dtype=np.int64), np.array(ws), np.array(statuses, dtype=np.int8)
     t, w = np.zeros(n, dtype=np.int64), np.full(n, np.nan)
@@ -269,9 +298,9 @@ def _velocity_of(raw: bytes, joint: str) -> tuple[int, float, int]:
     lay = _layout_of(raw)
     if lay is None:
         status = 3
-    elif joint not in lay.names:
+    elif (j := lay.joints.get(joint)) is None:
         status = 1
-    elif (j := lay.names.index(joint)) >= lay.vel[1]:
+    elif j >= lay.vel[1]:
         status = 2
     else:
         status = 0

@@ -60,17 +60,40 @@ def _children_cpu_s(pid: int) -> float:
     return total
 
 
+#: the flywheel speed the publisher sends (rad/s): "engine", a 4-cylinder's idle, 80 rad/s
+#: (764 rpm) with its firing-order ripple (2nd engine order, 25 Hz, 4 rad/s; 4th, 1 rad/s),
+#: the hub speed the config's model response to it with the observer's sensor noise (0.7
+#: rad/s rms, seeded) as a vehicle's pickups would give; "sawtooth", the stress input of the
+#: measurements before 2026-12-25: 80 to 129 rad/s in 1 rad/s steps, falling back every 50 ms
+#: (a 49 rad/s jump no flywheel makes), the hub 0 to 3 rad/s below the flywheel, unrelated to
+#: the model's response: its members switch 2.55 times a sample against 1.83 on a truth case
+INPUTS = ("engine", "sawtooth")
+
 PUBLISHER = """
 import sys, time, numpy as np, rclpy
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from powertrain_sim.bag.cdr import JointStateLayout
-rate, n, with_hub = float(sys.argv[1]), int(sys.argv[2]), sys.argv[3:] == ["hub"]
+rate, n, kind, with_hub = float(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4:] == ["hub"]
+i = np.arange(n)
+if kind == "engine":
+    t = i / rate
+    speed = 80.0 + 4.0 * np.sin(2 * np.pi * 25.0 * t) + 1.0 * np.sin(2 * np.pi * 50.0 * t)
+    if with_hub:
+        from powertrain_sim.estimator import Estimator
+        from powertrain_sim.models import frame as F
+        from powertrain_sim.params import load_params
+        hub_speed = Estimator(load_params(None)).push(t, speed).frames[:, F.OMEGA1]
+        hub_speed = hub_speed + 0.7 * np.random.default_rng(0).standard_normal(n)
+else:
+    speed = 80.0 + i % 50
+    hub_speed = speed - 0.5 * (i % 7)
 lay = JointStateLayout.build(("flywheel",))
 hub_lay = JointStateLayout.build(("clutch_hub_joint",))
 def encode(stamp_ns, speed, layout=lay):
     return layout.encode(np.array([stamp_ns]), np.zeros((1, 1)), np.array([[speed]]), np.zeros((1, 1)))[0]
 encode(0, 0.0)  # load the compiled encoder now: its first call takes ~0.3 s
+speed, hub_speed = speed.tolist(), hub_speed.tolist() if with_hub else None
 rclpy.init()
 node = rclpy.create_node("powertrain_bench_publisher")
 qos = QoSProfile(depth=10)
@@ -85,10 +108,10 @@ for i in range(n):
     delay = t_next - time.perf_counter()
     if delay > 0:
         time.sleep(delay)
-    stamp, speed = time.time_ns(), 80.0 + i % 50
+    stamp = time.time_ns()
     if hub is not None:  # both pickups read at one instant; the hub's message goes first
-        hub.publish(encode(stamp, speed - 0.5 * (i % 7), hub_lay))
-    pub.publish(encode(stamp, speed))
+        hub.publish(encode(stamp, hub_speed[i], hub_lay))
+    pub.publish(encode(stamp, speed[i]))
     t_next += period
 print(n, flush=True)
 """
@@ -167,12 +190,12 @@ print(n[0], flush=True)
 
 
 def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
-              pid: int, hub: bool = False) -> dict:
+              pid: int, hub: bool = False, kind: str = INPUTS[0]) -> dict:
     n = int(rate * seconds)
     spin_for(node, 0.5)
     start_acc = accepted[-1] if accepted else 0
     lat.clear()
-    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n),
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n), kind,
                              *(("hub",) if hub else ())], stdout=subprocess.PIPE, text=True)
     first = None  # (node CPU s, its children's, wall s) at the first output: CPU counts while streaming
     while proc.poll() is None:
@@ -204,7 +227,8 @@ def spin_for(node: Any, seconds: float) -> None:
 def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5000.0),
                    seconds: float = DURATION_S, batch_period_s: float = 0.0, record: bool = False,
                    baseline: bool = False, foxglove: bool = False,
-                   orders: str = "on", observer: bool = False) -> dict[str, Any]:
+                   orders: str = "on", observer: bool = False,
+                   input_kind: str = INPUTS[0]) -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
     the same way right after: served as the node serves its input (the floor that rclpy and
     this machine set), and dispatched by rclpy's executor (what that costs). ``orders``:
@@ -214,7 +238,9 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5
     (``FOXGLOVE_CLIENT``, another process) subscribed to everything. With ``observer``,
     then the node in observer mode (``estimator_mode`` observer) at 1 kHz only, a hub
     publisher beside the flywheel's (same stamps, its message first), ``driveline/uncertainty``
-    subscribed by the probe too."""
+    subscribed by the probe too. ``input_kind``: the publisher's speeds (``INPUTS``)."""
+    if input_kind not in INPUTS:
+        raise ValueError(f"input_kind must be one of {INPUTS}, got {input_kind!r}")
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -225,21 +251,23 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5
                 *(() if with_orders else ("-p", "orders_rate_hz:=0.0")), *extra]
 
     with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
-        result = _measure(node(tmp), rates, seconds)
+        result = _measure(node(tmp), rates, seconds, kind=input_kind)
         if orders == "both":
-            off = _measure(node(tmp, with_orders=False), rates, seconds)
+            off = _measure(node(tmp, with_orders=False), rates, seconds, kind=input_kind)
             result["without_orders"] = {k: v for k, v in off.items() if k != "note"}
             on99, off99 = (r.get("stamp_to_publish_p99_ms_at_1kHz") for r in (result, off))
             if on99 is not None and off99 is not None:
                 result["orders_cost_stamp_to_publish_p99_ms"] = on99 - off99
-    result.update(batch_period_s=batch_period_s, recording=record, order_tracking=orders)
+    result.update(batch_period_s=batch_period_s, recording=record, order_tracking=orders,
+                  input=input_kind)
     if foxglove:
         port = _free_port()
         client = subprocess.Popen([sys.executable, "-c", FOXGLOVE_CLIENT, str(port)],
                                   stdout=subprocess.PIPE, text=True)
         try:
             with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
-                fox = _measure(node(tmp, "-p", f"foxglove_port:={port}"), rates, seconds)
+                fox = _measure(node(tmp, "-p", f"foxglove_port:={port}"), rates, seconds,
+                               kind=input_kind)
         finally:
             client.send_signal(signal.SIGINT)
             got = client.communicate(timeout=30)[0].strip()
@@ -252,13 +280,13 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5
     if observer:
         with tempfile.TemporaryDirectory(prefix="powertrain_bench_") as tmp:
             obs = _measure(node(tmp, "-p", "estimator_mode:=observer"), (1000.0,), seconds,
-                           hub=True)
+                           hub=True, kind=input_kind)
         obs["rates_hz"] = [1000.0]
         result["observer"] = obs
     if baseline:
         for key, how in (("relay_baseline", "direct"), ("relay_by_executor", "executor")):
             relay = _measure([sys.executable, "-c", RELAY, how, str(LATENCY_WINDOW)], (1000.0,),
-                             seconds)
+                             seconds, kind=input_kind)
             result[key] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
     return result
 
@@ -296,7 +324,7 @@ def _free_port() -> int:
 
 
 def _measure(command: list[str], rates: tuple[float, ...], seconds: float,
-             hub: bool = False) -> dict[str, Any]:
+             hub: bool = False, kind: str = INPUTS[0]) -> dict[str, Any]:
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     runtime.init()
     node = rclpy.create_node("powertrain_bench")
@@ -323,9 +351,13 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float,
     probing = threading.Thread(target=probe.spin, daemon=True)
     probing.start()
     unc: list[int] = [0]  # observer mode: driveline/uncertainty messages received
-    if hub:
-        node.create_subscription(JointState, "driveline/uncertainty",
-                                 lambda _m: unc.__setitem__(0, unc[0] + 1), 10000, raw=True)
+    probes = [(probe, probing)]
+    if hub:  # taken the same way, on a thread of its own
+        unc_probe = DirectSubscription(node, JointState, "driveline/uncertainty",
+                                       lambda _m: unc.__setitem__(0, unc[0] + 1),
+                                       QoSProfile(depth=10000))
+        probes.append((unc_probe, threading.Thread(target=unc_probe.spin, daemon=True)))
+        probes[-1][1].start()
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
         end = time.monotonic() + 120  # ~40 s on the 2-core VM when it is loaded
@@ -333,20 +365,21 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float,
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() > end:
                 raise RuntimeError("the node did not come up within 120 s")
-        _run_rate(node, 1000.0, 1.0, lat, accepted, proc.pid, hub)  # warm-up, discarded
+        _run_rate(node, 1000.0, 1.0, lat, accepted, proc.pid, hub, kind)  # warm-up, discarded
         results = []
         for rate in rates:
             # at 1 kHz as long as the node's latency window, so that it holds this run alone
             run_s = max(seconds, LATENCY_WINDOW / rate) if rate == 1000.0 else seconds
             before = unc[0]
-            results.append(_run_rate(node, rate, run_s, lat, accepted, proc.pid, hub))
+            results.append(_run_rate(node, rate, run_s, lat, accepted, proc.pid, hub, kind))
             if hub:
                 results[-1]["uncertainty_received"] = unc[0] - before
             results[-1].update({f"node_{k}": v for k, v in node_side.items()})
     finally:
-        probe.stop()
-        probing.join()
-        probe.destroy()
+        for sub, thread in probes:
+            sub.stop()
+            thread.join()
+            sub.destroy()
         node.destroy_node()
         runtime.shutdown()
         proc.send_signal(signal.SIGINT)

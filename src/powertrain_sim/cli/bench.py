@@ -49,6 +49,11 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--observer", action="store_true",
                    help="then measure the node in observer mode (estimator_mode observer) at "
                         "1 kHz, with a hub speed publisher beside the flywheel's")
+    p.add_argument("--input", choices=("engine", "sawtooth"), default="engine",
+                   help="the published flywheel (and hub) speed: engine, a 4-cylinder's idle "
+                        "with its firing ripple and the model's hub response with sensor "
+                        "noise; sawtooth, the stress input of the earlier figures (default "
+                        "%(default)s)")
     p.add_argument("--orders", choices=("on", "off", "both"), default="on",
                    help="the node's order tracking (orders_rate_hz default, or 0); both: "
                         "measure the node with it, then without it, in one run (default on)")
@@ -93,7 +98,7 @@ def _plot_curve(result: dict[str, Any], args: argparse.Namespace) -> None:
 def _node_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {**given(args, batch_period_s="batch_period"), "record": args.record,
             "baseline": args.baseline, "foxglove": args.foxglove, "orders": args.orders,
-            "observer": args.observer}
+            "observer": args.observer, "input_kind": args.input}
 
 
 @dataclass(frozen=True)

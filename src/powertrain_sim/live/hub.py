@@ -44,8 +44,27 @@ class HubHold:
     def add(self, stamps_ns: np.ndarray, omega1: np.ndarray) -> None:
         """Hub samples (any order; non-finite speeds are ignored)."""
         ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1).tolist()
-        w = np.broadcast_to(np.asarray(omega1, dtype=np.float64), (len(ns),)).tolist()
+        w = np.asarray(omega1, dtype=np.float64).reshape(-1).tolist()
+        if len(w) == 1:
+            w *= len(ns)
         new = [(a, b) for a, b in zip(ns, w, strict=True) if math.isfinite(b)]
+        self._add(new)
+
+    def add_one(self, stamp_ns: int, omega1: float) -> None:
+        """One hub sample (the node's usual call: no arrays)."""
+        if not math.isfinite(omega1):
+            return
+        held = self._ns
+        if held and held[-1] <= stamp_ns:  # in order after the held: the usual case
+            self.received += 1
+            held.append(stamp_ns)
+            self._w.append(omega1)
+            if len(held) > self._keep:
+                del held[0], self._w[0]
+        else:
+            self._add([(stamp_ns, omega1)])
+
+    def _add(self, new: list[tuple[int, float]]) -> None:
         self.received += len(new)
         if not new:
             return

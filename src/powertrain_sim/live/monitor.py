@@ -121,7 +121,10 @@ class Monitor:
         """Measured hub speeds stamped in int64 ns: the residuals now computable (open
         loop), or held for the observer's next flywheel samples (no residuals)."""
         if self.hub is not None:
-            self.hub.add(stamps_ns, omega1)
+            if np.size(stamps_ns) == 1 == np.size(omega1):  # the node's one message
+                self.hub.add_one(int(np.asarray(stamps_ns).flat[0]), float(np.asarray(omega1).flat[0]))
+            else:
+                self.hub.add(stamps_ns, omega1)
             return Residuals()
         assert isinstance(self.estimator, Estimator)
         res = self.estimator.push_hub_ns(stamps_ns, omega1)

@@ -236,7 +236,7 @@ class Wiring:
                           estimator=est, hub_max_age_s=s.hub_max_age_s)
         hub_spec = InputSpec(float64=s.hub_float64, joint=str(self._p("hub_joint")), scale=s.hub_scale)
         with self.lock:
-            self.session = LiveSession(monitor, spec, lambda: node.get_clock().now().nanoseconds,
+            self.session = LiveSession(monitor, spec, clock_ns(node),
                                        time.monotonic, self._log, self._recording(s, qos),
                                        hub_spec=hub_spec)
             # the taps see resolved names, recording or not
@@ -558,6 +558,19 @@ class Wiring:
             max_bytes=int(p("max_bag_size")), max_duration_s=float(p("max_bag_duration")),
             compression="" if p("record_compression") == "none" else "zstd",
             min_free_bytes=int(p("record_min_free_mb") * 1e6))
+
+
+def clock_ns(node: Node) -> Callable[[], int]:
+    """The node's clock (ROS time: simulated under use_sim_time) in int ns, read as
+    ``Clock.now`` reads it without building a ``Time`` (the input path reads it two or three
+    times a sample; ``now().nanoseconds`` cost ~10 us a read here)."""
+    handle = node.get_clock().handle
+
+    def now() -> int:
+        with handle:
+            return int(handle.get_now().nanoseconds)
+
+    return now
 
 
 def _publish_rows(pub: Any, rows: np.ndarray) -> None:
