@@ -87,10 +87,13 @@ class _Run:
                             self.w_min / RPM, self.w_max / RPM, "none")
 
     def take(self, cols: list[OrderColumn], t_event: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
-        """Sums and counts of the columns inside the run known by t_event."""
-        s, c = self.osum.copy(), self.ocnt.copy()
+        """Sums and counts of the columns inside the run known by t_event (the run's own
+        arrays where none is: a copy only when one adds, as most rows bring no column)."""
+        s, c = self.osum, self.ocnt
         for col in cols:
             if col.t >= self.t_start and col.t_ready <= t_event:
+                if s is self.osum:
+                    s, c = s.copy(), c.copy()
                 ok = np.isfinite(col.amplitude)
                 s[ok] += col.amplitude[ok]
                 c[ok] += 1
