@@ -5,8 +5,9 @@
 
 Spawns ``powertrain-sim node`` recording (split as asked) into a temporary folder, feeds it
 JointState samples at ``--rate`` over real DDS (localhost, its own domain) from another
-process, and reads the node's resident set size (/proc/PID/status VmRSS, and its anonymous
-part RssAnon, where a leak would show) when the stream starts and every minute. Prints JSON:
+process (``bench.node``'s publisher, its ``engine`` input since 2026-12-25), and reads the
+node's resident set size (/proc/PID/status VmRSS, and its anonymous part RssAnon, where a
+leak would show) when the stream starts and every minute. Prints JSON:
 both at start and each minute (MB), their slopes over the run and over its second half
 (kB/min, a least-squares fit), the node's accepted count from
 /diagnostics against the sent count, and the bag's files and bytes. The bag is deleted
@@ -91,7 +92,7 @@ def main() -> int:
             rclpy.spin_once(probe, timeout_sec=0.1)
             if time.monotonic() > end:
                 raise RuntimeError("the node did not come up within 90 s")
-        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(args.rate), str(n)],
+        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(args.rate), str(n), "engine"],
                                stdout=subprocess.PIPE, text=True)
         while int(diag.get("input_accepted", "0")) == 0:
             rclpy.spin_once(probe, timeout_sec=0.1)
