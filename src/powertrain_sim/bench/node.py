@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 from ..live.session import LATENCY_WINDOW
 from ..ros import runtime
 from ..ros.direct import DirectSubscription
+from .machine import machine_cpu, paced_loop_floor, steal_percent
 
 #: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
 #: the node keeps up instead of working through a growing queue (which costs no drops at
@@ -198,15 +199,18 @@ def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
     proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(n), kind,
                              *(("hub",) if hub else ())], stdout=subprocess.PIPE, text=True)
     first = None  # (node CPU s, its children's, wall s) at the first output: CPU counts while streaming
+    machine = None
     while proc.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.05)
         if first is None and lat:
             first = (_cpu_s(pid), _children_cpu_s(pid), time.monotonic())
-    cpu = kids = None
+            machine = machine_cpu()
+    cpu = kids = steal = None
     if first is not None:
         wall = time.monotonic() - first[2]
         cpu = (_cpu_s(pid) - first[0]) / wall * 100
         kids = (_children_cpu_s(pid) - first[1]) / wall * 100
+        steal = steal_percent(machine, machine_cpu())
     if proc.returncode != 0:
         raise RuntimeError(f"the benchmark publisher failed with {proc.returncode}")
     spin_for(node, 2.0)
@@ -214,6 +218,7 @@ def _run_rate(node: Any, rate: float, seconds: float, lat: list, accepted: list,
     arr = np.array(lat) * 1e3
     return {"rate_hz": rate, "sent": n, "accepted_by_node": got, "drops": n - got,
             "cpu_percent_of_one_core": cpu, "children_cpu_percent_of_one_core": kids,
+            "machine_steal_percent": steal,
             "latency_p50_ms": float(np.percentile(arr, 50)) if arr.size else None,
             "latency_p99_ms": float(np.percentile(arr, 99)) if arr.size else None}
 
@@ -231,7 +236,8 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5
                    input_kind: str = INPUTS[0]) -> dict[str, Any]:
     """The node's figures; with ``baseline`` also those of a bare relay (``RELAY``) measured
     the same way right after: served as the node serves its input (the floor that rclpy and
-    this machine set), and dispatched by rclpy's executor (what that costs). ``orders``:
+    this machine set), and dispatched by rclpy's executor (what that costs), then the
+    machine's own tail (``paced_loop_floor``). ``orders``:
     "on" (the node's default order tracking), "off" (orders_rate_hz 0), or "both": on, then
     the same rates again with it off (``without_orders``) and the p99 difference at 1 kHz.
     With ``foxglove``, then the node again with its Foxglove server on and one client
@@ -288,6 +294,7 @@ def run_node_bench(rates: tuple[float, ...] = (1000.0, 2000.0, 3000.0, 4000.0, 5
             relay = _measure([sys.executable, "-c", RELAY, how, str(LATENCY_WINDOW)], (1000.0,),
                              seconds, kind=input_kind)
             result[key] = {k: v for k, v in relay.items() if k.endswith("_at_1kHz")}
+        result["paced_loop_floor"] = paced_loop_floor()
     return result
 
 
@@ -399,6 +406,9 @@ def _measure(command: list[str], rates: tuple[float, ...], seconds: float,
         "cpu_percent_of_one_core_at_1kHz": at_1k["cpu_percent_of_one_core"],
         # the Foxglove server's own process, beside the node's figure
         "children_cpu_percent_of_one_core_at_1kHz": at_1k["children_cpu_percent_of_one_core"],
+        # the hypervisor's share of the machine's CPU time during the stream: where it is
+        # high, the tail is the VM's, not the node's
+        "machine_steal_percent_at_1kHz": at_1k["machine_steal_percent"],
         "runs": results,
         "note": "the node, a publisher process and this probe share the 2-core VM; cpu is "
                 "the node's from its first output to the publisher's exit (its children's, "
