@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from ..live.session import LATENCY_WINDOW
 from ..ros import runtime
 from ..ros.direct import DirectSubscription
-from .machine import machine_cpu, paced_loop_floor, steal_percent
+from .host import machine_cpu, paced_loop_floor, steal_percent
 
 #: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
 #: the node keeps up instead of working through a growing queue (which costs no drops at

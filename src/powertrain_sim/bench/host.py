@@ -1,4 +1,4 @@
-"""The machine's own share of a tail latency: the hypervisor's steal, and what it does to a
+"""The host's own share of a tail latency: the hypervisor's steal, and what it does to a
 paced loop of pure Python with no DDS and no node in it.
 
 On this project's 2-core VM the hypervisor takes 10-13 % of the machine's CPU time while one

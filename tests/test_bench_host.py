@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from powertrain_sim.bench.machine import machine_cpu, paced_loop_floor, steal_percent
+from powertrain_sim.bench.host import machine_cpu, paced_loop_floor, steal_percent
 
 
 def test_steal_percent_is_the_stolen_share_of_the_ticks_between_readings() -> None:
@@ -37,3 +37,17 @@ def test_paced_loop_slices_take_at_least_the_calibrated_work() -> None:
     assert p50 is not None and p99 is not None and worst is not None
     # calibrated on the least preempted trial: a slice cannot be much faster than the work
     assert 0.1 <= p50 <= p99 <= worst
+
+
+def test_the_bench_package_helpers_survive_its_submodules() -> None:
+    """A submodule named as one of the package's helpers replaces it on import (a module
+    ``bench/machine.py`` once made ``bench.machine()`` a module, and ``bench startup``
+    fail): every submodule imported, the helpers are still functions."""
+    import importlib
+    import pkgutil
+
+    import powertrain_sim.bench as bench
+
+    for mod in pkgutil.iter_modules(bench.__path__):
+        importlib.import_module(f"{bench.__name__}.{mod.name}")
+    assert isinstance(bench.machine(), str) and bench.machine()
