@@ -42,7 +42,8 @@ def _node_options(p: argparse.ArgumentParser) -> None:
                    help="the node records (to a temporary folder), as by default")
     p.add_argument("--baseline", action="store_true",
                    help="then measure a bare rclpy relay the same way, on the node's input "
-                        "path (the floor) and on rclpy's executor")
+                        "path (the floor) and on rclpy's executor, and the machine's own "
+                        "tail (a paced loop of pure Python, 10 s)")
     p.add_argument("--foxglove", action="store_true",
                    help="then measure the node again with its Foxglove server on "
                         "(foxglove_port) and one client subscribed to everything")
