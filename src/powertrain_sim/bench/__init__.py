@@ -10,7 +10,6 @@ returning JSON-ready figures and a ``DURATION_S`` default; ``cli.bench`` lists t
 from __future__ import annotations
 
 import importlib
-import platform
 from typing import Any
 
 # Kept importable from here as before the split (tests, scripts); loaded on first use, so
@@ -20,8 +19,21 @@ _MOVED = {"accuracy_errors": "stepper", "meets_bar": "stepper", "run_bench": "st
           "run_io_bench": "io"}
 
 
+NODE_INPUTS = ("engine", "sawtooth")
+"""The flywheel speeds ``bench node``'s publisher sends (rad/s), here so that the CLI lists
+them without importing rclpy. "engine": a 4-cylinder's idle, 80 rad/s (764 rpm) with its
+firing-order ripple (2nd engine order, 25 Hz, 4 rad/s; 4th, 1 rad/s), the hub speed the
+config's model response to it with the observer's sensor noise (0.7 rad/s rms, seeded) as a
+vehicle's pickups would give; "sawtooth", the stress input of the measurements before
+2026-12-25: 80 to 129 rad/s in 1 rad/s steps, falling back every 50 ms (a 49 rad/s jump no
+flywheel makes), the hub 0 to 3 rad/s below the flywheel, unrelated to the model's response:
+its members switch 2.55 times a sample against 1.83 on a truth case."""
+
+
 def machine() -> str:
     """The processor and Python version, recorded with every benchmark's figures."""
+    import platform
+
     return f"{platform.processor() or platform.machine()}, {platform.python_version()}"
 
 

@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 from ..live.session import LATENCY_WINDOW
 from ..ros import runtime
 from ..ros.direct import DirectSubscription
+from . import NODE_INPUTS as INPUTS
 from .host import machine_cpu, paced_loop_floor, steal_percent
 
 #: A rate is sustained in real time when, besides no drops, the latency p99 stays below this:
@@ -60,15 +61,6 @@ def _children_cpu_s(pid: int) -> float:
             total += _cpu_s(kid)
     return total
 
-
-#: the flywheel speed the publisher sends (rad/s): "engine", a 4-cylinder's idle, 80 rad/s
-#: (764 rpm) with its firing-order ripple (2nd engine order, 25 Hz, 4 rad/s; 4th, 1 rad/s),
-#: the hub speed the config's model response to it with the observer's sensor noise (0.7
-#: rad/s rms, seeded) as a vehicle's pickups would give; "sawtooth", the stress input of the
-#: measurements before 2026-12-25: 80 to 129 rad/s in 1 rad/s steps, falling back every 50 ms
-#: (a 49 rad/s jump no flywheel makes), the hub 0 to 3 rad/s below the flywheel, unrelated to
-#: the model's response: its members switch 2.55 times a sample against 1.83 on a truth case
-INPUTS = ("engine", "sawtooth")
 
 PUBLISHER = """
 import sys, time, numpy as np, rclpy

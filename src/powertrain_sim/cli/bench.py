@@ -13,6 +13,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from ..bench import NODE_INPUTS
 from ..params import load_params
 from ._common import (
     LibDefault,
@@ -50,7 +51,7 @@ def _node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--observer", action="store_true",
                    help="then measure the node in observer mode (estimator_mode observer) at "
                         "1 kHz, with a hub speed publisher beside the flywheel's")
-    p.add_argument("--input", choices=("engine", "sawtooth"), default="engine",
+    p.add_argument("--input", choices=NODE_INPUTS, default=NODE_INPUTS[0],
                    help="the published flywheel (and hub) speed: engine, a 4-cylinder's idle "
                         "with its firing ripple and the model's hub response with sensor "
                         "noise; sawtooth, the stress input of the earlier figures (default "
