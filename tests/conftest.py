@@ -73,3 +73,25 @@ def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     assert out == "" and len(lines) == 1, err
     assert lines[0].startswith("powertrain-sim: error: ") and "Traceback" not in err
     return lines[0]
+
+
+AHEAD = ("import json; from powertrain_sim import _jit, warmup; "
+         "from powertrain_sim.params import load_params; "
+         "_jit.ahead() or warmup.warm_offline(load_params()); "
+         "print(json.dumps(warmup.build_ahead()))")
+
+
+@pytest.fixture(scope="session")
+def ahead_of_time() -> Path:
+    """The folder of this source's ahead-of-time kernels: ``make``'s warm-up built them;
+    built here the same way where they are missing (a checkout edited since)."""
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", AHEAD], capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    done = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "error" not in done, done
+    return Path(done["folder"])

@@ -87,7 +87,7 @@ def test_synth_and_estimate_on_the_bundled_bag(installed: dict) -> None:
 
 
 ESTIMATE = """
-import json, tempfile
+import json, sys, tempfile
 from pathlib import Path
 import powertrain_sim
 from powertrain_sim.offline import estimate_bag
@@ -96,24 +96,33 @@ from powertrain_sim.resources import bundled_bag
 from powertrain_sim.warmup import cache_counts
 with tempfile.TemporaryDirectory() as tmp:
     estimate_bag(bundled_bag("startup_demo"), Path(tmp) / "out", load_params())
-print(json.dumps([powertrain_sim.__file__, *cache_counts()]))
+print(json.dumps([powertrain_sim.__file__, *cache_counts(), "numba" in sys.modules]))
 """
 
 
-def test_the_copy_loads_the_kernels_the_checkout_compiled(installed: dict) -> None:
+def test_the_copy_loads_the_kernels_the_checkout_compiled(installed: dict,
+                                                         ahead_of_time: Path) -> None:
     """The same source installed elsewhere uses the same numba cache entries (_jitcache
-    names them by their path within the package): after the checkout's estimate, the
-    copy's loads every kernel and compiles none."""
+    names them by their path within the package): after the checkout's estimate on numba's
+    JIT, the copy's loads every kernel and compiles none; and it finds the ahead-of-time
+    kernels the checkout's warm-up built (no numba imported at all)."""
     runs = []
-    for env in ({k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, installed["env"]):
-        proc = subprocess.run([sys.executable, "-c", ESTIMATE], cwd=installed["cwd"], env=env,
+    checkout = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    for env in (checkout, installed["env"]):
+        proc = subprocess.run([sys.executable, "-c", ESTIMATE], cwd=installed["cwd"],
+                              env={**env, "POWERTRAIN_SIM_NO_AOT": "1"},
                               capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr[-2000:]
         runs.append(json.loads(proc.stdout))
-    (src, compiled_src, loaded_src), (copy, compiled, loaded) = runs
+    (src, compiled_src, loaded_src, _), (copy, compiled, loaded, _) = runs
     assert not Path(src).is_relative_to(installed["target"])
     assert Path(copy).is_relative_to(installed["target"])
     assert (compiled, loaded) == (0, compiled_src + loaded_src) and loaded > 0
+    env = {k: v for k, v in installed["env"].items() if k != "POWERTRAIN_SIM_NO_AOT"}
+    proc = subprocess.run([sys.executable, "-c", ESTIMATE], cwd=installed["cwd"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout)[1:] == [0, 0, False]
 
 
 def test_demo_default_output_is_relative_to_the_working_directory() -> None:

@@ -67,12 +67,14 @@ def test_a_subcommands_help_still_shows_library_defaults() -> None:
 
 def test_estimate_imports_neither_scipy_signal_nor_linalg(tmp_path: Path) -> None:
     """estimate (with its order tracker) runs without scipy.signal (~1 s of import) and
-    scipy.linalg; only numba's own bare ``import scipy`` remains. No plotting, no ROS."""
+    scipy.linalg; on numba's JIT (no ahead-of-time kernels: test_jit.py has those) only
+    numba's own bare ``import scipy`` remains. No plotting, no ROS."""
     code = AFTER.replace("heavy = sorted(", "heavy = sorted(m for m in sys.modules if m in "
                          "('scipy.signal', 'scipy.linalg', 'scipy.stats')) + sorted(")
     argv = ["estimate", str(bundled_bag("startup_demo")), "--out", str(tmp_path / "o"), "--json"]
     proc = subprocess.run([sys.executable, "-c", code.format(argv=argv, heavy=HEAVY)],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "POWERTRAIN_SIM_NO_AOT": "1"})
     after = json.loads(proc.stderr.strip().splitlines()[-1])
     assert after["status"] == 0
     assert after["heavy"] == ["llvmlite", "mcap", "numba", "numpy", "rosbags", "scipy"]

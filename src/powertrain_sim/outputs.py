@@ -37,8 +37,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from ._jit import njit
 from .bag import BagError, bag_summary, open_bag
 from .bag.cdr import ENCAPSULATION, JointStateLayout, decode_joint_states, write_stamp
 from .bag.reader import _why, scan_topics

@@ -34,13 +34,17 @@ def warm_live(params: DrivelineParams, model: str = "4dof", average: bool = True
     """Compile (or load from the cache) every kernel of the live stream before its first
     sample (the node calls it before it reports ready), for the array layouts a stream
     uses: a block, then a single sample (with ``observer`` the observer's, with a hub speed
-    and without); between kernels ``stop`` may end it early (returns False)."""
+    and without); between kernels ``stop`` may end it early (returns False). The live
+    path runs numba's dispatchers (``_jit.realize``): an ahead-of-time kernel's check of
+    its arguments would cost the node microseconds at every sample."""
+    from . import _jit
     from .bag.cdr import decode_joint_velocity
     from .live.monitor import Monitor
     from .observe import Observer
     from .outputs import encode_block, encode_uncertainty
     from .signals.orders import OrderTracker, clutch_band_hz, encode_columns
 
+    _jit.realize()
     monitor = Monitor(params, model=model, average=average,
                       estimator=Observer(params) if observer else None)
     for ns, w in (([0, 1_000_000], [0.0, 1.0]), ([2_000_000], [1.0]), ([3_000_000], [1.0])):
@@ -133,6 +137,33 @@ def warm_up(params: DrivelineParams, stop: Callable[[], bool] = lambda: False) -
         stage()
         done += 1
     compiled, loaded = cache_counts()
-    return {"wall_s": time.perf_counter() - t0, "complete": done == len(stages),
-            "compiled": compiled, "loaded_from_cache": loaded,
-            "cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+    result = {"wall_s": time.perf_counter() - t0, "complete": done == len(stages),
+              "compiled": compiled, "loaded_from_cache": loaded,
+              "cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+    if done == len(stages):
+        result["ahead_of_time"] = build_ahead()
+        result["wall_s"] = time.perf_counter() - t0
+    return result
+
+
+def build_ahead() -> dict[str, Any]:
+    """The ahead-of-time module of ``estimate``'s kernels (``_jit``), from the versions the
+    stages compiled; kept where one of this source exists. What happened, as JSON (an
+    ``error`` where it could not be built, e.g. without a C compiler: numba's JIT then
+    serves every command, as before)."""
+    import warnings
+
+    from . import _jit
+
+    if _jit.ahead():
+        return {"built": False, "exports": sum(len(v) for v in _jit.ahead().values()),
+                "folder": str(_jit.folder())}
+    found = {k.name: k.dispatcher for k in _jit.kernels() if k.name in _jit.AHEAD}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
+            built = _jit.build_ahead(found)
+    except Exception as exc:
+        return {"built": False, "error": f"{type(exc).__name__}: {exc}"}
+    _jit.forget_ahead()
+    return {"built": True, **built}

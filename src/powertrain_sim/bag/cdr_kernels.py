@@ -6,7 +6,8 @@ Its own module so that importing ``cdr`` (decoding, layouts) does not import num
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jit import njit
 
 
 @njit(cache=True)

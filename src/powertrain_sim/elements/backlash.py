@@ -9,7 +9,8 @@ band it transmits nothing. The law is continuous and piecewise linear: kept exac
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jit import njit
 
 
 @njit(cache=True, inline="always", error_model="numpy")

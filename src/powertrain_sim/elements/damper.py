@@ -17,8 +17,7 @@ sign is smoothed with eps_om (rad/s).
 
 from __future__ import annotations
 
-from numba import njit
-
+from .._jit import njit
 from .smoothing import smooth_sign, smooth_step
 
 

@@ -17,7 +17,7 @@ Gear mesh, Eqs. (6)-(7): ``contact`` +1 / -1 on the +b/2 / -b/2 flank, 0 in the 
 
 from __future__ import annotations
 
-from numba import njit
+from .._jit import njit
 
 BIG = 1e300  # a bound that is never reached
 

@@ -15,7 +15,7 @@ from the discontinuity, and costs a few multiplications instead of a transcenden
 
 from __future__ import annotations
 
-from numba import njit
+from .._jit import njit
 
 HALF_WIDTH = 15.0 / 8.0  # w / eps
 

@@ -32,8 +32,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..models import fourdof, twodof
 from ..models import frame as F
 from ..models.records import record_add as _record

@@ -24,8 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from numba import njit
-from numba.extending import overload
+from .._jit import njit, on_realize
 
 State = tuple[float, ...]
 
@@ -49,17 +48,25 @@ def _generate(name: str, params: str, element: str, n: int) -> Callable[..., Sta
     return namespace[name]
 
 
-# No annotations on the overloads: numba compares their parameters, annotations included,
-# with those of the generated implementation.
-@overload(_axpy, inline="always")
-def _axpy_overload(x, a, k):
-    return _generate("axpy", "x, a, k", "x[{i}] + a * k[{i}]", len(x))
+def _register_overloads() -> None:
+    """The compiled versions of ``_axpy`` and ``_combine``: registered once numba is
+    imported (``_jit.on_realize``), before any kernel that calls them is typed."""
+    from numba.extending import overload
+
+    # No annotations on the overloads: numba compares their parameters, annotations
+    # included, with those of the generated implementation.
+    @overload(_axpy, inline="always")
+    def _axpy_overload(x, a, k):
+        return _generate("axpy", "x, a, k", "x[{i}] + a * k[{i}]", len(x))
+
+    @overload(_combine, inline="always")
+    def _combine_overload(x, c, k1, k2, k3, k4):
+        return _generate("combine", "x, c, k1, k2, k3, k4",
+                         "x[{i}] + c * (k1[{i}] + 2.0 * k2[{i}] + 2.0 * k3[{i}] + k4[{i}])",
+                         len(x))
 
 
-@overload(_combine, inline="always")
-def _combine_overload(x, c, k1, k2, k3, k4):
-    return _generate("combine", "x, c, k1, k2, k3, k4",
-                     "x[{i}] + c * (k1[{i}] + 2.0 * k2[{i}] + 2.0 * k3[{i}] + k4[{i}])", len(x))
+on_realize(_register_overloads)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -9,8 +9,8 @@ instantaneous frames, the two are identical).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..elements.backlash import departure
 from . import frame as F
 

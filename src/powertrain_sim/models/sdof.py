@@ -22,8 +22,8 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..elements.damper import damper_torque, hysteresis_torque, spring_torque
 from ..elements.smoothing import smooth_step_slope
 

@@ -13,8 +13,8 @@ negative F23 is a torque reversal, which the 4DOF model would show as an impact)
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..elements.modes import BIG, slip_after, stage_bounds, stage_of
 from ..params import INDEX, DrivelineParams
 from . import fourdof

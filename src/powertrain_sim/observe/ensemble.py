@@ -27,8 +27,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..integrate.kernel import advance
 from ..models import fourdof
 from ..models import frame as F

@@ -34,8 +34,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..models import frame as F
 from ..models.records import frame_records
 from .inputs import RPM

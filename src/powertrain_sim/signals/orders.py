@@ -20,8 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..params import DrivelineParams
 from .spectra import TWO_PI, StftSettings
 

@@ -18,8 +18,8 @@ empties the window first. The ring grows (doubling) when a window holds more row
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..models import frame as F
 from .metrics import TransientMetrics, _t_abs_max, records_of
 

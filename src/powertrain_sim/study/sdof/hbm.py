@@ -42,8 +42,8 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
 
+from ..._jit import njit
 from ...models.sdof import SdofParams, restoring, restoring_slopes
 from .sweep import STEPS_PER_PERIOD, steady_state
 

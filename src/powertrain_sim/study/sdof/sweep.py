@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 from scipy.signal import hilbert
 
+from ..._jit import njit
 from ...integrate import rk4
 from ...models.sdof import SdofParams, acceleration
 
