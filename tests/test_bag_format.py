@@ -32,6 +32,20 @@ def test_schema_text_has_each_dependency_once() -> None:
     assert type_hash(JS).startswith("RIHS01_") and len(type_hash(JS)) == 71
 
 
+def test_the_known_types_are_what_rosbags_computes() -> None:
+    """``known_types`` (looked up before rosbags' type store is built) holds exactly the
+    definitions and hashes that store gives, for every type the project writes."""
+    from powertrain_sim.bag import schemas
+    from powertrain_sim.bag.known_types import KNOWN
+
+    assert set(KNOWN) >= {JS, "std_msgs/msg/Float64", "diagnostic_msgs/msg/DiagnosticArray",
+                          "diagnostic_msgs/msg/DiagnosticStatus"}
+    store = schemas._store()
+    for name, (text, digest) in KNOWN.items():
+        assert (text, digest) == (store.generate_msgdef(name, ros_version=2)[0],
+                                  str(store.hash_rihs01(name)))
+
+
 def _installed(pkg: str, name: str, suffix: str) -> Path:
     import sys
 

@@ -49,11 +49,7 @@ def open_bag(path: str | Path) -> Iterator[Any]:
     from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
-    if not path.exists():
-        raise BagError(f"{path}: no such bag")
-    if not path.is_dir() or not (path / "metadata.yaml").is_file():
-        raise BagError(f"{path}: not a rosbag2 bag (a directory with metadata.yaml)")
-    check_finalised(path)
+    check_bag_dir(path)
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
@@ -63,6 +59,45 @@ def open_bag(path: str | Path) -> Iterator[Any]:
         yield reader
     finally:
         reader.close()
+
+
+def check_bag_dir(path: Path) -> None:
+    """BagError unless ``path`` is a rosbag2 directory whose MCAP files are finalised."""
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if not path.is_dir() or not (path / "metadata.yaml").is_file():
+        raise BagError(f"{path}: not a rosbag2 bag (a directory with metadata.yaml)")
+    check_finalised(path)
+
+
+def fast_connections(path: Path) -> tuple[dict[str, Any], list[tuple[str, str]]] | None:
+    """(metadata, [(topic, type)] in rosbags' order) of an MCAP bag read from its files'
+    summaries, without rosbags (its import and type store cost ~0.25 s, more than a short
+    ``estimate``'s work); None where anything is unusual (not MCAP storage, a file
+    without a summary, metadata that does not parse): rosbags then opens it and says
+    what is wrong, as before."""
+    from mcap.reader import make_reader
+
+    try:
+        meta = read_metadata(path)
+        files = bag_files(meta)
+        if meta.get("storage_identifier") != "mcap" or not files:
+            return None
+        seen: dict[str, str] = {}
+        for name in files:
+            with (path / name).open("rb") as fh:
+                summary = make_reader(fh).get_summary()
+            if summary is None:
+                return None
+            for c in sorted(summary.channels.values(), key=lambda c: c.id):
+                schema = summary.schemas.get(c.schema_id)
+                if schema is None or c.message_encoding != "cdr":
+                    return None
+                if seen.setdefault(c.topic, schema.name) != schema.name:
+                    return None  # one topic of two types: rosbags' connections tell them apart
+    except Exception:  # any surprise: rosbags' path and its one-line errors
+        return None
+    return meta, list(seen.items())
 
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -138,30 +173,26 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
     ``std_msgs/Float64``: data in rad/s, stamped by the log time. Without ``topic``, the
     one topic of an input type (preferring ``/flywheel/joint_states``). Messages without
     the joint or with an empty velocity array are skipped and counted in ``skipped``.
+    An MCAP bag is read without rosbags (``fast_connections``, ``scan_topics``).
     """
     path = Path(path)
+    check_bag_dir(path)
+    fast = fast_connections(path)
+    if fast is not None:
+        meta, conns = fast
+        topic, msgtype = _input_topic(path, conns, topic)
+        got = scan_topics(path, [topic], meta)
+        if got is not None:
+            return _flywheel(path, topic, msgtype, *got[topic], joint, meta, None)
     with open_bag(path) as reader:
-        conns = reader.connections
-        if topic is None:
-            names = sorted({c.topic for c in conns if c.msgtype in INPUT_TYPES})
-            if "/flywheel/joint_states" in names:
-                topic = "/flywheel/joint_states"
-            elif len(names) == 1:
-                topic = names[0]
-            else:
-                raise BagError(f"{path}: no single flywheel topic of type JointState or Float64 "
-                               f"(found {names or 'none'}); name one with --input-topic")
-        chosen = [c for c in conns if c.topic == topic]
-        if not chosen:
-            raise BagError(f"{path}: no topic {topic} (topics: {sorted({c.topic for c in conns})})")
-        msgtype = chosen[0].msgtype
-        if msgtype not in INPUT_TYPES:
-            raise BagError(f"{path}: topic {topic} is {msgtype}, expected {' or '.join(INPUT_TYPES)}")
+        topic, msgtype = _input_topic(path, [(c.topic, c.msgtype) for c in reader.connections],
+                                      topic)
         meta = read_metadata(path)
-        fast = scan_topics(path, [topic], meta)
-        if fast is not None:
-            raw, log_ns = fast[topic]
+        fast_msgs = scan_topics(path, [topic], meta)
+        if fast_msgs is not None:
+            raw, log_ns = fast_msgs[topic]
         else:
+            chosen = [c for c in reader.connections if c.topic == topic]
             raw, logs = [], []
             try:
                 for _, t_ns, data in reader.messages(connections=chosen):
@@ -170,9 +201,33 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
             except Exception as exc:
                 raise BagError(f"{path}: cannot read {topic} ({_why(exc)})") from None
             log_ns = np.array(logs, dtype=np.int64)
-        if not raw:
-            raise BagError(f"{path}: topic {topic} has no messages")
-        t, w, ok, skipped = _decode(reader, chosen[0].msgtype, raw, log_ns, joint)
+        return _flywheel(path, topic, msgtype, raw, log_ns, joint, meta, reader)
+
+
+def _input_topic(path: Path, conns: list[tuple[str, str]], topic: str | None) -> tuple[str, str]:
+    """The input topic (``read_flywheel``'s choice where none is named) and its type."""
+    if topic is None:
+        names = sorted({t for t, ty in conns if ty in INPUT_TYPES})
+        if "/flywheel/joint_states" in names:
+            topic = "/flywheel/joint_states"
+        elif len(names) == 1:
+            topic = names[0]
+        else:
+            raise BagError(f"{path}: no single flywheel topic of type JointState or Float64 "
+                           f"(found {names or 'none'}); name one with --input-topic")
+    types = [ty for t, ty in conns if t == topic]
+    if not types:
+        raise BagError(f"{path}: no topic {topic} (topics: {sorted({t for t, _ in conns})})")
+    if types[0] not in INPUT_TYPES:
+        raise BagError(f"{path}: topic {topic} is {types[0]}, expected {' or '.join(INPUT_TYPES)}")
+    return topic, types[0]
+
+
+def _flywheel(path: Path, topic: str, msgtype: str, raw: list[bytes], log_ns: np.ndarray,
+              joint: str, meta: dict[str, Any], reader: Any) -> FlywheelInput:
+    if not raw:
+        raise BagError(f"{path}: topic {topic} has no messages")
+    t, w, ok, skipped = _decode(reader, msgtype, raw, log_ns, joint)
     # ok: decoded samples (a NaN speed is kept for the input gate to count)
     if not ok.any():
         raise BagError(f"{path}: topic {topic} has no usable sample ({skipped})")
@@ -183,7 +238,8 @@ def read_flywheel(path: str | Path, topic: str | None = None, joint: str = "flyw
 def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
             joint: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
     """Stamps (int64 ns), speeds and which messages gave a sample; the vectorised path
-    first, rosbags after."""
+    first, rosbags after (the bag's ``reader``, or where it is None, the Jazzy type store:
+    the same definitions of these two types)."""
     skipped = {"wrong_joint": 0, "empty_velocity": 0, "undecodable": 0}
     if msgtype == FLOAT64:
         ok = np.array([len(r) == 12 and r[:2] == b"\x00\x01" for r in raw])
@@ -195,9 +251,10 @@ def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
     t, w, status = decode_joint_velocity(raw, joint)
     skipped["wrong_joint"] = int((status == 1).sum())
     skipped["empty_velocity"] = int((status == 2).sum())
+    deserialize = reader.deserialize if reader is not None else _jazzy_deserialize
     for i in np.flatnonzero(status == 3):  # other layouts: the general decoder
         try:
-            msg = reader.deserialize(raw[i], msgtype)
+            msg = deserialize(raw[i], msgtype)
         except Exception:  # a message that does not decode as its type
             skipped["undecodable"] += 1
             continue
@@ -212,6 +269,12 @@ def _decode(reader: Any, msgtype: str, raw: list[bytes], logs: np.ndarray,
     return t, w, status == 0, skipped
 
 
+
+
+def _jazzy_deserialize(raw: bytes, msgtype: str) -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(raw, msgtype)
 
 
 def bag_summary(path: str | Path) -> dict[str, Any]:
@@ -245,9 +308,15 @@ def read_hub(path: str | Path, topic: str | None = None,
     Without ``topic``: ``/clutch_hub/joint_states`` (under any namespace) if the bag has
     it, else None: the measured speed is optional. A named topic must exist."""
     if topic is None:
-        with open_bag(path) as reader:
-            names = sorted({c.topic for c in reader.connections
-                            if c.topic == HUB_TOPIC or c.topic.endswith(HUB_TOPIC)})
+        path = Path(path)
+        check_bag_dir(path)
+        fast = fast_connections(path)
+        if fast is None:
+            with open_bag(path) as reader:
+                conns = [(c.topic, c.msgtype) for c in reader.connections]
+        else:
+            conns = fast[1]
+        names = sorted({t for t, _ in conns if t == HUB_TOPIC or t.endswith(HUB_TOPIC)})
         if not names:
             return None
         topic = names[0]

@@ -7,6 +7,8 @@ Jazzy type store (``generate_msgdef``, ``hash_rihs01``), so writing a bag needs 
 message package installed. rosbags writes the definitions normalised (no comments or
 blank lines, nested types with their package); the hashes equal those the message
 packages install (tests/test_bag_format.py compares both with the installed files).
+The types this project writes are looked up first in ``known_types`` (the same values,
+checked against the store by a test), so that writing a bag builds no type store.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from functools import cache
 from typing import Any
 
 from .errors import SchemaError
+from .known_types import KNOWN
 
 __all__ = ["SchemaError", "schema_text", "type_hash"]
 
@@ -39,6 +42,8 @@ def _full(type_name: str) -> str:
 def schema_text(type_name: str) -> str:
     """The concatenated ros2msg definition of ``pkg/msg/Type`` with its dependencies."""
     full = _full(type_name)
+    if full in KNOWN:
+        return KNOWN[full][0]
     if full not in _store().fielddefs:
         raise SchemaError(f"{full}: not a ROS 2 Jazzy message type known to rosbags")
     text, _ = _store().generate_msgdef(full, ros_version=2)
@@ -49,6 +54,8 @@ def schema_text(type_name: str) -> str:
 def type_hash(type_name: str) -> str:
     """RIHS01 hash of ``pkg/msg/Type``."""
     full = _full(type_name)
+    if full in KNOWN:
+        return KNOWN[full][1]
     if full not in _store().fielddefs:
         raise SchemaError(f"{full}: not a ROS 2 Jazzy message type known to rosbags")
     return str(_store().hash_rihs01(full))

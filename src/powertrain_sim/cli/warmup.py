@@ -21,6 +21,12 @@ def cmd_warmup(args: argparse.Namespace) -> None:
         return
     print(f"kernels ready in {result['wall_s']:.1f} s: {result['compiled']} compiled, "
           f"{result['loaded_from_cache']} loaded from the cache ({result['cache_dir']})")
+    ahead = result.get("ahead_of_time", {})
+    if "error" in ahead:
+        print(f"ahead-of-time kernels not built ({ahead['error']}): numba's JIT serves "
+              "every command")
+    elif ahead.get("built"):
+        print(f"ahead-of-time kernels built in {ahead['wall_s']:.1f} s ({ahead['exports']})")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
