@@ -72,7 +72,7 @@ import json, sys
 from powertrain_sim.cli import main
 status = main({argv!r})
 print(json.dumps({{"status": status, "numba": sorted(m for m in sys.modules
-                  if m.split('.')[0] in ('numba', 'llvmlite', 'scipy'))}}), file=sys.stderr)
+                  if m.split('.')[0] in ('numba', 'llvmlite', 'scipy', 'rosbags'))}}), file=sys.stderr)
 """
 
 

@@ -68,7 +68,8 @@ def test_a_subcommands_help_still_shows_library_defaults() -> None:
 def test_estimate_imports_neither_scipy_signal_nor_linalg(tmp_path: Path) -> None:
     """estimate (with its order tracker) runs without scipy.signal (~1 s of import) and
     scipy.linalg; on numba's JIT (no ahead-of-time kernels: test_jit.py has those) only
-    numba's own bare ``import scipy`` remains. No plotting, no ROS."""
+    numba's own bare ``import scipy`` remains. No plotting, no ROS, and on an MCAP bag no
+    rosbags (bag/reader.py ``fast_connections``)."""
     code = AFTER.replace("heavy = sorted(", "heavy = sorted(m for m in sys.modules if m in "
                          "('scipy.signal', 'scipy.linalg', 'scipy.stats')) + sorted(")
     argv = ["estimate", str(bundled_bag("startup_demo")), "--out", str(tmp_path / "o"), "--json"]
@@ -77,7 +78,7 @@ def test_estimate_imports_neither_scipy_signal_nor_linalg(tmp_path: Path) -> Non
                           env={**os.environ, "POWERTRAIN_SIM_NO_AOT": "1"})
     after = json.loads(proc.stderr.strip().splitlines()[-1])
     assert after["status"] == 0
-    assert after["heavy"] == ["llvmlite", "mcap", "numba", "numpy", "rosbags", "scipy"]
+    assert after["heavy"] == ["llvmlite", "mcap", "numba", "numpy", "scipy"]  # no rosbags
 
 
 PROBE = """

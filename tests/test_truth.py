@@ -54,6 +54,29 @@ def test_residual_window_rms() -> None:
     assert late.size == 0 and tr.late == 1  # older than every estimate: counted
 
 
+def test_a_long_block_keeps_what_one_sample_at_a_time_keeps() -> None:
+    """A block of 3 s at 1 kHz (offline) enters only the estimates the 1 s cut keeps: the
+    kept estimates, the late count and every residual are those of one-sample pushes,
+    for measured samples before, inside and after the kept span."""
+    rng = np.random.default_rng(3)
+    ns = np.arange(3000, dtype=np.int64) * 1_000_000
+    est = 100.0 + rng.standard_normal(ns.size)
+    meas_ns = np.array([10_000_000, 1_999_500_000, 2_500_250_000, 2_999_000_000, 3_500_000_000])
+    meas = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    long_, single = ResidualTracker(window_s=0.01), ResidualTracker(window_s=0.01)
+    for tr in (long_, single):
+        tr.add_measured(meas_ns[-1:], meas[-1:])  # pending beyond the estimates
+    got_long = [long_.add_estimates(ns, est)]
+    got_single = [single.add_estimates(ns[i:i + 1], est[i:i + 1]) for i in range(ns.size)]
+    got_long.append(long_.add_measured(meas_ns[:-1], meas[:-1]))
+    got_single.append(single.add_measured(meas_ns[:-1], meas[:-1]))
+    assert list(long_._est) == list(single._est) and len(long_._est) == 1001
+    assert long_.late == single.late == 1  # the one before the kept second
+    for field in ("stamps_ns", "residual", "rms"):
+        np.testing.assert_array_equal(*(np.concatenate([getattr(r, field) for r in rs])
+                                        for rs in (got_long, got_single)))
+
+
 # --- synth vehicle: error paths -------------------------------------------------------------
 def test_synth_vehicle_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bag"

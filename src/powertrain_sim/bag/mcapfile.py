@@ -100,6 +100,10 @@ class McapFile:
         n = len(data)
         if n == 0:
             return
+        if not isinstance(data, np.ndarray) and n > 1:
+            size = len(data[0])
+            if all(len(d) == size for d in data):  # e.g. a copied input: one array
+                data = np.frombuffer(b"".join(data), dtype=np.uint8).reshape(n, size)
         head = np.zeros(n, dtype=_MESSAGE)
         head["op"] = Opcode.MESSAGE
         if isinstance(data, np.ndarray):

@@ -22,6 +22,9 @@ import numpy as np
 
 #: how far back (s) estimates are kept for measured samples that arrive after them
 KEEP_S = 1.0
+#: a block longer than this (samples) puts in only the estimates the cut keeps: offline,
+#: a tuple made and dropped a sample cost ~0.2 s of a 300 s bag's estimate
+LONG_BLOCK = 64
 #: measured samples held while no estimate covers them (beyond: the oldest dropped, counted)
 MAX_PENDING = 100_000
 
@@ -64,17 +67,23 @@ class ResidualTracker:
 
     def add_estimates(self, stamps_ns: np.ndarray, omega: np.ndarray) -> Residuals:
         """Estimated speeds at frame stamps (ns, increasing within the call)."""
-        ns = np.asarray(stamps_ns, dtype=np.int64).tolist()
-        if not ns:
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        if not stamps.size:
             return Residuals()
-        w = np.asarray(omega, dtype=np.float64).tolist()
+        w = np.asarray(omega, dtype=np.float64)
         est = self._est
-        if est and ns[0] < est[-1][0]:  # time went back: start over
+        if est and int(stamps[0]) < est[-1][0]:  # time went back: start over
             est.clear()
             self.late += len(self._pending)
             self._pending.clear()
-        est.extend(zip(ns, w, strict=True))
-        cut = ns[-1] - self.keep_ns
+        cut = int(stamps[-1]) - self.keep_ns
+        if stamps.size > LONG_BLOCK:  # only what survives the cut below goes in
+            first = max(int(np.searchsorted(stamps, cut, side="right")) - 1, 0)
+            if first:
+                est.clear()
+                stamps, w = stamps[first:], w[first:]
+        ns = stamps.tolist()
+        est.extend(zip(ns, w.tolist(), strict=True))
         while len(est) > 1 and est[1][0] <= cut:  # keep one at or before the cut
             est.popleft()
         if not self._pending:
