@@ -34,7 +34,7 @@ from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
-from .signals.residuals import Residuals, ResidualTracker
+from .signals.residuals import KEEP_S, Residuals, ResidualTracker
 from .signals.window import WindowedMetrics
 
 __all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "model_origin_ns"]
@@ -85,6 +85,7 @@ class Estimator:
         average: bool = False,
         residual_window_s: float = 0.2,
         metrics_window_s: float = 1.5,
+        residual_keep_s: float = KEEP_S,
     ) -> None:
         self.params = params
         self.gate = InputGate(gate)
@@ -93,7 +94,9 @@ class Estimator:
         self.metrics = RunningMetrics(params.b)  # since the start (or the last reset)
         self.origin_ns: int | None = None  # set by the first push_ns
         #: measured hub speed minus the estimate's omega1 (signals/residuals.py)
-        self.residuals = ResidualTracker(residual_window_s)
+        #: (``residual_keep_s``: how far back estimates wait for a late measured sample; 0
+        #: where none will come, e.g. offline on a bag without one)
+        self.residuals = ResidualTracker(residual_window_s, residual_keep_s)
 
     @property
     def counts(self) -> InputCounts:

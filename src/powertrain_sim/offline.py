@@ -46,6 +46,7 @@ from .outputs import JOINT_STATE, OUTPUT_TOPICS, RESIDUALS_TOPIC, encode_block, 
 from .params import DrivelineParams
 from .signals import FlywheelTrace
 from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
+from .signals.residuals import KEEP_S
 
 #: 2026-01-01T00:00:00Z: the epoch of the synthetic bags (their clock starts there).
 SYNTH_EPOCH_NS = 1_767_225_600 * 1_000_000_000
@@ -148,8 +149,10 @@ def estimate_bag(
         average = False
         hub = None  # the observer consumes it: no open-loop residuals
     else:
+        # no hub in the bag: no measured sample will come, no estimate waits for one
         est = Estimator(params, n_out=n_out, average=average, metrics_window_s=metrics_window_s,
-                        residual_window_s=residual_window_s)
+                        residual_window_s=residual_window_s,
+                        residual_keep_s=KEEP_S if hub is not None else 0.0)
     tracker = OrderTracker(clutch_band_hz(params), rate_hz=orders_rate_hz) if orders_rate_hz else None
     in_qos = Qos(**_qos_args(src.qos)) if src.qos else SENSOR_DATA
     topics = [Topic(src.topic, src.msgtype, in_qos)]

@@ -138,8 +138,11 @@ def scan_topics(path: Path, topics: list[str], meta: dict[str, Any] | None = Non
 
 
 def read_metadata(path: Path) -> dict[str, Any]:
-    """metadata.yaml's ``rosbag2_bagfile_information`` (the bag is open: it parsed)."""
-    return dict(yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"])
+    """metadata.yaml's ``rosbag2_bagfile_information`` (the bag is open: it parsed). libyaml's
+    safe loader where PyYAML has it: ~10 ms a parse in pure Python, twice a short estimate."""
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    text = (path / "metadata.yaml").read_text()
+    return dict(yaml.load(text, Loader=loader)["rosbag2_bagfile_information"])
 
 
 def bag_files(meta: dict[str, Any]) -> list[str]:
