@@ -219,13 +219,14 @@ def _layout_groups(raws: Sequence[bytes]) -> Iterator[tuple[_JsLayout, np.ndarra
     the stamp, the padding and the float64 arrays equal its first message's (same frame_id
     and names); the others, and anything that is not a little-endian JointState, are in no
     group."""
-    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
+    lengths = np.fromiter(map(len, raws), dtype=np.int64, count=len(raws))
     for length in np.unique(lengths):
         idx = np.flatnonzero(lengths == length)
         lay = _parse_joint_state(raws[int(idx[0])])
         if lay is None:
             continue
-        buf = np.frombuffer(b"".join(raws[i] for i in idx.tolist()), dtype=np.uint8).reshape(idx.size, length)
+        joined = b"".join(raws if idx.size == len(raws) else [raws[i] for i in idx.tolist()])
+        buf = np.frombuffer(joined, dtype=np.uint8).reshape(idx.size, length)
         static = np.ones(length, dtype=bool)
         for a, b in lay.variable:
             static[a:b] = False

@@ -102,14 +102,14 @@ class McapFile:
             return
         if not isinstance(data, np.ndarray) and n > 1:
             size = len(data[0])
-            if all(len(d) == size for d in data):  # e.g. a copied input: one array
+            if min(map(len, data)) == size == max(map(len, data)):  # a copied input: one array
                 data = np.frombuffer(b"".join(data), dtype=np.uint8).reshape(n, size)
         head = np.zeros(n, dtype=_MESSAGE)
         head["op"] = Opcode.MESSAGE
         if isinstance(data, np.ndarray):
             head["len"] = 22 + data.shape[1]
         else:
-            head["len"] = 22 + np.fromiter((len(d) for d in data), dtype=np.uint64, count=n)
+            head["len"] = 22 + np.fromiter(map(len, data), dtype=np.uint64, count=n)
         head["ch"], head["log"], head["pub"] = channel_ids, log_ns, publish_ns
         if isinstance(data, np.ndarray):
             rec = np.empty((n, _MESSAGE.itemsize + data.shape[1]), dtype=np.uint8)
