@@ -213,3 +213,16 @@ def test_bench_startup_measures_whole_commands(monkeypatch: pytest.MonkeyPatch) 
     assert r["estimate_long_real_time_factor"] == pytest.approx(1.0 / r["estimate_long_wall_s"])
     assert set(r["goals_met"]) == {"help_under_0.25_s", "params_json_under_0.25_s",
                                    "estimate_0.5s_at_25x", "estimate_1s_at_100x"}
+
+
+def test_offline_median_is_numpys() -> None:
+    """``estimate``'s input rate: the median without numpy.ma's import, numpy's bits."""
+    import numpy as np
+
+    from powertrain_sim.offline import _median
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3, 4, 999, 1000):
+        for _ in range(20):
+            x = 1e9 / rng.integers(900_000, 1_100_000, n)
+            assert _median(x) == float(np.median(x))

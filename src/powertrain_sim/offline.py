@@ -93,6 +93,17 @@ def progress_bar(done: float, total: float) -> None:
     sys.stderr.flush()
 
 
+def _median(x: np.ndarray) -> float:
+    """``np.median`` of a finite 1-D array, as numpy computes it (the same bits: the middle
+    of a partition, or the mean of the two middle values), without the ~11 ms of numpy.ma
+    that ``np.median``'s NaN check imports into a short ``estimate``."""
+    h = x.size // 2
+    if x.size % 2:
+        return float(np.partition(x, h)[h])
+    part = np.partition(x, [h - 1, h])
+    return float((part[h - 1] + part[h]) / 2)
+
+
 def estimate_bag(
     bag: str | Path,
     out: str | Path,
@@ -131,7 +142,7 @@ def estimate_bag(
     if ns.size < 2:
         raise BagError(f"{bag}: fewer than two usable samples on {src.topic}")
     dt = np.diff(ns)
-    rate_in = float(np.median(1e9 / dt[dt > 0]))
+    rate_in = _median(1e9 / dt[dt > 0])
     n_out = 1
     if output_rate_hz is not None:
         ratio = output_rate_hz / rate_in
@@ -175,8 +186,8 @@ def estimate_bag(
         custom["powertrain_sim.observer"] = json.dumps(asdict(est.config), sort_keys=True)
     writer = BagWriter(out, topics, custom_data=custom, compression=compression)
     # blocks of block_s in arrival order (stamps may jump: the gate sorts that out)
-    edges = np.unique(np.concatenate([[0], np.flatnonzero(
-        np.diff((ns - ns[0]) // int(block_s * 1e9)) != 0) + 1, [ns.size]]))
+    cuts = np.flatnonzero(np.diff((ns - ns[0]) // int(block_s * 1e9)) != 0) + 1
+    edges = np.concatenate([[0], cuts, [ns.size]])  # increasing: 0 < cuts < ns.size
     raw_cut = 0
     out_names = ["/" + name for name, _ in OUTPUT_TOPICS]
     try:

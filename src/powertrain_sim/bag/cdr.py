@@ -220,7 +220,7 @@ def _layout_groups(raws: Sequence[bytes]) -> Iterator[tuple[_JsLayout, np.ndarra
     and names); the others, and anything that is not a little-endian JointState, are in no
     group."""
     lengths = np.fromiter(map(len, raws), dtype=np.int64, count=len(raws))
-    for length in np.unique(lengths):
+    for length in np.flatnonzero(np.bincount(lengths)).tolist():  # np.unique imports numpy.ma
         idx = np.flatnonzero(lengths == length)
         lay = _parse_joint_state(raws[int(idx[0])])
         if lay is None:

@@ -155,7 +155,7 @@ class McapFile:
         index_offsets: dict[int, int] = {}
         counts: dict[int, int] = {}
         pieces: list[bytes] = []
-        for cid in np.unique(head["ch"]).tolist():
+        for cid in np.flatnonzero(np.bincount(head["ch"])).tolist():  # sorted, as np.unique
             sel = head["ch"] == cid
             entries = np.zeros(int(sel.sum()), dtype=_INDEX_ENTRY)
             entries["log"], entries["off"] = head["log"][sel], offsets[sel]
