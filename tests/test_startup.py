@@ -216,10 +216,11 @@ def test_bench_startup_measures_whole_commands(monkeypatch: pytest.MonkeyPatch) 
 
 
 def test_offline_median_is_numpys() -> None:
-    """``estimate``'s input rate: the median without numpy.ma's import, numpy's bits."""
+    """The median on ``estimate``'s path (input rate, order grid) without numpy.ma's
+    import: numpy's bits."""
     import numpy as np
 
-    from powertrain_sim.offline import _median
+    from powertrain_sim.signals.median import median as _median
 
     rng = np.random.default_rng(7)
     for n in (1, 2, 3, 4, 999, 1000):

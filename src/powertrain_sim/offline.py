@@ -45,6 +45,7 @@ from .observe import Observer, ObserverConfig
 from .outputs import JOINT_STATE, OUTPUT_TOPICS, RESIDUALS_TOPIC, encode_block, encode_residuals, stamps_ns
 from .params import DrivelineParams
 from .signals import FlywheelTrace
+from .signals.median import median
 from .signals.orders import ORDERS_TOPIC, OrderTracker, clutch_band_hz, encode_columns
 from .signals.residuals import KEEP_S
 
@@ -93,17 +94,6 @@ def progress_bar(done: float, total: float) -> None:
     sys.stderr.flush()
 
 
-def _median(x: np.ndarray) -> float:
-    """``np.median`` of a finite 1-D array, as numpy computes it (the same bits: the middle
-    of a partition, or the mean of the two middle values), without the ~11 ms of numpy.ma
-    that ``np.median``'s NaN check imports into a short ``estimate``."""
-    h = x.size // 2
-    if x.size % 2:
-        return float(np.partition(x, h)[h])
-    part = np.partition(x, [h - 1, h])
-    return float((part[h - 1] + part[h]) / 2)
-
-
 def estimate_bag(
     bag: str | Path,
     out: str | Path,
@@ -142,7 +132,7 @@ def estimate_bag(
     if ns.size < 2:
         raise BagError(f"{bag}: fewer than two usable samples on {src.topic}")
     dt = np.diff(ns)
-    rate_in = _median(1e9 / dt[dt > 0])
+    rate_in = median(1e9 / dt[dt > 0])
     n_out = 1
     if output_rate_hz is not None:
         ratio = output_rate_hz / rate_in

@@ -168,8 +168,9 @@ REQUIRED: tuple[str, ...] = tuple(f.name for f in fields(DrivelineParams) if f.d
 UNITS: dict[str, str] = {f.name: f.metadata["unit"] for f in fields(DrivelineParams)}
 DOCS: dict[str, str] = {f.name: f.metadata["doc"] for f in fields(DrivelineParams)}
 
-class _SafeLoader(yaml.SafeLoader):
-    """The safe loader, reading floats as YAML 1.2 does: '3.2e4' is a number, not a string."""
+class _SafeLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """The safe loader (libyaml's where PyYAML has it: a config in ~2 ms, not ~20), reading
+    floats as YAML 1.2 does: '3.2e4' is a number, not a string."""
 
 
 _SafeLoader.add_implicit_resolver(

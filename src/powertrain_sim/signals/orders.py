@@ -23,6 +23,7 @@ import numpy as np
 
 from .._jit import njit
 from ..params import DrivelineParams
+from .median import median
 from .spectra import TWO_PI, StftSettings
 
 ORDERS = (2.0, 4.0, 6.0)
@@ -119,7 +120,7 @@ class OrderTracker:
         self.__init__(self.clutch_hz, self.settings, self.rate_hz)  # type: ignore[misc]
 
     def _start(self, t: np.ndarray) -> None:
-        dt = float(np.median(np.diff(t)))
+        dt = median(np.diff(t))
         fs = 1.0 / dt
         n, hop, nfft = self.settings.samples(fs)
         self.fs, self.nperseg, self.hop, self.nfft = fs, n, hop, nfft
