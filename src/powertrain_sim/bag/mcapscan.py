@@ -82,6 +82,9 @@ def _read_file(file: Path, topics: set[str]) -> dict[str, tuple[list[bytes], lis
                 return None  # the counts below check that every message was found
             topic_of = {c.id: c.topic for c in summary.channels.values() if c.topic in topics}
             ids = set(topic_of)
+            channels_of: dict[str, list[int]] = {}
+            for cid, topic in topic_of.items():
+                channels_of.setdefault(topic, []).append(cid)
             chunks = sorted((c for c in summary.chunk_indexes
                              if ids & c.message_index_offsets.keys()
                              or not c.message_index_offsets),  # no message index: look inside
@@ -96,11 +99,14 @@ def _read_file(file: Path, topics: set[str]) -> dict[str, tuple[list[bytes], lis
                 index = _indexed(records, block, c, ids)
                 if index is None:
                     index = _scan(records, ids, file)
-                starts, ends, log, channel = (a.tolist() for a in index)
-                for a, b, t, ch in zip(starts, ends, log, channel, strict=True):
-                    raw, logs = out[topic_of[ch]]
-                    raw.append(records[a:b])
-                    logs.append(t)
+                starts, ends, log, channel = index
+                for topic, cids in channels_of.items():  # each topic's, in record order
+                    mine = channel == cids[0] if len(cids) == 1 else np.isin(channel, cids)
+                    raw, logs = out[topic]
+                    # the payloads sliced in C (a map of slice objects), not a Python loop
+                    raw += map(records.__getitem__, map(slice, starts[mine].tolist(),
+                                                         ends[mine].tolist()))
+                    logs += log[mine].tolist()
             counts = summary.statistics.channel_message_counts
             for topic in topics:  # messages outside chunks, or chunks the index leaves out
                 if len(out[topic][0]) != sum(counts.get(i, 0) for i, t in topic_of.items()
