@@ -1,5 +1,7 @@
 """Reading bags: rosbag2 directories in MCAP or sqlite3 storage, metadata v5 to v9
-(Humble to Jazzy), through ``rosbags``; a bare ``.mcap`` file through ``mcap``.
+(Humble to Jazzy), through ``rosbags``; a bare ``.mcap`` file through ``mcap``. The input
+of an MCAP bag (``read_flywheel``, ``read_hub``) is read from its files' summaries and
+chunks without rosbags (``fast_connections``, ``mcapscan``), where nothing is unusual.
 
 Every failure (not a bag, corrupt or truncated file, missing topic, wrong type, empty
 topic) raises ``BagError`` with one line that says what and where; an MCAP without its
