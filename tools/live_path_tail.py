@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from powertrain_sim import _jit
 from powertrain_sim.bag.cdr import JointStateLayout
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.live.monitor import Monitor
@@ -46,6 +47,7 @@ def main() -> None:
     if args.samples <= WARM:
         ap.error(f"--samples must be more than the {WARM} of the warm-up")
     n, observer = args.samples, args.mode == "observer"
+    _jit.realize()  # numba's dispatchers, as the node's warm-up takes them
     params = load_params(None)
     t = np.arange(n) / 1000.0
     # bench node's engine input: a 4-cylinder's idle, its hub as the model gives it + noise

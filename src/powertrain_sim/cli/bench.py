@@ -157,6 +157,12 @@ BENCHMARKS = (
 
 def cmd_bench(args: argparse.Namespace) -> None:
     b: Benchmark = args.benchmark
+    if b.name not in ("startup", "node", "lifecycle"):  # those time other processes
+        # kernels timed in this process run as the live path runs them: numba's dispatchers,
+        # without the ahead-of-time exports' check of every call's arguments
+        from .._jit import realize
+
+        realize()
     run = lib(f"bench.{b.name}", b.function)  # bench.node imports rclpy: only when it runs
     first = (load_params(args.config),) if b.vehicle else ()
     result = run(*first, **given(args, **{b.duration: "duration"}), **b.extra(args))
