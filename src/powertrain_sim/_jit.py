@@ -185,11 +185,10 @@ def _freeze(spec: Any) -> Any:
 
 def folder() -> Path:
     """Where the ahead-of-time module of this source lives (beside numba's cache)."""
-    from ._jitcache import source_digest
+    from ._jitcache import own_dir, source_digest
 
-    base = os.environ.get("NUMBA_CACHE_DIR") or str(
-        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "powertrain_sim" / "numba")
-    return Path(base) / f"aot_{source_digest()[:16]}"
+    # NUMBA_CACHE_DIR: ours or the user's, as _jitcache.configure left it at the import
+    return Path(os.environ.get("NUMBA_CACHE_DIR") or own_dir()) / f"aot_{source_digest()[:16]}"
 
 
 def ahead() -> dict[str, list[tuple[Callable[..., Any], tuple[Any, ...]]]]:

@@ -50,12 +50,17 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
+def own_dir() -> str:
+    """The package's own cache folder for this source (under XDG_CACHE_HOME)."""
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return os.path.abspath(base / "powertrain_sim" / "numba" / source_digest()[:16])
+
+
 def configure() -> None:
     global _chosen_dir
     if not any(isinstance(f, _BlasProbeFirst) for f in sys.meta_path):
         sys.meta_path.insert(0, _BlasProbeFirst())
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    ours = os.path.abspath(base / "powertrain_sim" / "numba" / source_digest()[:16])
+    ours = own_dir()
     given = os.environ.get("NUMBA_CACHE_DIR")
     if given is not None and os.path.abspath(given) != ours:
         return  # the user's (a child process inherits ours: that one is still ours)

@@ -68,21 +68,21 @@ class ResidualTracker:
     def add_estimates(self, stamps_ns: np.ndarray, omega: np.ndarray) -> Residuals:
         """Estimated speeds at frame stamps (ns, increasing within the call)."""
         stamps = np.asarray(stamps_ns, dtype=np.int64)
-        if not stamps.size:
+        ns = stamps.tolist()  # the node's one sample: Python ints, no numpy scalars
+        if not ns:
             return Residuals()
         w = np.asarray(omega, dtype=np.float64)
         est = self._est
-        if est and int(stamps[0]) < est[-1][0]:  # time went back: start over
+        if est and ns[0] < est[-1][0]:  # time went back: start over
             est.clear()
             self.late += len(self._pending)
             self._pending.clear()
-        cut = int(stamps[-1]) - self.keep_ns
-        if stamps.size > LONG_BLOCK:  # only what survives the cut below goes in
+        cut = ns[-1] - self.keep_ns
+        if len(ns) > LONG_BLOCK:  # only what survives the cut below goes in
             first = max(int(np.searchsorted(stamps, cut, side="right")) - 1, 0)
             if first:
                 est.clear()
-                stamps, w = stamps[first:], w[first:]
-        ns = stamps.tolist()
+                ns, w = ns[first:], w[first:]
         est.extend(zip(ns, w.tolist(), strict=True))
         while len(est) > 1 and est[1][0] <= cut:  # keep one at or before the cut
             est.popleft()
