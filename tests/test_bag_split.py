@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -285,6 +286,12 @@ def test_live_session_stops_recording_on_a_full_or_low_disk(tmp_path: Path, para
             if k % 10 == 9:
                 wall[0] += DISK_CHECK_S
                 report = s.report()
+        # the recording's own process meets the full disk: its word comes when it comes
+        deadline = time.monotonic() + 60.0
+        while s.recording_stopped is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+            wall[0] += DISK_CHECK_S
+            report = s.report()
         assert s.recording_stopped is not None
         assert report["recording_state"].startswith("stopped: "), report
         why = "write failed" if case == "full" else "disk low"

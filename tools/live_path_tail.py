@@ -1,14 +1,17 @@
 """The live node's per-sample path without DDS: where its slow samples are.
 
     .venv/bin/python tools/live_path_tail.py [--mode observer|open-loop] [--samples 6000]
-        [--paced]
+        [--paced] [--record]
 
 Feeds a ``LiveSession`` (the node's path: decode, step, metrics, orders, encode) the
 ``bench node`` engine input one sample at a time, as the node steps on arrival: in observer
 mode the hub message first, as the benchmark's publisher sends it. Times each sample from
 its receipt to the publish callback and to the end of its drain, on the thread's CPU clock
-(preemption and the hypervisor's steal left out) and, with ``--paced`` (a sample every
-0.9 ms, as the node waits for DDS), also on the wall clock. Prints JSON: p50/p99/worst of
+(preemption and the hypervisor's steal left out) and, with ``--paced`` (a sample due every
+1 ms, as the node waits for DDS), also on the wall clock, and each sample's delay from
+its place on a 1 ms grid to its publish (``grid_to_publish``: the node's stamp -> publish
+without DDS; work left over from one sample delays the next). ``--record``: the session
+records, as the node does by default (to a temporary folder). Prints JSON: p50/p99/worst of
 each after a 1 000-sample warm-up, the samples that brought an order column against the
 others, and the 20 costliest samples' indices (a period among them points at its cause).
 """
@@ -17,7 +20,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,9 +30,10 @@ from powertrain_sim import _jit
 from powertrain_sim.bag.cdr import JointStateLayout
 from powertrain_sim.estimator import Estimator
 from powertrain_sim.live.monitor import Monitor
-from powertrain_sim.live.session import InputSpec, LiveSession
+from powertrain_sim.live.session import InputSpec, LiveSession, RecordingSpec
 from powertrain_sim.models import frame as F
 from powertrain_sim.observe import Observer
+from powertrain_sim.outputs import OUTPUT_TOPICS
 from powertrain_sim.params import load_params
 
 WARM = 1000
@@ -43,6 +49,7 @@ def main() -> None:
     ap.add_argument("--mode", choices=("observer", "open-loop"), default="observer")
     ap.add_argument("--samples", type=int, default=6000)
     ap.add_argument("--paced", action="store_true")
+    ap.add_argument("--record", action="store_true")
     args = ap.parse_args()
     if args.samples <= WARM:
         ap.error(f"--samples must be more than the {WARM} of the warm-up")
@@ -64,18 +71,31 @@ def main() -> None:
     fly_raw, hub_raw = encode("flywheel", fly), encode("clutch_hub_joint", hub)
     now = [t0_ns]
     monitor = Monitor(params, estimator=Observer(params) if observer else None)
+    folder = tempfile.TemporaryDirectory(prefix="live_path_tail_")
+    names = {name: "/" + name for name, _ in OUTPUT_TOPICS}
+    rec = (RecordingSpec(Path(folder.name), "/flywheel/joint_states", True, names, {},
+                         hub_topic="/clutch_hub/joint_states" if observer else "",
+                         uncertainty_topic="/driveline/uncertainty" if observer else "")
+           if args.record else None)
     session = LiveSession(monitor, InputSpec(), lambda: now[0], time.monotonic,
-                          lambda _text, _err: None)
+                          lambda _text, _err: None, rec)
     session.on_uncertainty = lambda rows: None
     to_publish, to_end, wall = np.zeros(n), np.zeros(n), np.zeros(n)
+    grid = np.zeros(n)
     column = np.zeros(n, dtype=bool)
     start = [0.0]
+    due = [0.0]
 
     def publish(_msgs: object) -> None:
         to_publish[i] = time.thread_time() - start[0]
+        grid[i] = time.perf_counter() - due[0]
 
+    origin = time.perf_counter()
     for i in range(n):
         now[0] = int(stamps[i])
+        due[0] = origin + i * 1e-3
+        if args.paced:  # the sample "arrives" at its place on the grid, or now if late
+            time.sleep(max(0.0, due[0] - time.perf_counter()))
         w0 = time.perf_counter()
         start[0] = time.thread_time()
         if observer:
@@ -86,11 +106,11 @@ def main() -> None:
         wall[i] = time.perf_counter() - w0
         column[i] = bool(session.order_messages)
         session.order_messages = []
-        if args.paced:
-            time.sleep(max(0.0, 0.0009 - (time.perf_counter() - w0)))
+    session.close(lambda _msgs: None)
+    folder.cleanup()
     keep = slice(WARM, n)
     pub_us, end_us, col = to_publish[keep] * 1e6, to_end[keep] * 1e6, column[keep]
-    out = {"mode": args.mode, "samples": n - WARM, "paced": args.paced,
+    out = {"mode": args.mode, "samples": n - WARM, "paced": args.paced, "record": args.record,
            "cpu_to_publish": _stats(pub_us), "cpu_whole_sample": _stats(end_us),
            "column_samples": int(col.sum()),
            "cpu_to_publish_mean_us": {"column_samples": round(float(pub_us[col].mean()), 1),
@@ -98,6 +118,10 @@ def main() -> None:
            "costliest_samples": sorted(int(k) + WARM for k in np.argsort(end_us)[::-1][:20])}
     if args.paced:
         out["wall_whole_sample"] = _stats(wall[keep] * 1e6)
+        out["grid_to_publish"] = _stats(grid[keep] * 1e6)
+        late = grid[keep] * 1e6
+        out["grid_over_1ms"] = int((late > 1000).sum())
+        out["grid_latest_samples"] = sorted(int(k) + WARM for k in np.argsort(late)[::-1][:20])
     print(json.dumps(out, indent=1))
 
 

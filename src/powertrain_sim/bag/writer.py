@@ -264,6 +264,13 @@ class BagWriter:
             self._guard(self._end_chunk)
         self._chunk_start_ns = None
 
+    def tick(self) -> None:
+        """What the wall clock asks for between writes: the open chunk closed once it is
+        ``chunk_period_s`` old, metadata.yaml rewritten every ``metadata_period_s`` (a
+        caller whose messages stopped coming calls this now and then)."""
+        if not self._closed:
+            self._periodic()
+
     def _periodic(self) -> None:
         now = self._clock()
         if now - self._chunk_wall >= self.chunk_period_s:

@@ -25,8 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from ..bag import RELIABLE, SENSOR_DATA, BagWriter, Qos, Topic, WriteBatch
+from ..bag import RELIABLE, SENSOR_DATA, Qos, Topic
 from ..bag.cdr import decode_joint_velocity
+from ..bag.recorder import Recorder
 from ..outputs import (
     FLOAT64,
     JOINT_STATE,
@@ -46,9 +47,9 @@ from .monitor import Event, Monitor
 LATENCY_WINDOW = 10_000
 #: input messages held while simulated time has no clock yet; beyond, counted as no_clock
 MAX_UNCLOCKED = 1000
-#: the recording closes a chunk this often (s): its flush runs in the input callback and
-#: costs ~0.7 ms at 0.1 s of 1 kHz samples (~2 ms at the writer's default 0.5 s); a crash
-#: loses at most that much
+#: the recording closes a chunk this often (s), in its own process: a crash of that
+#: process loses at most this much (the node's own crash loses only what it had not sent:
+#: the recording process finalises the bag at the EOF)
 LIVE_CHUNK_S = 0.1
 #: order-track messages kept for the node to publish (it takes them after every drain)
 MAX_ORDER_MESSAGES = 100
@@ -159,8 +160,8 @@ class LiveSession:
         self.last_input_wall: float | None = None
         self.stamp_latency: deque[float] = deque(maxlen=LATENCY_WINDOW)  # s, the last published
         self._warned: dict[str, float] = {}
-        self.writer: BagWriter | None = None
-        self.record: WriteBatch | None = None
+        self.writer: Recorder | None = None
+        self.record: Recorder | None = None  # the writer while it records
         self._names: dict[str, str] = {}
         self._input_name = ""
         self._other: dict[str, str] = {}  # emitted topic (relative) -> resolved name
@@ -251,7 +252,14 @@ class LiveSession:
 
     def drain(self, publish: Publish, step: bool = True) -> list[Event]:
         """Record, decode and (``step``) step every pending message, in arrival order;
-        without ``step`` (fixed-rate mode) only the latest speed is kept. The events found."""
+        without ``step`` (fixed-rate mode) only the latest speed is kept. The events found.
+        The recording's writes come after the publish: no sample waits for them."""
+        events = self._drain(publish, step)
+        if self.record is not None:
+            self.record.settle()
+        return events
+
+    def _drain(self, publish: Publish, step: bool) -> list[Event]:
         if not self.pending:
             return []
         raws, arrivals = self.pending, np.array(self.pending_ns, dtype=np.int64)
@@ -480,11 +488,11 @@ class LiveSession:
         # everything the node says is recorded: a recording opened in Foxglove shows the
         # Diagnostics panel and the events too
         topics += [Topic(self._other[e.topic], e.type, e.qos) for e in EMITTED]
-        self.writer = BagWriter(path, topics, custom_data=rec.custom_data,
-                                chunk_period_s=LIVE_CHUNK_S, compression=rec.compression,
-                                max_file_bytes=rec.max_bytes, max_file_duration_s=rec.max_duration_s)
-        # a writer call costs the same for one sample as for many: gathered, ~70 per call
-        self.record = WriteBatch(self.writer)
+        # written by a process of its own, fed ~70 samples at a time (bag/recorder.py)
+        self.writer = self.record = Recorder(
+            path, topics, custom_data=rec.custom_data, chunk_period_s=LIVE_CHUNK_S,
+            compression=rec.compression, max_file_bytes=rec.max_bytes,
+            max_file_duration_s=rec.max_duration_s)
         self._min_free = rec.min_free_bytes
         self.check_recording(force=True)
 

@@ -46,7 +46,6 @@ from std_srvs.srv import Trigger
 
 from .. import interrupt
 from ..bag import RELIABLE, SENSOR_DATA
-from ..bag.schemas import schema_text, type_hash
 from ..estimator import GateConfig
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.monitor import STALE, Event, Monitor, Thresholds
@@ -174,8 +173,6 @@ class Wiring:
         if not compile_kernels(s.params, s.model, s.average, stop=interrupt.requested,
                                observer=s.observer):
             interrupt.check()
-        if s.record_dir:
-            warm_recording(s.float64)
         node = self.node
         create = node.create_lifecycle_publisher if self.lifecycle else node.create_publisher  # type: ignore[attr-defined]
         # No QoS-event handlers on the publishers: each one is a waitable that rclpy's
@@ -612,15 +609,6 @@ def resolve_config(path: str) -> Path:
         return p
     bundled = config_path(p.name if p.parent == Path("config") else str(p))
     return bundled if bundled.exists() else p  # else the loader's error names the path given
-
-
-def warm_recording(float64: bool) -> None:
-    """Load the schemas and type hashes the recording writes (rosbags' type store, ~0.4 s
-    the first time), so that activate opens its bag at once."""
-    for typ in {InputSpec(float64=float64).msgtype, *(t for _, t in OUTPUT_TOPICS),
-                *(e.type for e in EMITTED)}:
-        schema_text(typ)
-        type_hash(typ)
 
 
 def _fmt(value: float | int | str, spec: str) -> str:
