@@ -112,6 +112,7 @@ def main() -> None:
     pub_us, end_us, col = to_publish[keep] * 1e6, to_end[keep] * 1e6, column[keep]
     out = {"mode": args.mode, "samples": n - WARM, "paced": args.paced, "record": args.record,
            "cpu_to_publish": _stats(pub_us), "cpu_whole_sample": _stats(end_us),
+           "cpu_whole_sample_mean_us": round(float(end_us.mean()), 1),
            "column_samples": int(col.sum()),
            "cpu_to_publish_mean_us": {"column_samples": round(float(pub_us[col].mean()), 1),
                                       "others": round(float(pub_us[~col].mean()), 1)},
