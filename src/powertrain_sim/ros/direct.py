@@ -7,11 +7,11 @@ On a 2-core machine the CPU saved is latency saved: every process that handles t
 competes for the same cores.
 
 How: the subscription is created in a callback group whose entities rclpy's executor never
-runs; ``spin`` waits on the subscription, its QoS-event handlers (message lost, incompatible
-type) and rclpy's SIGINT/SIGTERM guard condition, and calls their callbacks on the calling
-thread. The event handlers must be served here too: rmw_fastrtps wakes a wait set that holds
-a subscription's events at every message the subscription receives, so in the executor's
-they would cost as much as the messages did. The executor, on another thread, keeps serving
+runs; ``spin`` waits on the subscription, a guard condition that ``stop`` triggers and,
+every ``POLL_S``, its QoS-event handlers (message lost, incompatible type), and calls their
+callbacks on the calling thread. The event handlers must be served here too: rmw_fastrtps
+wakes a wait set that holds a subscription's events at every message the subscription
+receives, so in the executor's they would cost as much as the messages did. The executor, on another thread, keeps serving
 the node's timers and services: callbacks of both threads must share a lock. This is what
 ``rclpy.wait_for_message`` does for one message, kept open.
 """
@@ -19,6 +19,7 @@ the node's timers and services: callbacks of both threads must share a lock. Thi
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from typing import Any, cast
 
@@ -100,11 +101,19 @@ class DirectSubscription:
         wake = self._wake
         assert wake is not None, "spin after destroy"
         timeout_ns = int(POLL_S * 1e9)
+        events_due = 0.0
         while self.running():
             ws.clear_entities()
             ws.add_subscription(handle)
             ws.add_guard_condition(wake.handle)
-            for ev in events:
+            # The QoS events are looked at every POLL_S, not at every message: each one in
+            # the wait set costs the wait ~5-7 us of CPU (measured); a lost-message count
+            # or an incompatible publisher waits at most POLL_S to be counted
+            now = time.monotonic()
+            watch = events if now >= events_due else ()
+            if watch:
+                events_due = now + POLL_S
+            for ev in watch:
                 ev.add_to_wait_set(ws)
             ws.wait(timeout_ns)  # releases the GIL; Python's signal handler runs after it
             if self.on_batch is not None:
@@ -116,7 +125,7 @@ class DirectSubscription:
             else:
                 while (raw := self.take()) is not None:
                     self.callback(raw)
-            for ev in events:
+            for ev in watch:
                 if ev.is_ready(ws) and (status := ev.take_data()) is not None:
                     ev.callback(status)
 
