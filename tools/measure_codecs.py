@@ -33,6 +33,7 @@ import numpy as np
 from powertrain_sim.bag import BagWriter, Topic, WriteBatch
 from powertrain_sim.bag.cdr import JointStateLayout, decode_joint_states, decode_joint_velocity
 from powertrain_sim.bag.mcapfile import McapFile
+from powertrain_sim.bag.recorder import Recorder
 from powertrain_sim.bag.schemas import schema_text
 from powertrain_sim.outputs import JOINTS
 
@@ -148,6 +149,20 @@ def writer_row(n: int, repeat: int) -> dict[str, Any]:
                 b.add(["/j"], [int(ns[i])], [r])
             b.flush()
 
+    def ours_recorder() -> float:
+        """us a message on the caller's thread: what the node pays to record (the writing is
+        the recording process's; its start and the close are left out)."""
+        best = float("inf")
+        for _ in range(repeat):
+            rec = Recorder(fresh("rec"), [Topic("/j", JS)])
+            t = time.perf_counter()
+            for i, r in enumerate(raws):
+                rec.add(["/j"], [int(ns[i])], [r])
+                rec.settle()
+            best = min(best, (time.perf_counter() - t) / n * 1e6)
+            rec.close()
+        return best
+
     def ours_mcapfile() -> None:
         with fresh("m").open("wb") as fh:
             f = McapFile(fh, "ros2", "measure")
@@ -211,6 +226,8 @@ def writer_row(n: int, repeat: int) -> dict[str, Any]:
         except ImportError:
             out["foxglove-sdk"] = "not installed"
         out["write_us"] = {k: best_us(fn, n, repeat) for k, fn in cands.items()}
+        out["write_us"]["Recorder.add + settle (one message a call, the caller's thread)"] = \
+            ours_recorder()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
