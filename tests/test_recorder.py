@@ -148,3 +148,29 @@ def test_a_killed_caller_leaves_a_finalised_bag_with_all_it_sent(tmp_path: Path)
         assert time.monotonic() < deadline, "the bag was not finalised"
         time.sleep(0.1)
     assert bag_summary(bag)["messages"] == 1000  # opens without recovery, all of it
+
+
+def test_one_process_records_bag_after_bag_and_ends_when_discarded(tmp_path: Path) -> None:
+    """``prestart`` starts the next recorder's process ahead (the node's configure): the
+    next ``Recorder`` takes that very process, and after its close the one after it (the
+    managed node's next activation) takes it again; a bag it refuses leaves it idle too;
+    ``discard_spare`` ends it."""
+    from powertrain_sim.bag import recorder
+
+    recorder.discard_spare()
+    recorder.prestart()
+    proc = recorder._spare
+    assert proc is not None
+    for k in range(3):
+        rec = Recorder(tmp_path / f"bag{k}", TOPICS)
+        assert rec._proc is proc and recorder._spare is None
+        rec.add(["/a"] * (k + 1), T0 + np.arange(k + 1), [bytes([k])] * (k + 1))
+        rec.close()
+        assert recorder._spare is proc and proc.poll() is None
+        assert [m[3] for m in _messages(tmp_path / f"bag{k}")] == [bytes([k])] * (k + 1)
+    with pytest.raises(BagError, match="exists"):
+        Recorder(tmp_path / "bag0", TOPICS)
+    assert recorder._spare is proc and proc.poll() is None
+    recorder.discard_spare()
+    assert proc.returncode == 0 and recorder._spare is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag0", "bag1", "bag2"]

@@ -10,10 +10,13 @@ counts what a full disk refuses); ``flush`` and ``close`` deliver everything. A 
 thread takes the process's reports: bytes and files written, messages dropped, the
 first write error. If the process dies, the error says so and the caller goes on.
 
-Life cycle: ``Recorder(path, topics, ...)`` starts the process and waits for the bag to
-be created (a ``BagError`` with the writer's own line if it cannot be); ``add``/
-``settle``/``flush`` on one thread; ``close`` finalises (the process exits at the EOF of
-its stdin, so a caller that dies also leaves a finalised bag).
+Life cycle: ``Recorder(path, topics, ...)`` takes the idle process (the one ``prestart``
+started, or the last ``Recorder``'s: a process's start, ~0.2 s, then lies outside the
+caller's activation) or starts one, and waits for the bag to be created (a ``BagError``
+with the writer's own line if it cannot be); ``add``/``settle``/``flush`` on one thread;
+``close`` finalises the bag and leaves the process idle for the next; ``discard_spare``
+ends the idle one. The EOF of its stdin finalises an open bag and ends the process, so a
+caller that dies also leaves a finalised bag.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .errors import BagError
-from .recorder_process import CUSTOM, HEAD, MESSAGES, OPEN
+from .recorder_process import CLOSE, CUSTOM, HEAD, MESSAGES, OPEN
 from .writer import Topic
 
 __all__ = ["Recorder"]
@@ -48,6 +51,44 @@ BACKLOG_BYTES = 64 << 20
 START_S = 60.0
 #: at close, the process is given this long to write what it holds and finalise
 STOP_S = 60.0
+
+
+_spare: subprocess.Popen[bytes] | None = None
+_spare_lock = threading.Lock()
+
+
+def _spawn() -> subprocess.Popen[bytes]:
+    proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim.bag.recorder_process"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert proc.stdin is not None
+    with contextlib.suppress(OSError):
+        fcntl.fcntl(proc.stdin.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)
+    return proc
+
+
+def prestart() -> None:
+    """Start the next ``Recorder``'s process now (it imports while the caller does other
+    things); nothing if one waits already."""
+    global _spare
+    with _spare_lock:
+        if _spare is None or _spare.poll() is not None:
+            _spare = _spawn()
+
+
+def discard_spare() -> None:
+    """End the idle process, if there is one (its stdin's EOF ends it)."""
+    global _spare
+    with _spare_lock:
+        proc, _spare = _spare, None
+    if proc is not None:
+        _end(proc, kill=False)
+
+
+def _take() -> subprocess.Popen[bytes]:
+    global _spare
+    with _spare_lock:
+        proc, _spare = _spare, None
+    return proc if proc is not None and proc.poll() is None else _spawn()
 
 
 class Recorder:
@@ -75,12 +116,9 @@ class Recorder:
         self._data: list[bytes] = []
         self._out = bytearray()  # framed, not yet taken by the pipe
         self._closed = False
-        self._proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim.bag.recorder_process"],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self._proc = _take()
         assert self._proc.stdin is not None and self._proc.stdout is not None
         self._fd = self._proc.stdin.fileno()
-        with contextlib.suppress(OSError):
-            fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
         self._first = threading.Event()
         self._word: dict[str, Any] = {}
         self._reader = threading.Thread(target=self._read, name="recorder-reader", daemon=True)
@@ -93,7 +131,11 @@ class Recorder:
         with contextlib.suppress(OSError):  # the process is gone: its word (or exit) says why
             self._write_all(HEAD.pack(OPEN, 0, len(body)) + body)
         if not self._first.wait(START_S) or "ok" not in self._word:
-            self._end(kill=True)
+            self._reader.join(timeout=1.0)
+            if "error" in self._word and self._proc.poll() is None:
+                _give_back(self._proc)  # it refused this bag, and waits for the next
+            else:
+                _end(self._proc, kill=True)
             raise BagError(self._word.get("error") or f"{self.dir}: the recording process did not "
                            f"start (exit status {self._proc.returncode})")
         os.set_blocking(self._fd, False)
@@ -128,13 +170,14 @@ class Recorder:
         self._push()
 
     def close(self) -> None:
-        """Deliver everything, then let the process finalise the bag; waits for it."""
+        """Deliver everything, then let the process finalise the bag; waits for it. The
+        process then waits for the next ``Recorder``."""
         if self._closed:
             return
         self._closed = True
         self._frame()
         body = json.dumps(self.custom_data).encode()
-        self._out += HEAD.pack(CUSTOM, 0, len(body)) + body
+        self._out += HEAD.pack(CUSTOM, 0, len(body)) + body + HEAD.pack(CLOSE, 0, 0)
         if self._proc.poll() is None:
             os.set_blocking(self._fd, True)
             try:
@@ -142,7 +185,12 @@ class Recorder:
             except OSError:
                 self._gone()
             self._out.clear()
-        self._end(kill=False)
+        self._reader.join(timeout=STOP_S)  # it ends at the "closed" report
+        if self._reader.is_alive() or self.error is not None or self._proc.poll() is not None:
+            _end(self._proc, kill=self._reader.is_alive())
+            self._reader.join()
+        else:
+            _give_back(self._proc)
 
     # --- helpers ------------------------------------------------------------------------
     def _frame(self) -> None:
@@ -197,7 +245,7 @@ class Recorder:
             self.error = f"{self.dir}: the recording process stopped (exit status {self._proc.poll()})"
 
     def _read(self) -> None:
-        """The process's first word, then its reports."""
+        """The process's first word, then its reports until the bag is closed."""
         for line in self._proc.stdout:  # type: ignore[union-attr]
             try:
                 doc = json.loads(line)
@@ -206,6 +254,8 @@ class Recorder:
             if not self._first.is_set():
                 self._word = doc
                 self._first.set()
+                if "ok" not in doc:
+                    return  # it refused the bag: no reports follow
                 continue
             if "bytes" in doc:
                 self.bytes_written, self._files = int(doc["bytes"]), int(doc["files"])
@@ -213,16 +263,31 @@ class Recorder:
                 self.dropped = int(doc["dropped"]) + self._lost
                 if doc["error"] and self.error is None:
                     self.error = str(doc["error"])
+            if doc.get("closed"):
+                return
         self._first.set()
-        if not self._closed and self.error is None:
+        if self.error is None:  # its stdout ended before the bag was closed
             self.error = f"{self.dir}: the recording process stopped (exit status {self._proc.wait()})"
 
-    def _end(self, kill: bool) -> None:
-        with contextlib.suppress(OSError):
-            self._proc.stdin.close()  # type: ignore[union-attr]
-        try:
-            self._proc.wait(timeout=1.0 if kill else STOP_S)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.wait()
-        self._reader.join()
+
+def _give_back(proc: subprocess.Popen[bytes]) -> None:
+    """A healthy process, idle between bags: the next ``Recorder``'s, or ended."""
+    global _spare
+    with _spare_lock:
+        if _spare is None:
+            _spare, proc = proc, None  # type: ignore[assignment]
+    if proc is not None:
+        _end(proc, kill=False)
+
+
+def _end(proc: subprocess.Popen[bytes], kill: bool) -> None:
+    """Its stdin closed (the EOF finalises an open bag and ends it), then waited for."""
+    with contextlib.suppress(OSError):
+        proc.stdin.close()  # type: ignore[union-attr]
+    try:
+        proc.wait(timeout=1.0 if kill else STOP_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    with contextlib.suppress(OSError):
+        proc.stdout.close()  # type: ignore[union-attr]

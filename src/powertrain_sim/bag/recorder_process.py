@@ -9,17 +9,22 @@ priority (``NICE``): on a busy machine the recording waits, not the estimate. It
 exactly as long as its stdin: EOF (the node closed it, or died) finalises the bag and
 exits, so even a SIGKILLed node leaves a finalised bag with all it had sent.
 
+One process records one bag after another (the managed node's activations): between
+two it waits, imported, for the next.
+
 Protocol (between ``Recorder`` and this process only): stdin carries frames, each
 ``HEAD`` (kind, count, payload length) and its payload:
-- ``OPEN`` (first): JSON ``{"path", "topics": [[name, type, qos mapping], ...],
-  "custom_data", "chunk_period_s", "compression", "max_file_bytes", "max_file_duration_s"}``;
+- ``OPEN``: JSON ``{"path", "topics": [[name, type, qos mapping], ...], "custom_data",
+  "chunk_period_s", "compression", "max_file_bytes", "max_file_duration_s"}``;
 - ``MESSAGES``: ``count`` topic indices (u16), log times (i64 ns), payload lengths (u32),
   then the payloads end to end;
-- ``CUSTOM``: JSON mapping added to the bag's custom_data (sent before EOF).
-stdout, JSON lines: first ``{"ok": true}`` or ``{"error": "one line"}``; then
-``{"bytes", "files", "received", "dropped", "error"}`` (messages taken, messages the
-writer dropped, its first error) at most every ``REPORT_S`` while it writes, and
-once more with ``"closed": true`` at the end.
+- ``CUSTOM``: JSON mapping added to the bag's custom_data (sent before the close);
+- ``CLOSE``: finalise the bag, then wait for the next ``OPEN``; the EOF finalises it too,
+  and ends the process.
+stdout, JSON lines, for each ``OPEN``: ``{"ok": true}`` or ``{"error": "one line"}``;
+then ``{"bytes", "files", "received", "dropped", "error"}`` (messages taken, messages
+the writer dropped, its first error) at most every ``REPORT_S`` while it writes, and
+once more with ``"closed": true`` when the bag is finalised.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ import numpy as np
 
 #: frame head: kind (u32), message count (u32), payload length (u64), little-endian
 HEAD = struct.Struct("<IIQ")
-OPEN, MESSAGES, CUSTOM = 1, 2, 3
+OPEN, MESSAGES, CUSTOM, CLOSE = 1, 2, 3, 4
 #: the process's niceness (added to the node's)
 NICE = 5
 #: counts are reported at least this often while messages come
@@ -81,6 +86,12 @@ def _say(out: IO[str], doc: dict[str, Any]) -> None:
         out.flush()
 
 
+def _open_imports() -> None:
+    """What a bag's opening imports, before the first OPEN comes (a prestarted process is
+    then ready when it does)."""
+    from . import writer  # noqa: F401
+
+
 def _open(config: dict[str, Any]) -> Any:
     from .metadata import Qos
     from .writer import BagWriter, Topic
@@ -101,23 +112,34 @@ def _messages(count: int, payload: bytes) -> tuple[np.ndarray, np.ndarray, list[
     return ids, logs, [payload[a:b] for a, b in zip(starts, ends, strict=True)]
 
 
-def record(frames: _Frames, out: IO[str]) -> int:
+def serve(frames: _Frames, out: IO[str]) -> int:
+    """Bags one after another, until the EOF."""
     from .errors import BagError
 
     with contextlib.suppress(OSError):  # a sandbox may refuse it: write at the node's priority
         os.nice(NICE)
-    first = frames.next()
-    if first is None or first[0] != OPEN:
-        _say(out, {"error": "the recording process got no bag to open"})
-        return 2
-    config = json.loads(first[2])
-    try:
-        writer = _open(config)
-    except (BagError, OSError, ValueError) as exc:
-        _say(out, {"error": str(exc)})
-        return 2
-    _say(out, {"ok": True})
-    names = [name for name, _, _ in config["topics"]]
+    _open_imports()
+    while True:
+        try:
+            first = frames.next()
+        except EOFError:
+            return 0
+        if first is None or first[0] != OPEN:
+            _say(out, {"error": "the recording process got a frame before a bag to open"})
+            return 2
+        config = json.loads(first[2])
+        try:
+            writer = _open(config)
+        except (BagError, OSError, ValueError) as exc:
+            _say(out, {"error": str(exc)})  # the next OPEN may do better
+            continue
+        _say(out, {"ok": True})
+        if not record(writer, [name for name, _, _ in config["topics"]], frames, out):
+            return 0
+
+
+def record(writer: Any, names: list[str], frames: _Frames, out: IO[str]) -> bool:
+    """One bag's frames until ``CLOSE`` (True: more may follow) or the EOF (False)."""
     received = 0
     said: dict[str, Any] = {}
     said_at = 0.0
@@ -132,6 +154,7 @@ def record(frames: _Frames, out: IO[str]) -> int:
             _say(out, doc)
             said, said_at = doc, now
 
+    more = False
     try:
         while True:
             try:
@@ -146,11 +169,14 @@ def record(frames: _Frames, out: IO[str]) -> int:
                 received += frame[1]
             elif frame[0] == CUSTOM:
                 writer.custom_data.update(json.loads(frame[2]))
+            elif frame[0] == CLOSE:
+                more = True
+                break
             report()
     finally:
         writer.close()
         report(force=True, closed=True)
-    return 0
+    return more
 
 
 def main() -> int:
@@ -159,7 +185,7 @@ def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
-        return record(_Frames(sys.stdin.fileno()), sys.stdout)
+        return serve(_Frames(sys.stdin.fileno()), sys.stdout)
     except Exception as exc:  # one line for the node (its first word, or its report)
         _say(sys.stdout, {"error": f"the recording process failed: {exc}"})
         return 2
@@ -168,4 +194,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # every bag is closed and every line said: no interpreter teardown (~60 ms of the
+    # caller's cleanup, which waits for this exit)
+    os._exit(main())

@@ -11,9 +11,9 @@ runs; ``spin`` waits on the subscription, a guard condition that ``stop`` trigge
 every ``POLL_S``, its QoS-event handlers (message lost, incompatible type), and calls their
 callbacks on the calling thread. The event handlers must be served here too: rmw_fastrtps
 wakes a wait set that holds a subscription's events at every message the subscription
-receives, so in the executor's they would cost as much as the messages did. The executor, on another thread, keeps serving
-the node's timers and services: callbacks of both threads must share a lock. This is what
-``rclpy.wait_for_message`` does for one message, kept open.
+receives, so in the executor's they would cost as much as the messages did. The executor,
+on another thread, keeps serving the node's timers and services: callbacks of both threads
+must share a lock. This is what ``rclpy.wait_for_message`` does for one message, kept open.
 """
 
 from __future__ import annotations

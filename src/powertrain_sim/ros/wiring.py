@@ -45,7 +45,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from .. import interrupt
-from ..bag import RELIABLE, SENSOR_DATA
+from ..bag import RELIABLE, SENSOR_DATA, recorder
 from ..estimator import GateConfig
 from ..live.foxglove import FoxgloveBridge, FoxgloveSpec
 from ..live.monitor import STALE, Event, Monitor, Thresholds
@@ -170,6 +170,8 @@ class Wiring:
         s = read_settings(self._p)
         self.node.get_logger().info("configuring: loading (or compiling) the kernels")
         # a cold compile takes seconds, minutes on a loaded machine: a signal ends it early
+        if s.record_dir:  # its Python start runs beside the kernels' loading
+            recorder.prestart()
         if not compile_kernels(s.params, s.model, s.average, stop=interrupt.requested,
                                observer=s.observer):
             interrupt.check()
@@ -325,6 +327,7 @@ class Wiring:
         if self.foxglove is not None:  # its threads stop and join here
             self.foxglove.close()
             self.foxglove = None
+        recorder.discard_spare()
         self.settings = None
 
     # --- callbacks --------------------------------------------------------------------------
