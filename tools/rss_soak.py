@@ -7,7 +7,8 @@ Spawns ``powertrain-sim node`` recording (split as asked) into a temporary folde
 JointState samples at ``--rate`` over real DDS (localhost, its own domain) from another
 process (``bench.node``'s publisher, its ``engine`` input since 2026-12-25), and reads the
 node's resident set size (/proc/PID/status VmRSS, and its anonymous part RssAnon, where a
-leak would show) when the stream starts and every minute. Prints JSON:
+leak would show; the node's and its recording process's together, since 2026-12-25 when
+the writer moved there) when the stream starts and every minute. Prints JSON:
 both at start and each minute (MB), their slopes over the run and over its second half
 (kB/min, a least-squares fit), the node's accepted count from
 /diagnostics against the sent count, and the bag's files and bytes. The bag is deleted
@@ -30,6 +31,21 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def recorder_pid(node_pid: int) -> int | None:
+    """The node's recording process (bag/recorder_process.py), a child of the node."""
+    for task in Path(f"/proc/{node_pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            cmd = Path(f"/proc/{child}/cmdline").read_bytes()
+            if b"powertrain_sim.bag.recorder_process" in cmd:
+                return int(child)
+    return None
+
+
+def both_kb(node_pid: int, rec_pid: int | None, key: str = "VmRSS") -> tuple[int, int]:
+    """(node, its recording process) in kB; the recording's 0 where there is none."""
+    return rss_kb(node_pid, key), rss_kb(rec_pid, key) if rec_pid else 0
 
 
 def rss_kb(pid: int, key: str = "VmRSS") -> int:
@@ -97,15 +113,24 @@ def main() -> int:
         while int(diag.get("input_accepted", "0")) == 0:
             rclpy.spin_once(probe, timeout_sec=0.1)
         t0 = time.monotonic()
-        minutes, kb, anon = [0.0], [rss_kb(node.pid)], [rss_kb(node.pid, "RssAnon")]
+        # the recording's process holds the writer's memory: the two are counted together
+        rec = None if args.no_record else recorder_pid(node.pid)
+        minutes, kb, anon, rec_kb = [0.0], [], [], []
+
+        def sample() -> None:
+            own, its = both_kb(node.pid, rec)
+            kb.append(own + its)
+            rec_kb.append(its)
+            anon.append(sum(both_kb(node.pid, rec, "RssAnon")))
+
+        sample()
         print(json.dumps({"minute": 0, "rss_mb": kb[0] / 1e3}), file=sys.stderr, flush=True)
         k = 1
         while pub.poll() is None:
             rclpy.spin_once(probe, timeout_sec=0.2)
             if time.monotonic() - t0 >= 60 * k:
                 minutes.append((time.monotonic() - t0) / 60)
-                kb.append(rss_kb(node.pid))
-                anon.append(rss_kb(node.pid, "RssAnon"))
+                sample()
                 print(json.dumps({"minute": k, "rss_mb": kb[-1] / 1e3, "anon_mb": anon[-1] / 1e3,
                                   "accepted": diag.get(
                     "input_accepted"), "files": diag.get("recording_files")}), file=sys.stderr,
@@ -130,6 +155,7 @@ def main() -> int:
         "rss_start_mb": kb[0] / 1e3, "rss_end_mb": kb[-1] / 1e3,
         "rss_max_minus_start_mb": (max(kb) - kb[0]) / 1e3,
         "rss_mb_per_minute": [round(v / 1e3, 2) for v in kb],
+        "recording_process_rss_mb_per_minute": [round(v / 1e3, 2) for v in rec_kb],
         "slope_kb_per_min": slope_kb_per_min(minutes, kb),
         "slope_kb_per_min_second_half": slope_kb_per_min(minutes[half:], kb[half:]),
         "anon_start_mb": anon[0] / 1e3, "anon_end_mb": anon[-1] / 1e3,
