@@ -174,3 +174,16 @@ def test_one_process_records_bag_after_bag_and_ends_when_discarded(tmp_path: Pat
     recorder.discard_spare()
     assert proc.returncode == 0 and recorder._spare is None
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag0", "bag1", "bag2"]
+
+
+def test_a_split_recording_reports_its_files(tmp_path: Path) -> None:
+    """Split by log time as ``max_file_duration_s`` asks (the node's ``max_bag_duration``):
+    the files the process finished are reported (``recording_files`` in /diagnostics)."""
+    rec = Recorder(tmp_path / "bag", TOPICS, chunk_period_s=0.05, max_file_duration_s=0.2)
+    for k in range(10):  # 1 s of log time, 0.1 s a call
+        rec.add(["/a"] * 100, T0 + (k * 100 + np.arange(100)) * 1_000_000, [b"abc"] * 100)
+        rec.flush()
+    rec.close()
+    files = sorted(p.name for p in (tmp_path / "bag").glob("*.mcap"))
+    assert len(files) == 5 and rec.file_count == 5
+    assert len(_messages(tmp_path / "bag")) == 1000

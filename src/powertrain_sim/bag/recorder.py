@@ -46,8 +46,8 @@ __all__ = ["Recorder"]
 PIPE_BYTES = 1 << 20
 #: framed messages held in memory while the process cannot keep up (~90 s at 1 kHz)
 BACKLOG_BYTES = 64 << 20
-#: the bag's creation (the process's first word) is awaited this long: its start takes
-#: ~0.3 s on a quiet machine (importing numpy and the writer)
+#: the bag's creation (the process's first word) is awaited this long: a process's start
+#: takes ~0.2 s on a quiet machine (importing numpy and the writer)
 START_S = 60.0
 #: at close, the process is given this long to write what it holds and finalise
 STOP_S = 60.0
@@ -75,26 +75,28 @@ def prestart() -> None:
             _spare = _spawn()
 
 
-def discard_spare() -> None:
-    """End the idle process, if there is one (its stdin's EOF ends it)."""
+def _pop_spare() -> subprocess.Popen[bytes] | None:
     global _spare
     with _spare_lock:
         proc, _spare = _spare, None
-    if proc is not None:
+    return proc
+
+
+def discard_spare() -> None:
+    """End the idle process, if there is one (its stdin's EOF ends it)."""
+    if (proc := _pop_spare()) is not None:
         _end(proc, kill=False)
 
 
 def _take() -> subprocess.Popen[bytes]:
-    global _spare
-    with _spare_lock:
-        proc, _spare = _spare, None
+    proc = _pop_spare()
     return proc if proc is not None and proc.poll() is None else _spawn()
 
 
 class Recorder:
-    """``BagWriter``'s arguments; ``WriteBatch``'s ``add``/``settle``/``flush`` and the
-    writer's ``dir``, ``custom_data``, ``files``, ``bytes_written``, ``dropped``,
-    ``error`` and ``close`` (see module)."""
+    """``BagWriter``'s arguments; ``WriteBatch``'s ``add`` and ``flush``, ``settle``, and
+    the writer's ``dir``, ``custom_data``, ``bytes_written``, ``dropped``, ``error`` and
+    ``close``, ``file_count`` (see module)."""
 
     def __init__(self, path: str | Path, topics: Sequence[Topic],
                  custom_data: Mapping[str, str] | None = None, compression: str = "",
@@ -141,9 +143,9 @@ class Recorder:
         os.set_blocking(self._fd, False)
 
     @property
-    def files(self) -> list[int]:
-        """One entry per finished file (the count is what callers use)."""
-        return [0] * self._files
+    def file_count(self) -> int:
+        """Files of the bag finished so far (split)."""
+        return self._files
 
     # --- the caller's thread ------------------------------------------------------------
     def add(self, topics: Sequence[str], log_times_ns: Sequence[int] | np.ndarray,

@@ -405,7 +405,7 @@ class LiveSession:
             extra["recording"] = str(self.writer.dir)
             extra["recording_state"] = ("recording" if self.recording_stopped is None
                                         else f"stopped: {self.recording_stopped}")
-            extra["recording_files"] = str(len(self.writer.files) + (self.record is not None))
+            extra["recording_files"] = str(self.writer.file_count + (self.record is not None))
             extra["recording_bytes"] = str(self.writer.bytes_written)
             extra["recording_dropped"] = str(self.writer.dropped)
             if self.disk_free is not None:
