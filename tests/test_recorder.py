@@ -79,14 +79,13 @@ def test_settle_never_blocks_and_a_full_backlog_is_counted(tmp_path: Path) -> No
     once the process runs again, the close delivers everything that was held."""
     rec = Recorder(tmp_path / "bag", TOPICS, max_messages=100)
     rec.backlog_bytes = 2 << 20
+    assert not os.get_blocking(rec._fd)  # a blocking write would hang below, not return
     os.kill(rec._proc.pid, signal.SIGSTOP)
     try:
         payload = [bytes(1000)] * 100
         for k in range(100):  # 10 MB: the pipe takes 1 MiB, the backlog 2 MiB
             rec.add(["/a"] * 100, T0 + (k * 100 + np.arange(100)) * 1000, payload)
-            t = time.perf_counter()
             rec.settle()
-            assert time.perf_counter() - t < 5.0  # would block forever on a full pipe
         assert rec.dropped > 0
     finally:
         os.kill(rec._proc.pid, signal.SIGCONT)
