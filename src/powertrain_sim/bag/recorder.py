@@ -23,11 +23,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import fcntl
 import json
 import os
 import subprocess
-import sys
 import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -35,15 +33,13 @@ from typing import Any
 
 import numpy as np
 
+from ..fed_process import spawn, write_all
 from .errors import BagError
 from .recorder_process import CLOSE, CUSTOM, HEAD, MESSAGES, OPEN
 from .writer import Topic
 
 __all__ = ["Recorder"]
 
-#: the pipe to the process (Linux's default 64 KiB is ~0.1 s of the node at 1 kHz); 1 MiB
-#: is the most an unprivileged process may ask for
-PIPE_BYTES = 1 << 20
 #: framed messages held in memory while the process cannot keep up (~90 s at 1 kHz)
 BACKLOG_BYTES = 64 << 20
 #: the bag's creation (the process's first word) is awaited this long: a process's start
@@ -58,12 +54,7 @@ _spare_lock = threading.Lock()
 
 
 def _spawn() -> subprocess.Popen[bytes]:
-    proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim.bag.recorder_process"],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-    assert proc.stdin is not None
-    with contextlib.suppress(OSError):
-        fcntl.fcntl(proc.stdin.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)
-    return proc
+    return spawn("powertrain_sim.bag.recorder_process")
 
 
 def prestart() -> None:
@@ -107,7 +98,7 @@ class Recorder:
         self.max_messages = max_messages
         self.backlog_bytes = BACKLOG_BYTES
         self.bytes_written = 0
-        self.dropped = 0  # the process's count (a write error) plus this side's
+        self._writer_dropped = 0  # the process's count (a write error)
         self.error: str | None = None
         self._files = 0
         self._lost = 0  # dropped on this side (backlog full, process gone)
@@ -131,7 +122,7 @@ class Recorder:
                   "max_file_bytes": max_file_bytes, "max_file_duration_s": max_file_duration_s}
         body = json.dumps(config).encode()
         with contextlib.suppress(OSError):  # the process is gone: its word (or exit) says why
-            self._write_all(HEAD.pack(OPEN, 0, len(body)) + body)
+            write_all(self._fd, HEAD.pack(OPEN, 0, len(body)) + body)
         if not self._first.wait(START_S) or "ok" not in self._word:
             self._reader.join(timeout=1.0)
             if "error" in self._word and self._proc.poll() is None:
@@ -141,6 +132,12 @@ class Recorder:
             raise BagError(self._word.get("error") or f"{self.dir}: the recording process did not "
                            f"start (exit status {self._proc.returncode})")
         os.set_blocking(self._fd, False)
+
+    @property
+    def dropped(self) -> int:
+        """Messages not written: the process's count and this side's (backlog full,
+        process gone)."""
+        return self._writer_dropped + self._lost
 
     @property
     def file_count(self) -> int:
@@ -183,7 +180,7 @@ class Recorder:
         if self._proc.poll() is None:
             os.set_blocking(self._fd, True)
             try:
-                self._write_all(bytes(self._out))
+                write_all(self._fd, bytes(self._out))
             except OSError:
                 self._gone()
             self._out.clear()
@@ -228,14 +225,8 @@ class Recorder:
             return
         del self._out[:sent]
 
-    def _write_all(self, data: bytes) -> None:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(self._fd, view):]
-
     def _lose(self, n: int) -> None:
         self._lost += n
-        self.dropped += n
 
     def _gone(self) -> None:
         """The process stopped taking messages: what it did not report received is lost,
@@ -262,7 +253,7 @@ class Recorder:
             if "bytes" in doc:
                 self.bytes_written, self._files = int(doc["bytes"]), int(doc["files"])
                 self._received = int(doc["received"])
-                self.dropped = int(doc["dropped"]) + self._lost
+                self._writer_dropped = int(doc["dropped"])
                 if doc["error"] and self.error is None:
                     self.error = str(doc["error"])
             if doc.get("closed"):

@@ -19,13 +19,10 @@ node only wires it (``ros/wiring.py``).
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import importlib.util
 import json
-import os
 import queue
 import subprocess
-import sys
 import threading
 from collections import deque
 from collections.abc import Iterable
@@ -33,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..bag.schemas import schema_text
+from ..fed_process import spawn, write_all
 from .foxglove_server import FRAME
 
 #: messages held for the sender thread: ~1.4 s of everything the node says at 1 kHz
@@ -87,11 +85,8 @@ class FoxgloveBridge:
         self._queue: deque[tuple[str, int, bytes]] = deque(maxlen=QUEUE)
         self._active: frozenset[str] = frozenset()  # topics with a subscriber: replaced whole
         self._stop = threading.Event()
-        self._proc = subprocess.Popen([sys.executable, "-m", "powertrain_sim.live.foxglove_server"],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self._proc = spawn("powertrain_sim.live.foxglove_server")
         assert self._proc.stdin is not None and self._proc.stdout is not None
-        with contextlib.suppress(OSError):
-            fcntl.fcntl(self._proc.stdin.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)
         first: queue.Queue[dict[str, Any] | None] = queue.Queue()
         self._reader = threading.Thread(target=self._read, args=(first,), name="foxglove-reader",
                                         daemon=True)
@@ -149,9 +144,7 @@ class FoxgloveBridge:
                 topic, stamp_ns, data = q.popleft()
                 parts += (pack(index[topic], stamp_ns, len(data)), data)
             try:
-                view = memoryview(b"".join(parts))
-                while view:
-                    view = view[os.write(fd, view):]
+                write_all(fd, b"".join(parts))
             except OSError as exc:  # the server process is gone: the node goes on without it
                 self._fail(f"the foxglove server process stopped ({exc.strerror or exc})")
                 return
