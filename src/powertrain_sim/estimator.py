@@ -28,13 +28,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _jit
 from .gate import GateConfig, InputCounts, InputGate
 from .integrate import DEFAULT_H_MAX, Divergence, Stepper
 from .integrate.stepper import as_samples, frame_record, joined_records
 from .models import frame as F
+from .one_sample import step_one
 from .params import DrivelineParams
 from .signals.metrics import RunningMetrics, TransientMetrics
-from .signals.residuals import KEEP_S, Residuals, ResidualTracker
+from .signals.residuals import KEEP_S, NO_RESIDUALS, Residuals, ResidualTracker
 from .signals.window import WindowedMetrics
 
 __all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "model_origin_ns"]
@@ -66,7 +68,7 @@ class Block:
     sub: np.ndarray | None = None  # the rows' metric records (models/frame.py SUB_COLUMNS)
     stamps_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))  # per frame
     #: residuals of measured hub speeds that this block's frames covered (``push_hub_ns``)
-    residuals: Residuals = field(default_factory=Residuals)
+    residuals: Residuals = NO_RESIDUALS
     #: every windowed value after each row, (m, 9): ``WindowedMetrics.update``'s columns
     window: np.ndarray = field(default_factory=lambda: np.empty((0, 9)))
     std: np.ndarray | None = None  # the observer's: standard deviation of each frame column
@@ -110,7 +112,10 @@ class Estimator:
             if ns.size == 0:
                 return self.push(np.empty(0), np.empty(0))
             self.origin_ns = model_origin_ns(ns[0])
-        block = self.push((ns - self.origin_ns) * 1e-9, omega0)
+        ts = (ns - self.origin_ns) * 1e-9
+        block = self._push_one(ts, omega0) if ns.size == 1 else None
+        if block is None:
+            block = self.push(ts, omega0)
         block.stamps_ns += self.origin_ns
         # the instantaneous hub speed at the frame instants (not the published means)
         block.residuals = self.residuals.add_estimates(block.stamps_ns, block.frames[:, F.OMEGA1])
@@ -151,12 +156,39 @@ class Estimator:
         published = F.joined(means) if means else frames
         return self.block_of(frames, published, joined_records(subs), resets)
 
+    def _push_one(self, ts: np.ndarray, omega0: np.ndarray | float) -> Block | None:
+        """``push`` of one sample in one compiled call (``one_sample``), where ``push``
+        would make exactly its calls; None (nothing taken) where it would not."""
+        st = self.stepper
+        if not (st.started and st.n_out == 1 and _jit.realized()):
+            return None
+        ts, ws = as_samples(ts, omega0)
+        if not self.gate.passes(ts, ws):
+            return None
+        out, mean, sub = st.buffers(1)
+        run, win = np.empty((1, 3)), np.empty((1, 9))
+        k_bad, theta0, i = step_one(*st.advance_args(ts, ws, out, mean, sub),
+                                    *self.metrics.accumulate_args(), run,
+                                    *self.window.slide_args(), win)
+        if k_bad >= 0:  # no frame: the model restarts at the sample, as push would
+            why = st.diverged(ts, ws, k_bad, theta0)
+            self.counts.resets += 1
+            return self.block_of(F.joined([]), F.joined([]), joined_records([]), [why])
+        st.advanced(ts, ws, theta0)
+        self.window.finish(ts, sub, win, i)
+        stamps = np.array([round(float(ts[0]) * 1e9)], dtype=np.int64)
+        return Block(out, mean if st.average else out, win[:, 0], win[:, 1], win[:, 2], [],
+                     sub, stamps, window=win)
+
     def block_of(self, frames: np.ndarray, published: np.ndarray, sub: np.ndarray,
                  resets: list[Divergence], std: np.ndarray | None = None) -> Block:
         """The block of these rows: both metrics take them, stamps from their model times."""
         self.metrics.update(frames, sub)
         win = self.window.update(frames, sub)
-        stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
+        if frames.shape[0] == 1:  # the node's one row: Python's round() is half-even, as rint
+            stamps = np.array([round(float(frames[0, F.T]) * 1e9)], dtype=np.int64)
+        else:
+            stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
         return Block(frames, published, win[:, 0], win[:, 1], win[:, 2], resets, sub, stamps,
                      window=win, std=std)
 

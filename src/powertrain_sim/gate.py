@@ -97,9 +97,7 @@ class InputGate:
 
     def split(self, ts: np.ndarray, ws: np.ndarray) -> list[Segment]:
         """The accepted samples of ``ts``, ``ws`` (float64, arrival order) as segments."""
-        if self._clean(ts, ws):  # the usual call: one segment, nothing to count
-            self.counts.accepted += ts.size
-            self.last = float(ts[-1]) if ts.size else self.last
+        if self.passes(ts, ws):  # the usual call: one segment, nothing to count
             return [Segment(ts, ws, None)] if ts.size else []
         out: list[tuple[list[float], list[float], str | None]] = []
         for t, w in zip(ts.tolist(), ws.tolist(), strict=True):
@@ -109,6 +107,15 @@ class InputGate:
     def finish(self) -> None:
         """The input has ended: a candidate still held was an outlier after all."""
         self._discard()
+
+    def passes(self, ts: np.ndarray, ws: np.ndarray) -> bool:
+        """Whether every sample goes on the current timeline as it came (then all are
+        accepted, as ``split`` would: one segment, no restart); else nothing is taken."""
+        if not self._clean(ts, ws):
+            return False
+        self.counts.accepted += ts.size
+        self.last = float(ts[-1]) if ts.size else self.last
+        return True
 
     def _clean(self, ts: np.ndarray, ws: np.ndarray) -> bool:
         if self._held or self.last is None:

@@ -64,6 +64,12 @@ def joined_records(parts: list[np.ndarray]) -> np.ndarray:
     return np.concatenate(parts) if parts else np.empty((0, F.NSUB))
 
 
+_A = np.ndarray
+#: ``advance``'s arguments (``Stepper.advance_args``)
+AdvanceArgs = tuple[int, int, _A, _A, _A, _A, float, float, float, _A, _A, float, int, int, _A, _A,
+                    _A, _A, tuple[_A, ...]]
+
+
 @dataclass(frozen=True)
 class Divergence:
     """A reset of the model: at sample time ``t`` (s) the state left its bounds."""
@@ -189,31 +195,51 @@ class Stepper:
             assert self.t is not None  # started above
             if ts[0] <= self.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
                 raise ValueError("sample stamps must increase strictly")
-            out = np.empty((ts.size * self.n_out, F.NCOL))
-            mean = np.empty((out.shape[0] if self.average else 0, F.NCOL))
-            sub = np.empty((out.shape[0], F.NSUB))
-            k_bad, theta0 = advance(
-                MODEL_CODES[self.model_name], METHOD_CODES[self.method], self.x, self.mode,
-                self._p, self._limits, self.t, self.omega0, self.theta0, ts, ws, self.h_max,
-                self.n_out, self.max_events, out, mean, sub, self._counts, self._cache,
-            )
+            out, mean, sub = self.buffers(ts.size)
+            k_bad, theta0 = advance(*self.advance_args(ts, ws, out, mean, sub))
             done = ts.size if k_bad < 0 else k_bad
             chunks.append(out[: done * self.n_out])
             means.append(mean[: done * self.n_out])
             subs.append(sub[: done * self.n_out])
-            self.theta0 = theta0
             if k_bad < 0:
-                t_prev = self.t if ts.size == 1 else float(ts[-2])
-                w_prev = self.omega0 if ts.size == 1 else float(ws[-2])
-                self.a0 = (float(ws[-1]) - w_prev) / (float(ts[-1]) - t_prev)
-                self.t, self.omega0 = float(ts[-1]), float(ws[-1])
+                self.advanced(ts, ws, theta0)
                 break
-            resets.append(Divergence(float(ts[k_bad]), self._describe(self.x)))
-            self.reset_count += 1
-            self.reset(ts[k_bad], ws[k_bad])
+            resets.append(self.diverged(ts, ws, k_bad, theta0))
             ts, ws = ts[k_bad + 1:], ws[k_bad + 1:]
         mean_frames = F.joined(means) if self.average else None
         return StepResult(F.joined(chunks), resets, mean_frames, joined_records(subs))
+
+    def buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frames, their means (none without ``average``) and records for n samples."""
+        out = np.empty((n * self.n_out, F.NCOL))
+        return out, np.empty((out.shape[0] if self.average else 0, F.NCOL)), np.empty(
+            (out.shape[0], F.NSUB))
+
+    def advance_args(self, ts: np.ndarray, ws: np.ndarray, out: np.ndarray, mean: np.ndarray,
+                     sub: np.ndarray) -> AdvanceArgs:
+        """``advance``'s arguments for samples ts, ws (started, stamps after ``t``) into
+        ``buffers``; a compiled caller passes them on in this order."""
+        assert self.t is not None  # started
+        return (MODEL_CODES[self.model_name], METHOD_CODES[self.method], self.x, self.mode,
+                self._p, self._limits, self.t, self.omega0, self.theta0, ts, ws, self.h_max,
+                self.n_out, self.max_events, out, mean, sub, self._counts, self._cache)
+
+    def advanced(self, ts: np.ndarray, ws: np.ndarray, theta0: float) -> None:
+        """``advance`` went through every sample: the stepper is at the last one."""
+        self.theta0 = theta0
+        t_prev = self.t if ts.size == 1 else float(ts[-2])
+        w_prev = self.omega0 if ts.size == 1 else float(ws[-2])
+        assert t_prev is not None  # started
+        self.a0 = (float(ws[-1]) - w_prev) / (float(ts[-1]) - t_prev)
+        self.t, self.omega0 = float(ts[-1]), float(ws[-1])
+
+    def diverged(self, ts: np.ndarray, ws: np.ndarray, k_bad: int, theta0: float) -> Divergence:
+        """``advance`` left the state's bounds at sample k_bad: the model restarts there."""
+        self.theta0 = theta0
+        why = Divergence(float(ts[k_bad]), self._describe(self.x))
+        self.reset_count += 1
+        self.reset(ts[k_bad], ws[k_bad])
+        return why
 
     def frame_now(self) -> np.ndarray:
         """The frame (1 row) of the current state at the last sample time."""

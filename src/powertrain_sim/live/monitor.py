@@ -35,6 +35,7 @@ from ..signals.episodes import RELEASE, EpisodeDetector, EpisodeEvent
 from ..signals.events import ShutdownDetector, ShutdownEvent, StartupDetector, StartupEvent
 from ..signals.inputs import RPM
 from ..signals.orders import NAMES, OrderColumn, OrderTracker, clutch_band_hz
+from ..signals.residuals import NO_RESIDUALS
 from .hub import HubHold
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -125,7 +126,7 @@ class Monitor:
                 self.hub.add_one(int(np.asarray(stamps_ns).flat[0]), float(np.asarray(omega1).flat[0]))
             else:
                 self.hub.add(stamps_ns, omega1)
-            return Residuals()
+            return NO_RESIDUALS
         assert isinstance(self.estimator, Estimator)
         res = self.estimator.push_hub_ns(stamps_ns, omega1)
         self._note(res)

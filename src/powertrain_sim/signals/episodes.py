@@ -136,9 +136,13 @@ class EpisodeDetector:
         low = RELEASE * self.threshold
         for pair, r in zip(PAIRS, (r23, r34), strict=True):
             run = self._runs[pair]
-            if run is None and (r.size == 0 or r.max() <= self.threshold):
+            if r.size == 0:
+                continue
+            # the live node's one row as a float: numpy's reductions cost ~1.5 us a call
+            hi, lo = (float(r[0]),) * 2 if r.size == 1 else (float(r.max()), float(r.min()))
+            if run is None and hi <= self.threshold:
                 continue  # the usual row: quiet
-            if run is not None and run.confirmed and r.min() >= low:
+            if run is not None and run.confirmed and lo >= low:
                 run.add(r, omega0)  # the usual row of an episode: it goes on
                 continue
             for i in range(r.size):  # a crossing in these rows: row by row

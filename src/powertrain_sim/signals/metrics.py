@@ -167,6 +167,10 @@ class RunningMetrics:
     def n(self) -> int:
         return int(self._state[4])
 
+    def accumulate_args(self) -> tuple[float, np.ndarray]:
+        """``_accumulate``'s b and state, for a compiled caller that passes them on."""
+        return self.b, self._state
+
     def update(self, frames: np.ndarray, sub: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Take frame rows (and their metric records, else each frame is one sample);
         return the running values after each row (for publishing)."""

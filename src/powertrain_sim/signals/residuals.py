@@ -43,6 +43,17 @@ class Residuals:
         return int(self.stamps_ns.size)
 
 
+def _empty(dtype: type) -> np.ndarray:
+    a: np.ndarray = np.empty(0, dtype)
+    a.flags.writeable = False
+    return a
+
+
+#: no residuals, shared (read-only): the node's every sample without a measured speed
+#: made three arrays and a frozen dataclass for it, ~2.5 us each time
+NO_RESIDUALS = Residuals(_empty(np.int64), _empty(np.float64), _empty(np.float64))
+
+
 class ResidualTracker:
     """Measured minus estimated speed, and its windowed RMS over ``window_s``.
 
@@ -70,7 +81,7 @@ class ResidualTracker:
         stamps = np.asarray(stamps_ns, dtype=np.int64)
         ns = stamps.tolist()  # the node's one sample: Python ints, no numpy scalars
         if not ns:
-            return Residuals()
+            return NO_RESIDUALS
         w = np.asarray(omega, dtype=np.float64)
         est = self._est
         if est and ns[0] < est[-1][0]:  # time went back: start over
@@ -87,11 +98,11 @@ class ResidualTracker:
         while len(est) > 1 and est[1][0] <= cut:  # keep one at or before the cut
             est.popleft()
         if not self._pending:
-            return Residuals()
+            return NO_RESIDUALS
         last = ns[-1]
         n = bisect.bisect_right(self._pending, (last, math.inf))
         if n == 0:
-            return Residuals()
+            return NO_RESIDUALS
         ready, self._pending = self._pending[:n], self._pending[n:]
         return self._residuals(ready)
 
@@ -99,7 +110,7 @@ class ResidualTracker:
         """Measured speeds at their stamps (ns)."""
         ns = np.asarray(stamps_ns, dtype=np.int64).tolist()
         if not ns:
-            return Residuals()
+            return NO_RESIDUALS
         self.seen = True
         w = np.asarray(omega, dtype=np.float64).tolist()
         now: list[tuple[int, float]] = []
@@ -148,7 +159,7 @@ class ResidualTracker:
             out_r.append(r)
             out_rms.append(math.sqrt(max(self._sum, 0.0) / len(win)))
         if not out_ns:
-            return Residuals()
+            return NO_RESIDUALS
         self.count += len(out_ns)
         self.last_rms = out_rms[-1]
         return Residuals(np.array(out_ns, dtype=np.int64), np.array(out_r), np.array(out_rms))

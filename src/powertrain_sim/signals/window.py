@@ -188,13 +188,21 @@ class WindowedMetrics:
         t = np.ascontiguousarray(frames[:, F.T], dtype=np.float64)
         sub = np.ascontiguousarray(sub, dtype=np.float64)
         out = np.empty((t.shape[0], 9))
-        i = 0
-        while True:
-            i = _slide(t, sub, self.window_s, self.b, self._ring, self._times, self._dmax,
-                       self._dmin, self._state, out, i)
-            if i == t.shape[0]:
-                break
+        return self.finish(t, sub, out, _slide(t, sub, *self.slide_args(), out, 0))
+
+    def slide_args(self) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                  np.ndarray]:
+        """``_slide``'s arguments after the rows, the output and the start, in its order:
+        a compiled caller passes them on, then ``finish`` takes the rest."""
+        return (self.window_s, self.b, self._ring, self._times, self._dmax, self._dmin,
+                self._state)
+
+    def finish(self, t: np.ndarray, sub: np.ndarray, out: np.ndarray, i: int) -> np.ndarray:
+        """After a ``_slide`` of these rows that stopped at row i (the ring full), the rest,
+        growing the ring; ``out``, every row's values."""
+        while i < t.shape[0]:
             self._grow()
+            i = _slide(t, sub, *self.slide_args(), out, i)
         if t.shape[0]:
             self._last = out[-1].copy()
         return out
