@@ -92,6 +92,40 @@ def test_session_holds_input_until_the_clock_and_keeps_stamps(params, tmp_path) 
     assert info["custom_data"]["powertrain_sim.test"] == "yes"
 
 
+def test_the_recording_holds_every_published_message_at_its_stamp(params, tmp_path) -> None:
+    """Single rows (the node's one sample a drain, recorded without a look-up per
+    message) and a block (a burst taken at once) alike: each output topic's recorded
+    messages are the published bytes, logged at their stamps, in order."""
+    from powertrain_sim.bag.reader import open_bag
+    from powertrain_sim.live.session import InputSpec, LiveSession, RecordingSpec
+    from powertrain_sim.outputs import OUTPUT_TOPICS
+
+    names = {n: "/" + n for n, _ in OUTPUT_TOPICS}
+    now = [1_767_225_601_000_000_000]
+    rec = RecordingSpec(tmp_path, "/flywheel/joint_states", True, names, {})
+    s = LiveSession(Monitor(params), InputSpec(), lambda: now[0], FakeClock(),
+                    lambda _text, _err: None, rec)
+    stamps = 1_767_225_600_000_000_000 + 7 + np.arange(40, dtype=np.int64) * 1_000_000
+    raws = _joint_states(stamps, ("flywheel",), 80.0)
+    published: list = []
+    for raw in raws[:25]:  # one at a time
+        s.receive(raw)
+        s.drain(published.append)
+    for raw in raws[25:]:  # then 15 in one drain
+        s.receive(raw)
+    s.drain(published.append)
+    assert [m.stamps_ns.size for m in published] == [1] * 25 + [15]
+    bag = s.close(published.append)
+    got: dict[str, list[tuple[int, bytes]]] = {}
+    with open_bag(bag) as reader:
+        for conn, log_ns, data in reader.messages():
+            got.setdefault(conn.topic, []).append((log_ns, bytes(data)))
+    for topic, _ in OUTPUT_TOPICS:
+        want = [(int(t), d) for m in published
+                for t, d in zip(m.stamps_ns, m.messages(topic), strict=True)]
+        assert got["/" + topic] == want, topic
+
+
 def test_session_recovers_when_the_clock_jumps_back(params) -> None:
     """Float64 input is stamped on arrival: a /clock that jumps back (a replay started
     again) makes a stream behind the last stamp; after three samples it is the timeline,

@@ -186,6 +186,11 @@ class OutputMessages:
             return [out[0, a:b].tobytes()]
         return [row.tobytes() for row in out[:, a:b]]
 
+    def row_messages(self, i: int = 0) -> list[bytes]:
+        """Row i's message of every topic, in ``OUTPUT_TOPICS`` order (cut from one copy)."""
+        row = self.out[i].tobytes()
+        return [row[a:b] for a, b in _SPANS.values()]
+
 
 def stamps_ns(t: np.ndarray) -> np.ndarray:
     """Model time (s) to integer nanoseconds, rounded."""

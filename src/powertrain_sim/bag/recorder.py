@@ -148,12 +148,22 @@ class Recorder:
     def add(self, topics: Sequence[str], log_times_ns: Sequence[int] | np.ndarray,
             data: Sequence[bytes]) -> None:
         """Messages in order: one (declared) topic name per message."""
-        index = self._index
+        self._topics.extend(self.ids(topics))
+        self._log_ns.extend(np.asarray(log_times_ns, dtype=np.int64).tolist())
+        self._data.extend(data)
+
+    def ids(self, topics: Sequence[str]) -> list[int]:
+        """The (declared) topics' numbers, for ``add_at``."""
         try:
-            self._topics.extend([index[t] for t in topics])
+            return [self._index[t] for t in topics]
         except KeyError as exc:
             raise BagError(f"topic {exc.args[0]} was not declared for this bag") from None
-        self._log_ns.extend(np.asarray(log_times_ns, dtype=np.int64).tolist())
+
+    def add_at(self, ids: list[int], log_time_ns: int, data: Sequence[bytes]) -> None:
+        """Messages of one log time, one per topic number of ``ids`` (the node's outputs of
+        a sample: no look-up or array per message)."""
+        self._topics.extend(ids)
+        self._log_ns.extend([log_time_ns] * len(ids))
         self._data.extend(data)
 
     def settle(self) -> None:

@@ -163,6 +163,7 @@ class LiveSession:
         self.writer: Recorder | None = None
         self.record: Recorder | None = None  # the writer while it records
         self._names: dict[str, str] = {}
+        self._out_ids: list[int] = []  # the recording's numbers of the output topics
         self._input_name = ""
         self._other: dict[str, str] = {}  # emitted topic (relative) -> resolved name
         self._min_free = 0
@@ -350,10 +351,7 @@ class LiveSession:
             now_ns = self._clock_ns()
             self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
             if self.record is not None:
-                m = msgs.stamps_ns.size
-                names = [n for _, n in self._names.items() for _ in range(m)]
-                self.record.add(names, np.tile(msgs.stamps_ns, len(self._names)),
-                                [d for topic in self._names for d in msgs.messages(topic)])
+                self._record_outputs(msgs)
             if self.taps:
                 stamps = msgs.stamps_ns.tolist()
                 for topic, typ in OUTPUT_TOPICS:
@@ -361,6 +359,16 @@ class LiveSession:
                         for tap in self.taps:
                             tap(self._names.get(topic, "/" + topic), typ, t_ns, data)
         return events
+
+    def _record_outputs(self, msgs: OutputMessages) -> None:
+        assert self.record is not None
+        if msgs.stamps_ns.size == 1:  # the node's one row: ~2 us against ~12 us below
+            self.record.add_at(self._out_ids, int(msgs.stamps_ns[0]), msgs.row_messages())
+            return
+        m = msgs.stamps_ns.size
+        names = [n for _, n in self._names.items() for _ in range(m)]
+        self.record.add(names, np.tile(msgs.stamps_ns, len(self._names)),
+                        [d for topic in self._names for d in msgs.messages(topic)])
 
     def emit(self, topic: str, stamp_ns: int, data: bytes) -> None:
         """A message the node published besides the outputs (``DIAGNOSTICS``, ``EVENTS``,
@@ -493,6 +501,7 @@ class LiveSession:
             path, topics, custom_data=rec.custom_data, chunk_period_s=LIVE_CHUNK_S,
             compression=rec.compression, max_file_bytes=rec.max_bytes,
             max_file_duration_s=rec.max_duration_s)
+        self._out_ids = self.record.ids(list(self._names.values()))  # OUTPUT_TOPICS order
         self._min_free = rec.min_free_bytes
         self.check_recording(force=True)
 
