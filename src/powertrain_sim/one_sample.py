@@ -14,6 +14,7 @@ dispatchers in use (the node's warm-up realises them; ``estimate`` runs the ahea
 kernels, which this one is not among). A state that left its bounds returns before the
 metrics (the stepper's reset follows in Python, as on the general path), and a full
 window ring stops ``_slide`` early (``WindowedMetrics.finish`` grows it and goes on).
+``observe.ensemble.observe_one`` is the same for the observer (``Observer.push``).
 """
 
 from __future__ import annotations
@@ -38,3 +39,4 @@ def step_one(model, method, x, mode, p, limits, t_a, w_a, theta0, ts, ws, h_max,
         return k_bad, theta0, 0
     _accumulate(sub, b, acc, run)
     return k_bad, theta0, _slide(ts, sub, width, b_win, ring, times, dmax, dmin, state, win, 0)
+

@@ -32,6 +32,9 @@ from .._jit import njit
 from ..integrate.kernel import advance
 from ..models import fourdof
 from ..models import frame as F
+from ..models.records import frame_records
+from ..signals.metrics import _accumulate
+from ..signals.window import _slide
 
 NX = fourdof.NSTATE
 NZ = NX + 1  # the 8 states and the disturbance torque
@@ -173,3 +176,19 @@ def _moments(rows, mean, std):
             v += (rows[i, c] - mu) ** 2
         mean[c] = mu
         std[c] = math.sqrt(v / (n_mem - 1)) if n_mem > 1 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def observe_one(method, z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max, max_events,
+                cache, counts, noise, g, i_red, q, r_var, inflation, frames, std, resets, sub,
+                b, acc, run, width, b_win, ring, times, dmax, dmin, state, win):
+    """One sample in one compiled call (the reason: ``powertrain_sim.one_sample``):
+    ``run_block`` (``Observer.run_args``), the frames' records into ``sub`` (as
+    ``frame_record``), ``_accumulate`` and ``_slide`` of them. Returns run_block's theta0
+    and the first row the window did not take."""
+    theta0 = run_block(method, z, modes, p, limits, ts, ws, ys, t_a, w_a, theta0, h_max,
+                       max_events, cache, counts, noise, g, i_red, q, r_var, inflation, frames,
+                       std, resets)
+    frame_records(frames, b, sub)
+    _accumulate(sub, b, acc, run)
+    return theta0, _slide(ts, sub, width, b_win, ring, times, dmax, dmin, state, win, 0)

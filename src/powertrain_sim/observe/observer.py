@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _jit
 from ..estimator import Block, Estimator, model_origin_ns
 from ..gate import GateConfig, InputCounts, InputGate
 from ..integrate import DEFAULT_H_MAX
@@ -29,7 +30,12 @@ from ..models import frame as F
 from ..params import DrivelineParams
 from ..signals.metrics import TransientMetrics
 from ..signals.residuals import ResidualTracker
-from .ensemble import NOISE, NX, NZ, run_block
+from .ensemble import NOISE, NX, NZ, observe_one, run_block
+
+_A = np.ndarray
+#: ``run_block``'s arguments (``Observer.run_args``)
+RunArgs = tuple[int, _A, _A, _A, _A, _A, _A, _A, float, float, float, float, int, tuple[_A, ...],
+                _A, _A, _A, float, _A, float, float, _A, _A, _A]
 
 __all__ = ["Observer", "ObserverConfig"]
 
@@ -149,6 +155,9 @@ class Observer:
             hub = np.full(ts.shape, hub[0])
         if not np.isfinite(hub).all():  # +-inf counts as missing, as NaN does
             hub = np.where(np.isfinite(hub), hub, np.nan)
+        one = self._push_one(ts, ws, hub) if ts.size == 1 else None
+        if one is not None:
+            return one
         segments = self._est.gate.split(ts, ws)
         if len(segments) == 1 and segments[0].t is ts and not self._hub:
             ys = [hub]  # the gate passed the call as it came (the usual case): no look-up
@@ -175,6 +184,22 @@ class Observer:
         sub = frame_record(frames, self.params.b) if frames.size else np.empty((0, F.NSUB))
         return self._est.block_of(frames, frames, sub, [], std)
 
+    def _push_one(self, ts: np.ndarray, ws: np.ndarray, hub: np.ndarray) -> Block | None:
+        """``push`` of one sample in one compiled call (``ensemble.observe_one``, as the
+        Estimator's ``_push_one``), where ``push`` would make exactly its calls."""
+        if not (self.stepper.started and not self._hub and _jit.realized()
+                and self._est.gate.passes(ts, ws)):
+            return None
+        args = self.run_args(ts, ws, hub)
+        sub, run, win = np.empty((1, F.NSUB)), np.empty((1, 3)), np.empty((1, 9))
+        theta0, i = observe_one(*args, sub, *self.metrics.accumulate_args(), run,
+                                *self.window.slide_args(), win)
+        frames, std = self._ran(args, theta0)
+        self.window.finish(ts, sub, win, i)
+        stamps = np.array([round(float(ts[0]) * 1e9)], dtype=np.int64)
+        return Block(frames, frames, win[:, 0], win[:, 1], win[:, 2], [], sub, stamps,
+                     window=win, std=std)
+
     # --- the filter ------------------------------------------------------------------------
     def _start(self, t: float, omega0: float) -> None:
         """Members at the drag equilibrium at omega0, spread in theta01 and the disturbance."""
@@ -197,6 +222,12 @@ class Observer:
         return std
 
     def _run(self, ts: np.ndarray, ws: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        args = self.run_args(ts, ws, ys)
+        return self._ran(args, run_block(*args))
+
+    def run_args(self, ts: np.ndarray, ws: np.ndarray, ys: np.ndarray) -> RunArgs:
+        """``run_block``'s arguments for samples ts, ws, ys (after the stepper's time), with
+        their process noise drawn and new output arrays; a compiled caller passes them on."""
         st, cfg = self.stepper, self.config
         assert st.t is not None
         if float(ts[0]) <= st.t or (ts.size > 1 and np.any(np.diff(ts) <= 0)):
@@ -207,12 +238,17 @@ class Observer:
         frames = np.empty((ts.size, F.NCOL))
         std = np.empty((ts.size, F.NCOL))
         resets = np.zeros(ts.size, dtype=np.int64)
-        theta0 = run_block(self._method, self.z, self.modes, st._p, st._limits, ts, ws, ys,
-                           st.t, st.omega0, st.theta0, st.h_max, st.max_events, st._cache,
-                           st._counts, noise, self._g, self._i_red, self._q, self._r_var,
-                           cfg.inflation, frames, std, resets)
+        return (self._method, self.z, self.modes, st._p, st._limits, ts, ws, ys, st.t,
+                st.omega0, st.theta0, st.h_max, st.max_events, st._cache, st._counts, noise,
+                self._g, self._i_red, self._q, self._r_var, cfg.inflation, frames, std, resets)
+
+    def _ran(self, args: RunArgs, theta0: float) -> tuple[np.ndarray, np.ndarray]:
+        """After ``run_block`` of ``args``: the stepper at the last sample; frames, std."""
+        st, ts, ws = self.stepper, args[5], args[6]
+        frames, std, resets = args[21], args[22], args[23]
         self.member_resets += int(resets[0]) if ts.size == 1 else int(resets.sum())
         t_b, w_b = (st.t, st.omega0) if ts.size == 1 else (float(ts[-2]), float(ws[-2]))
+        assert t_b is not None  # started
         st.t, st.omega0, st.theta0 = float(ts[-1]), float(ws[-1]), float(theta0)
         st.a0 = (st.omega0 - w_b) / (st.t - t_b)
         # the ensemble's mean state: the frame's state columns are the members' mean
