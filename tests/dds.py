@@ -75,7 +75,9 @@ class Dds:
 
     @property
     def env(self) -> dict[str, str]:
-        return {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id),
+        # PYTHONFAULTHANDLER: a process that hangs is sent SIGABRT (wait_for_line) and
+        # prints every thread's stack before it dies
+        return {**os.environ, "PYTHONFAULTHANDLER": "1", "ROS_DOMAIN_ID": str(self.domain_id),
                 "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
     def spawn(self, *args: str, **env: str) -> subprocess.Popen:
@@ -154,23 +156,46 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 60) 
 
 
 def wait_for_line(proc: subprocess.Popen, text: str, timeout: float) -> list[str]:
-    """Read the process's output up to a line containing ``text``; the lines read."""
-    import selectors
+    """Read the process's output up to a line containing ``text``; the lines read.
 
-    lines: list[str] = []
-    sel = selectors.DefaultSelector()
+    One blocking ``readline`` at a time, each on a thread of its own so that the wait has a
+    timeout: a select() on the pipe beside the buffered text stream missed a line that
+    came in one read with the line before it (both then sat in the stream's buffer, and the
+    pipe stayed silent), which made a node that had logged 'ready' look hung."""
+    import queue
+    import threading
+
     assert proc.stdout is not None
-    sel.register(proc.stdout, selectors.EVENT_READ)
+    stream = proc.stdout
+    lines: list[str] = []
+
+    pending: list[queue.Queue[str]] = []  # the read under way, if one timed out
+
+    def next_line(wait: float) -> str | None:
+        """The next line ('' at the end), or None if none came within ``wait`` (the read
+        goes on, and the next call waits for it)."""
+        if not pending:
+            box: queue.Queue[str] = queue.Queue(maxsize=1)
+            threading.Thread(target=lambda: box.put(stream.readline()), daemon=True).start()
+            pending.append(box)
+        try:
+            line = pending[0].get(timeout=max(wait, 0.0))
+        except queue.Empty:
+            return None
+        pending.clear()
+        return line
+
     end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if not sel.select(timeout=0.1):
-            if proc.poll() is not None:
-                break
-            continue
-        line = proc.stdout.readline()
-        if not line:
-            break
+    while (line := next_line(end - time.monotonic())):
         lines.append(line)
         if text in line:
             return lines
-    raise AssertionError(f"{text!r} not seen (exit {proc.poll()}):\n" + "".join(lines))
+    status = proc.poll()
+    hung = line is None and status is None
+    if hung:  # its threads' stacks name where (faulthandler, Dds.env)
+        proc.send_signal(signal.SIGABRT)
+        end = time.monotonic() + 10.0
+        while (line := next_line(end - time.monotonic())):
+            lines.append(line)
+    said = "; it hung: sent SIGABRT, its stacks follow" if hung else ""
+    raise AssertionError(f"{text!r} not seen (exit {status}{said}):\n" + "".join(lines))
