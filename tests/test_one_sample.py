@@ -3,8 +3,9 @@
 
 The node steps one sample per message through ``Estimator.push_ns`` (or the observer's),
 which takes the one-sample call where numba's dispatchers are in use; ``estimate`` pushes
-blocks through the general path. Both must give the same block, bit for bit, whatever the stream holds: bad
-samples, gaps, a time reset, a diverged state, a window ring that has to grow.
+blocks through the general path. Both must give the same block, bit for bit, whatever the
+stream holds: bad samples, gaps, a time reset, a diverged state, a window ring that has to
+grow.
 """
 
 from __future__ import annotations
