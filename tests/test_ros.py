@@ -366,12 +366,20 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
     node = ros.spawn("node", "--ros-args", "-p", "use_sim_time:=true", "-p", "input_type:=float64",
                  "-p", f"record_dir:={tmp_path / 'rec'}", "-p", f"batch_period_s:={batch}")
 
+    keys = ("input_accepted", "input_rejected", "input_held", "skipped_lost_in_dds",
+            "skipped_no_clock")
+    early: list[str] = []
+
     def accounted() -> bool:  # samples the best-effort input lost in DDS are counted too
         v = _diag_values(diags)  # (and a loaded machine's /clock may jump: a gap, held first)
-        return bool(v) and sum(int(v[k]) for k in ("input_accepted", "input_rejected", "input_held",
-                                                   "skipped_lost_in_dds", "skipped_no_clock")) == 1000
+        return bool(v) and sum(int(v[k]) for k in keys) == 1000
 
     try:
+        # the node up first: its /clock and input readers then match the replay's writers
+        # while it idles, not while it loads its kernels (a replay of 1 s that ended before
+        # the node's /clock reader had matched left every sample waiting for a clock, in 1
+        # of 12 runs under load)
+        early = dds.wait_for_line(node, "ready", dds.READY_S)
         replay = ros.run("replay", str(bag), "--clock",
                                  "--wait-for-subscribers", "90")
         assert replay.returncode == 0, replay.stderr
@@ -380,8 +388,8 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
     finally:
         log = stop(node)
         ros.node.destroy_subscription(dsub)
-    assert ok, (_diag_values(diags), len(diags), log[-3000:])
     v = _diag_values(diags)
+    assert ok, ({k: v.get(k) for k in keys}, len(diags), "".join(early) + log[-3000:])
     got = mcap_data(next((tmp_path / "rec").iterdir()))["/driveline/clutch"]
     assert len(got) == int(v["input_accepted"]) > 0, log  # one output per accepted sample
     stamps = np.array([int(np.frombuffer(r[4:8], "<i4")[0]) * 10**9 + int(np.frombuffer(r[8:12], "<u4")[0])
