@@ -378,7 +378,7 @@ def test_use_sim_time_with_replayed_clock(tmp_path: Path, ros, batch: str) -> No
         # the node up first: its /clock and input readers then match the replay's writers
         # while it idles, not while it loads its kernels (a replay of 1 s that ended before
         # the node's /clock reader had matched left every sample waiting for a clock, in 1
-        # of 12 runs under load)
+        # of 10 fresh-clone runs on 2026-12-25, the likely cause: pytest cut off the counts)
         early = dds.wait_for_line(node, "ready", dds.READY_S)
         replay = ros.run("replay", str(bag), "--clock",
                                  "--wait-for-subscribers", "90")
