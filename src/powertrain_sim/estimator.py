@@ -44,6 +44,12 @@ __all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "mode
 NS = 1_000_000_000
 
 
+def row_stamp(t: float) -> np.ndarray:
+    """One row's stamp (int64 ns) from its model time (s): Python's round() is half-even,
+    as ``np.rint`` for a block, without numpy's per-call cost."""
+    return np.array([round(float(t) * 1e9)], dtype=np.int64)
+
+
 def model_origin_ns(first_stamp_ns: int) -> int:
     """The model's time origin for a stream whose first stamp is this: its whole second."""
     return (int(first_stamp_ns) // NS) * NS
@@ -176,19 +182,16 @@ class Estimator:
             return self.block_of(F.joined([]), F.joined([]), joined_records([]), [why])
         st.advanced(ts, ws, theta0)
         self.window.finish(ts, sub, win, i)
-        stamps = np.array([round(float(ts[0]) * 1e9)], dtype=np.int64)
         return Block(out, mean if st.average else out, win[:, 0], win[:, 1], win[:, 2], [],
-                     sub, stamps, window=win)
+                     sub, row_stamp(ts[0]), window=win)
 
     def block_of(self, frames: np.ndarray, published: np.ndarray, sub: np.ndarray,
                  resets: list[Divergence], std: np.ndarray | None = None) -> Block:
         """The block of these rows: both metrics take them, stamps from their model times."""
         self.metrics.update(frames, sub)
         win = self.window.update(frames, sub)
-        if frames.shape[0] == 1:  # the node's one row: Python's round() is half-even, as rint
-            stamps = np.array([round(float(frames[0, F.T]) * 1e9)], dtype=np.int64)
-        else:
-            stamps = np.rint(frames[:, F.T] * 1e9).astype(np.int64)
+        stamps = (row_stamp(frames[0, F.T]) if frames.shape[0] == 1
+                  else np.rint(frames[:, F.T] * 1e9).astype(np.int64))
         return Block(frames, published, win[:, 0], win[:, 1], win[:, 2], resets, sub, stamps,
                      window=win, std=std)
 

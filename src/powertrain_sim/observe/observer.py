@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _jit
-from ..estimator import Block, Estimator, model_origin_ns
+from ..estimator import Block, Estimator, model_origin_ns, row_stamp
 from ..gate import GateConfig, InputCounts, InputGate
 from ..integrate import DEFAULT_H_MAX
 from ..integrate.kernel import METHOD_CODES
@@ -196,8 +196,7 @@ class Observer:
                                 *self.window.slide_args(), win)
         frames, std = self._ran(args, theta0)
         self.window.finish(ts, sub, win, i)
-        stamps = np.array([round(float(ts[0]) * 1e9)], dtype=np.int64)
-        return Block(frames, frames, win[:, 0], win[:, 1], win[:, 2], [], sub, stamps,
+        return Block(frames, frames, win[:, 0], win[:, 1], win[:, 2], [], sub, row_stamp(ts[0]),
                      window=win, std=std)
 
     # --- the filter ------------------------------------------------------------------------
