@@ -159,6 +159,35 @@ def _burst(seconds: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
     return t, (800.0 + 60.0 * np.sin(2 * np.pi * 2 * 800 / 60 * t) * on) * RPM
 
 
+def test_the_node_detects_10_ms_of_rows_at_a_time_with_the_same_results(params) -> None:
+    """The live session steps each sample alone (``step_one_ns``) and runs the detectors
+    once ``DETECT_EVERY_S`` of rows wait: the events, order columns and status are those of
+    one block detected at once, and each event comes out within that span of its row."""
+    from powertrain_sim.live.session import DETECT_EVERY_S
+
+    t, w = _burst()
+    ns = 1_700_000_000_000_000_000 + np.round(t * 1e9).astype(np.int64)
+    whole = Monitor(params, clock=FakeClock())
+    want = whole.push_ns(ns, w)[1]
+    live = Monitor(params, clock=FakeClock())
+    got, cols, late = [], [], []
+    for i in range(ns.size):
+        live.step_one_ns(int(ns[i]), float(w[i]))
+        found = live.detect(DETECT_EVERY_S)
+        got += found
+        cols += live.order_columns
+        late += [t[i] - e.t_event for e in found]
+    got += live.detect()
+    cols += live.order_columns
+    assert [e.kind for e in want].count("rattle episode start") == 2  # the case has events
+    assert [e.to_json() for e in got] == [e.to_json() for e in want]
+    assert 0 <= min(late) and max(late) <= DETECT_EVERY_S + 1.5e-3
+    assert len(cols) == len(whole.order_columns) > 10
+    for a, b in zip(cols, whole.order_columns, strict=True):
+        assert a.t == b.t and np.array_equal(a.amplitude, b.amplitude)
+    assert live.status() == whole.status()
+
+
 def test_levels_follow_the_window_with_hysteresis(params) -> None:
     """WARN (or ERROR) during a rattle burst, OK within one metrics window after the gears
     stop rattling; each level entered and left once (no flicker at a threshold)."""

@@ -105,6 +105,7 @@ class Estimator:
         #: (``residual_keep_s``: how far back estimates wait for a late measured sample; 0
         #: where none will come, e.g. offline on a bag without one)
         self.residuals = ResidualTracker(residual_window_s, residual_keep_s)
+        self._run = np.empty((1, 3))  # the since-start values of one row: not kept
 
     @property
     def counts(self) -> InputCounts:
@@ -118,14 +119,51 @@ class Estimator:
             if ns.size == 0:
                 return self.push(np.empty(0), np.empty(0))
             self.origin_ns = model_origin_ns(ns[0])
-        ts = (ns - self.origin_ns) * 1e-9
-        block = self._push_one(ts, omega0) if ns.size == 1 else None
-        if block is None:
-            block = self.push(ts, omega0)
+        if ns.size == 1:
+            ws = np.broadcast_to(np.asarray(omega0, dtype=np.float64), ns.shape)
+            return self.push_one_ns(int(ns[0]), float(ws[0]))
+        block = self.push((ns - self.origin_ns) * 1e-9, omega0)
         block.stamps_ns += self.origin_ns
         # the instantaneous hub speed at the frame instants (not the published means)
         block.residuals = self.residuals.add_estimates(block.stamps_ns, block.frames[:, F.OMEGA1])
         return block
+
+    def push_one_ns(self, stamp_ns: int, omega0: float) -> Block:
+        """``push_ns`` of one sample given as Python numbers (the live node's call): where
+        ``push`` would make exactly ``one_sample.step_one``'s calls, that one compiled call
+        and little Python around it; the same bits either way."""
+        if self.origin_ns is None:
+            return self.push_ns(np.array([stamp_ns], dtype=np.int64), np.array([omega0]))
+        origin, st = self.origin_ns, self.stepper
+        t = (stamp_ns - origin) * 1e-9  # push_ns's int64 arithmetic: exact, one rounding
+        if st.started and st.n_out == 1 and _jit.realized() and self.gate.passes_one(t, omega0):
+            block = self._step_one(np.array([t]), np.array([omega0]), origin)
+        else:
+            block = self.push(np.array([t]), np.array([omega0]))
+            block.stamps_ns += origin
+        if block.frames.shape[0]:
+            # the instantaneous hub speed at the frame instant (not the published mean)
+            block.residuals = self.residuals.add_estimate(int(block.stamps_ns[0]),
+                                                          float(block.frames[0, F.OMEGA1]))
+        return block
+
+    def _step_one(self, ts: np.ndarray, ws: np.ndarray, origin: int) -> Block:
+        """``push`` of one sample that the gate passed, in one compiled call, stamped in the
+        time base of ``origin`` (ns)."""
+        st = self.stepper
+        out, mean, sub = st.buffers(1)
+        win = np.empty((1, 9))
+        k_bad, theta0, i = step_one(*st.advance_args(ts, ws, out, mean, sub),
+                                    *self.metrics.accumulate_args(), self._run,
+                                    *self.window.slide_args(), win)
+        if k_bad >= 0:  # no frame: the model restarts at the sample, as push would
+            why = st.diverged(ts, ws, k_bad, theta0)
+            self.counts.resets += 1
+            return self.block_of(F.joined([]), F.joined([]), joined_records([]), [why])
+        st.advanced(ts, ws, theta0)
+        self.window.finish(ts, sub, win, i)
+        return Block(out, mean if st.average else out, win[:, 0], win[:, 1], win[:, 2], [],
+                     sub, np.array([round(float(ts[0]) * 1e9) + origin]), window=win)
 
     def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray | float) -> Residuals:
         """Measured clutch-hub speeds (rad/s) stamped in int64 ns, as the stamps of
@@ -161,29 +199,6 @@ class Estimator:
         frames = F.joined(pieces)
         published = F.joined(means) if means else frames
         return self.block_of(frames, published, joined_records(subs), resets)
-
-    def _push_one(self, ts: np.ndarray, omega0: np.ndarray | float) -> Block | None:
-        """``push`` of one sample in one compiled call (``one_sample``), where ``push``
-        would make exactly its calls; None (nothing taken) where it would not."""
-        st = self.stepper
-        if not (st.started and st.n_out == 1 and _jit.realized()):
-            return None
-        ts, ws = as_samples(ts, omega0)
-        if not self.gate.passes(ts, ws):
-            return None
-        out, mean, sub = st.buffers(1)
-        run, win = np.empty((1, 3)), np.empty((1, 9))
-        k_bad, theta0, i = step_one(*st.advance_args(ts, ws, out, mean, sub),
-                                    *self.metrics.accumulate_args(), run,
-                                    *self.window.slide_args(), win)
-        if k_bad >= 0:  # no frame: the model restarts at the sample, as push would
-            why = st.diverged(ts, ws, k_bad, theta0)
-            self.counts.resets += 1
-            return self.block_of(F.joined([]), F.joined([]), joined_records([]), [why])
-        st.advanced(ts, ws, theta0)
-        self.window.finish(ts, sub, win, i)
-        return Block(out, mean if st.average else out, win[:, 0], win[:, 1], win[:, 2], [],
-                     sub, row_stamp(ts[0]), window=win)
 
     def block_of(self, frames: np.ndarray, published: np.ndarray, sub: np.ndarray,
                  resets: list[Divergence], std: np.ndarray | None = None) -> Block:

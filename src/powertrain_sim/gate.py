@@ -117,14 +117,29 @@ class InputGate:
         self.last = float(ts[-1]) if ts.size else self.last
         return True
 
+    def passes_one(self, t: float, w: float) -> bool:
+        """``passes`` of one sample given as floats (the live node's)."""
+        if not self._clean_one(t, w):
+            return False
+        self.counts.accepted += 1
+        self.last = t
+        return True
+
+    def _clean_one(self, t: float, w: float) -> bool:
+        # plain floats: numpy's reductions cost more than the test
+        last = self.last
+        if self._held or last is None:
+            return False
+        c = self.config
+        return (math.isfinite(t) and math.isfinite(w) and 0.0 <= w <= c.max_speed
+                and last < t <= last + c.max_gap)
+
     def _clean(self, ts: np.ndarray, ws: np.ndarray) -> bool:
+        if ts.size == 1:
+            return self._clean_one(float(ts[0]), float(ws[0]))
         if self._held or self.last is None:
             return ts.size == 0
         c, last = self.config, self.last
-        if ts.size == 1:  # plain floats: numpy's reductions cost more than the test
-            t, w = float(ts[0]), float(ws[0])
-            return (math.isfinite(t) and math.isfinite(w) and 0.0 <= w <= c.max_speed
-                    and last < t <= last + c.max_gap)
         if ts.size == 0:
             return True
         d = np.diff(ts)

@@ -247,10 +247,10 @@ def decode_joint_velocity(raws: Sequence[bytes], joint: str) -> tuple[np.ndarray
     if n == 0:
         return np.empty(0, np.int64), np.empty(0), np.empty(0, np.int8)
     if n == 1:  # the live node's usual call
-        t1, w1, s1 = _velocity_of(raws[0], joint)
+        t1, w1, s1 = decode_one_velocity(raws[0], joint)
         return np.array([t1], dtype=np.int64), np.array([w1]), np.array([s1], dtype=np.int8)
     if n <= SMALL_BATCH:  # a few: plain Python beats numpy's overhead
-        ts, ws, statuses = zip(*(_velocity_of(raw, joint) for raw in raws), strict=True)
+        ts, ws, statuses = zip(*(decode_one_velocity(raw, joint) for raw in raws), strict=True)
         return np.array(ts, dtype=np.int64), np.array(ws), np.array(statuses, dtype=np.int8)
     t, w = np.zeros(n, dtype=np.int64), np.full(n, np.nan)
     status = np.full(n, 3, dtype=np.int8)
@@ -293,8 +293,9 @@ def _layout_of(raw: bytes) -> _JsLayout | None:
     return new
 
 
-def _velocity_of(raw: bytes, joint: str) -> tuple[int, float, int]:
-    """``decode_joint_velocity`` of one message, with the same arithmetic and status codes."""
+def decode_one_velocity(raw: bytes, joint: str) -> tuple[int, float, int]:
+    """``decode_joint_velocity`` of one message as Python numbers (stamp ns, rad/s,
+    status), with the same arithmetic and status codes."""
     t, w = 0, math.nan
     lay = _layout_of(raw)
     if lay is None:

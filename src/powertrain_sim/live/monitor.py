@@ -117,6 +117,7 @@ class Monitor:
         self._seen_bad = 0  # rejected + resets at the previous status
         self.last_values = {"theta01_dot_pp": 0.0, "rattle_23": 0.0, "rattle_34": 0.0}
         self.last_residual_rms: float | None = None  # rad/s, windowed, at the last residual
+        self._undetected: list[Block] = []  # stepped, not yet seen by the detectors
 
     def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray) -> Residuals:
         """Measured hub speeds stamped in int64 ns: the residuals now computable (open
@@ -147,19 +148,32 @@ class Monitor:
         self.episodes.threshold = th.rattle_warn_pct
 
     def push(self, t: np.ndarray | float, omega0: np.ndarray | float) -> tuple[Block, list[Event]]:
-        """Samples in model time (s) (the observer: without a hub speed, predicting)."""
+        """Samples in model time (s) (the observer: without a hub speed, predicting),
+        stepped, then the detectors on every row not yet detected."""
         est = self.estimator
         if isinstance(est, Observer):
-            return self._push(lambda t_, w_: est.push(t_, w_, np.nan), t, omega0)
-        return self._push(est.push, t, omega0)
+            return self._step(lambda t_, w_: est.push(t_, w_, np.nan), t, omega0), self.detect()
+        return self._step(est.push, t, omega0), self.detect()
 
     def push_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray) -> tuple[Block, list[Event]]:
-        """Samples stamped in int64 ns (the observer: with the hub speed held for each)."""
+        """Samples stamped in int64 ns (the observer: with the hub speed held for each),
+        stepped, then the detectors on every row not yet detected."""
+        return self.step_ns(stamps_ns, omega0), self.detect()
+
+    def step_ns(self, stamps_ns: np.ndarray, omega0: np.ndarray) -> Block:
+        """``push_ns`` without the detectors: the rows wait for ``detect``."""
         est, hold = self.estimator, self.hub
         if isinstance(est, Observer):
             assert hold is not None
-            return self._push(lambda ns, w: est.push_ns(ns, w, hold.at(ns)), stamps_ns, omega0)
-        return self._push(est.push_ns, stamps_ns, omega0)
+            return self._step(lambda ns, w: est.push_ns(ns, w, hold.at(ns)), stamps_ns, omega0)
+        return self._step(est.push_ns, stamps_ns, omega0)
+
+    def step_one_ns(self, stamp_ns: int, omega0: float) -> Block:
+        """``step_ns`` of one sample given as Python numbers (the live node's)."""
+        est = self.estimator
+        if isinstance(est, Observer):
+            return self.step_ns(np.array([stamp_ns], dtype=np.int64), np.array([omega0]))
+        return self._step(est.push_one_ns, stamp_ns, omega0)
 
     @property
     def predicting_only(self) -> bool:
@@ -179,13 +193,15 @@ class Monitor:
                 "observer_member_resets": str(getattr(self.estimator, "member_resets", 0))}
 
     def reset_metrics(self) -> None:
-        """Clear the windows (and since-start values), episodes in progress and the levels."""
+        """Clear the windows (and since-start values), episodes in progress and the levels;
+        rows not yet detected go with them."""
+        self._undetected = []
         self.estimator.reset_metrics()
         self.episodes.reset()
         self._levels = dict.fromkeys(self._levels, OK)
         self.last_values = dict.fromkeys(self.last_values, 0.0)
 
-    def _push(self, push: Any, t: Any, omega0: Any) -> tuple[Block, list[Event]]:
+    def _step(self, push: Any, t: Any, omega0: Any) -> Block:
         now = self._clock()
         n = int(np.size(t))
         self._arrivals.append((now, n))
@@ -195,37 +211,50 @@ class Monitor:
             self._recent -= self._arrivals.popleft()[1]
         t_before = self.estimator.stepper.t
         block = push(t, omega0)
-        events: list[Event] = [*self.events.update(block.frames, block.sub),
-                               *self.shutdowns.update(block.frames, block.sub)]
         self._note(block.residuals)
-        fr = block.frames
-        if fr.shape[0]:
-            pub = block.published
-            if self.orders is not None:
-                self.order_columns = self.orders.update(fr[:, F.T], pub[:, F.OMEGA0] - pub[:, F.OMEGA1],
-                                                        pub[:, F.OMEGA0])
-                if self.order_columns:
-                    self.last_orders = self.order_columns[-1]
-            events += self.episodes.update(fr[:, F.T], block.rattle_23, block.rattle_34,
-                                           fr[:, F.OMEGA0], self.order_columns)
-            self.last_values = {"theta01_dot_pp": float(block.theta01_dot_pp[-1]),
-                                "rattle_23": float(block.rattle_23[-1]),
-                                "rattle_34": float(block.rattle_34[-1])}
-            th, v = self._thresholds, self.last_values
-            self._levels["pp"] = hysteresis(self._levels["pp"], v["theta01_dot_pp"] / RPM,
-                                            th.pp_warn_rpm, th.pp_error_rpm)
-            self._levels["rattle"] = hysteresis(self._levels["rattle"],
-                                                max(v["rattle_23"], v["rattle_34"]),
-                                                th.rattle_warn_pct, th.rattle_error_pct)
-        elif self.orders is not None:
-            self.order_columns = []
-        if events:
-            self.last_event = events[-1]
+        if block.frames.shape[0]:
+            self._undetected.append(block)
         if t_before is not None and self.estimator.stepper.t is not None:
             self.model_s += self.estimator.stepper.t - t_before
         self.latency_s = self._clock() - now
         self.busy_s += self.latency_s
-        return block, events
+        return block
+
+    def detect(self, due_s: float = 0.0) -> list[Event]:
+        """Start-ups, shut-downs, order columns, rattle episodes and levels from the rows
+        stepped since the detectors last ran, once those span ``due_s`` of model time (0:
+        now). The detectors give the same events however the rows are split (tested), so
+        the node runs them on ~10 ms of rows at a time, after the rows' outputs went out:
+        per row they cost more than the model's step (docs/performance.md)."""
+        rows = self._undetected
+        self.order_columns = []
+        if not rows:
+            return []
+        first, last = float(rows[0].frames[0, F.T]), float(rows[-1].frames[-1, F.T])
+        if 0.0 <= last - first < due_s:  # (time that went back: now)
+            return []
+        self._undetected = []
+        fr, sub, pub, r23, r34 = _joined(rows)
+        events: list[Event] = [*self.events.update(fr, sub), *self.shutdowns.update(fr, sub)]
+        if self.orders is not None:
+            self.order_columns = self.orders.update(fr[:, F.T], pub[:, F.OMEGA0] - pub[:, F.OMEGA1],
+                                                    pub[:, F.OMEGA0])
+            if self.order_columns:
+                self.last_orders = self.order_columns[-1]
+        events += self.episodes.update(fr[:, F.T], r23, r34, fr[:, F.OMEGA0], self.order_columns)
+        end = rows[-1]
+        self.last_values = {"theta01_dot_pp": float(end.theta01_dot_pp[-1]),
+                            "rattle_23": float(end.rattle_23[-1]),
+                            "rattle_34": float(end.rattle_34[-1])}
+        th, v = self._thresholds, self.last_values
+        self._levels["pp"] = hysteresis(self._levels["pp"], v["theta01_dot_pp"] / RPM,
+                                        th.pp_warn_rpm, th.pp_error_rpm)
+        self._levels["rattle"] = hysteresis(self._levels["rattle"],
+                                            max(v["rattle_23"], v["rattle_34"]),
+                                            th.rattle_warn_pct, th.rattle_error_pct)
+        if events:
+            self.last_event = events[-1]
+        return events
 
     @property
     def input_rate_hz(self) -> float:
@@ -300,3 +329,12 @@ class Monitor:
         out = {f"{n}_rpm": f"{a / RPM:.2f}" for n, a in zip(NAMES, c.amplitude, strict=True)}
         out["dominant_order"] = c.dominant() or "none"
         return out
+
+
+def _joined(blocks: list[Block]) -> tuple[Any, ...]:
+    """Frames, records, published frames and both rattle columns of blocks, joined."""
+    cols = [(b.frames, b.sub, b.published, b.rattle_23, b.rattle_34) for b in blocks]
+    if len(cols) == 1:
+        return cols[0]
+    parts = zip(*cols, strict=True)
+    return tuple(np.concatenate(p) for p in parts)

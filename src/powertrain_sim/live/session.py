@@ -17,6 +17,7 @@ from __future__ import annotations
 import datetime as dt
 import math
 import shutil
+import struct
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,8 +27,9 @@ from typing import Any
 import numpy as np
 
 from ..bag import RELIABLE, SENSOR_DATA, Qos, Topic
-from ..bag.cdr import decode_joint_velocity
+from ..bag.cdr import decode_joint_velocity, decode_one_velocity
 from ..bag.recorder import Recorder
+from ..estimator import Block
 from ..outputs import (
     FLOAT64,
     JOINT_STATE,
@@ -51,6 +53,10 @@ MAX_UNCLOCKED = 1000
 #: process loses at most this much (the node's own crash loses only what it had not sent:
 #: the recording process finalises the bag at the EOF)
 LIVE_CHUNK_S = 0.1
+#: the detectors (start-ups, shut-downs, orders, episodes, levels) run once the rows
+#: stepped since they last ran span this much model time (s): the events come this much
+#: later than the outputs; every row's outputs go out first
+DETECT_EVERY_S = 0.01
 #: order-track messages kept for the node to publish (it takes them after every drain)
 MAX_ORDER_MESSAGES = 100
 #: what the session counts besides the estimator's input gate
@@ -164,6 +170,7 @@ class LiveSession:
         self.record: Recorder | None = None  # the writer while it records
         self._names: dict[str, str] = {}
         self._out_ids: list[int] = []  # the recording's numbers of the output topics
+        self._in_id: list[int] = []  # and of the input
         self._input_name = ""
         self._other: dict[str, str] = {}  # emitted topic (relative) -> resolved name
         self._min_free = 0
@@ -263,14 +270,26 @@ class LiveSession:
     def _drain(self, publish: Publish, step: bool) -> list[Event]:
         if not self.pending:
             return []
-        raws, arrivals = self.pending, np.array(self.pending_ns, dtype=np.int64)
+        raws, arrivals = self.pending, self.pending_ns
         self.pending, self.pending_ns = [], []
+        if len(raws) == 1 and step:  # the node's usual drain: one message, plain numbers
+            raw, arrival = raws[0], arrivals[0]
+            if self.record is not None:
+                self.record.add_at(self._in_id, arrival, raws)
+            for tap in self.taps:
+                tap(self._input_name, self.spec.msgtype, arrival, raw)
+            if (one := self._decode_one(raw, arrival)) is not None:
+                jumps = self.estimator.counts.time_resets
+                return self._stepped(self.monitor.step_one_ns(*one), jumps, publish)
+            ns, w = self._decode(raws, np.array(arrivals, dtype=np.int64))  # counted there
+            return self._step(ns, w, publish)
+        at = np.array(arrivals, dtype=np.int64)
         if self.record is not None:
-            self.record.add([self._input_name] * len(raws), arrivals, raws)
+            self.record.add([self._input_name] * len(raws), at, raws)
         for tap in self.taps:
-            for t_ns, raw in zip(arrivals.tolist(), raws, strict=True):
+            for t_ns, raw in zip(arrivals, raws, strict=True):
                 tap(self._input_name, self.spec.msgtype, t_ns, raw)
-        ns, w = self._decode(raws, arrivals)
+        ns, w = self._decode(raws, at)
         if not step:
             if w.size:
                 self.held = float(w[-1])
@@ -315,13 +334,46 @@ class LiveSession:
         keep = status == 0
         return t[keep], w[keep]
 
+    def _decode_one(self, raw: bytes, arrival_ns: int) -> tuple[int, float] | None:
+        """``_decode`` of one flywheel message that decodes as it should: (stamp ns, rad/s)
+        as Python numbers, the same values; None where ``_decode`` would count it."""
+        spec = self.spec
+        if spec.float64:
+            if len(raw) != 12:
+                return None
+            return arrival_ns, struct.unpack_from("<d", raw, 4)[0] * spec.scale
+        t, w, status = decode_one_velocity(raw, spec.joint)
+        return (t, w) if status == 0 else None
+
     # --- stepping ---------------------------------------------------------------------------
     def _step(self, ns: np.ndarray, w: np.ndarray, publish: Publish) -> list[Event]:
         if ns.size == 0:
             return []
-        counts = self.monitor.estimator.counts
-        jumps = counts.time_resets
-        block, events = self.monitor.push_ns(ns, w)
+        jumps = self.estimator.counts.time_resets
+        return self._stepped(self.monitor.step_ns(ns, w), jumps, publish)
+
+    def _stepped(self, block: Block, jumps: int, publish: Publish) -> list[Event]:
+        """A stepped block's outputs published first, then the rest: latency, recording,
+        residuals, warnings, and the detectors once ``DETECT_EVERY_S`` of rows wait."""
+        if block.frames.shape[0]:
+            msgs = encode_block(block, self.estimator.params)
+            publish(msgs)
+            if block.std is not None:
+                self._uncertainty(msgs.stamps_ns, block.std)
+            # input stamp -> publish, meaningful when the stamps are this machine's clock
+            now_ns = self._clock_ns()
+            if msgs.stamps_ns.size == 1:
+                self.stamp_latency.append((now_ns - int(msgs.stamps_ns[0])) * 1e-9)
+            else:
+                self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
+            if self.record is not None:
+                self._record_outputs(msgs)
+            if self.taps:
+                stamps = msgs.stamps_ns.tolist()
+                for topic, typ in OUTPUT_TOPICS:
+                    for t_ns, data in zip(stamps, msgs.messages(topic), strict=True):
+                        for tap in self.taps:
+                            tap(self._names.get(topic, "/" + topic), typ, t_ns, data)
         self._residuals(block.residuals)  # measured hub samples this block's frames covered
         if self.monitor.hub is not None and self.monitor.predicting_only != self._predicting:
             self._predicting = self.monitor.predicting_only
@@ -332,32 +384,24 @@ class LiveSession:
             else:
                 self.warn("observer_correcting", f"observer: correcting with the measured hub "
                           f"speed on {hub}", every_s=10.0)
-        if self.monitor.order_columns:  # a few a second: recorded and tapped here, published by the node
+        counts = self.estimator.counts
+        if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
+            self._log(f"input time jumped back: the model was re-initialised "
+                      f"({counts.time_resets} time resets so far)", False)
+        return self.detect(DETECT_EVERY_S)
+
+    def detect(self, due_s: float = 0.0) -> list[Event]:
+        """The monitor's detectors on the rows stepped since they last ran, once those span
+        ``due_s`` of model time (0: now): their events; the order tracks they finished
+        recorded, tapped and kept for the node to publish (``order_messages``)."""
+        events = self.monitor.detect(due_s)
+        if self.monitor.order_columns:  # a few a second
             ons, rows = encode_columns(self.monitor.order_columns, self.estimator.origin_ns or 0)
             for t_ns, row in zip(ons.tolist(), rows, strict=True):
                 data = row.tobytes()
                 self.order_messages.append(data)
                 self.emit(ORDERS[0], t_ns, data)
             del self.order_messages[:-MAX_ORDER_MESSAGES]  # a driver that never takes them
-        if counts.time_resets > jumps:  # once per jump: a loop, a restarted publisher, /clock
-            self._log(f"input time jumped back: the model was re-initialised "
-                      f"({counts.time_resets} time resets so far)", False)
-        if block.frames.shape[0]:
-            msgs = encode_block(block, self.monitor.estimator.params)
-            publish(msgs)
-            if block.std is not None:
-                self._uncertainty(msgs.stamps_ns, block.std)
-            # input stamp -> publish, meaningful when the stamps are this machine's clock
-            now_ns = self._clock_ns()
-            self.stamp_latency.extend(((now_ns - msgs.stamps_ns) * 1e-9).tolist())
-            if self.record is not None:
-                self._record_outputs(msgs)
-            if self.taps:
-                stamps = msgs.stamps_ns.tolist()
-                for topic, typ in OUTPUT_TOPICS:
-                    for t_ns, data in zip(stamps, msgs.messages(topic), strict=True):
-                        for tap in self.taps:
-                            tap(self._names.get(topic, "/" + topic), typ, t_ns, data)
         return events
 
     def _record_outputs(self, msgs: OutputMessages) -> None:
@@ -502,6 +546,7 @@ class LiveSession:
             compression=rec.compression, max_file_bytes=rec.max_bytes,
             max_file_duration_s=rec.max_duration_s)
         self._out_ids = self.record.ids(list(self._names.values()))  # OUTPUT_TOPICS order
+        self._in_id = self.record.ids([rec.input_topic])
         self._min_free = rec.min_free_bytes
         self.check_recording(force=True)
 
@@ -511,6 +556,7 @@ class LiveSession:
         self.count("no_clock", len(self.unclocked))  # the clock never came: no time for them
         self.unclocked = []
         self.drain(publish)
+        self.detect()  # the last rows' order tracks recorded (events: none published now)
         self.monitor.estimator.finish()
         if self.writer is None:
             return None

@@ -83,11 +83,7 @@ class ResidualTracker:
         if not ns:
             return NO_RESIDUALS
         w = np.asarray(omega, dtype=np.float64)
-        est = self._est
-        if est and ns[0] < est[-1][0]:  # time went back: start over
-            est.clear()
-            self.late += len(self._pending)
-            self._pending.clear()
+        est = self._adding(ns[0])
         cut = ns[-1] - self.keep_ns
         if len(ns) > LONG_BLOCK:  # only what survives the cut below goes in
             first = max(int(np.searchsorted(stamps, cut, side="right")) - 1, 0)
@@ -95,11 +91,29 @@ class ResidualTracker:
                 est.clear()
                 ns, w = ns[first:], w[first:]
         est.extend(zip(ns, w.tolist(), strict=True))
+        return self._added(ns[-1], cut)
+
+    def add_estimate(self, stamp_ns: int, omega: float) -> Residuals:
+        """``add_estimates`` of one frame given as Python numbers (the live node's)."""
+        self._adding(stamp_ns).append((stamp_ns, omega))
+        return self._added(stamp_ns, stamp_ns - self.keep_ns)
+
+    def _adding(self, first: int) -> deque[tuple[int, float]]:
+        """The estimates, emptied first if ``first`` (ns) is behind them (time went back)."""
+        est = self._est
+        if est and first < est[-1][0]:  # start over
+            est.clear()
+            self.late += len(self._pending)
+            self._pending.clear()
+        return est
+
+    def _added(self, last: int, cut: int) -> Residuals:
+        """After estimates up to ``last`` went in: the old ones cut, the residuals ready."""
+        est = self._est
         while len(est) > 1 and est[1][0] <= cut:  # keep one at or before the cut
             est.popleft()
         if not self._pending:
             return NO_RESIDUALS
-        last = ns[-1]
         n = bisect.bisect_right(self._pending, (last, math.inf))
         if n == 0:
             return NO_RESIDUALS
