@@ -73,6 +73,11 @@ HUB_TOPIC = "clutch_hub/joint_states"
 # event, or asks with the same durability later, still gets them.
 EVENTS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TYPES = {"sensor_msgs/msg/JointState": JointState, "std_msgs/msg/Float64": Float64}
+#: how long (s) the node goes by the subscribers of its outputs it last counted: a count
+#: costs ~1-3 us a topic, six topics a sample; a subscriber that matches meanwhile gets its
+#: topic at most this much later (a volatile writer sends nothing before it has matched a
+#: reader anyway, and discovery itself takes up to seconds)
+MATCHES_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -146,6 +151,8 @@ class Wiring:
         self.lock = threading.RLock()
         self.settings: Settings | None = None
         self.pubs: dict[str, Any] = {}
+        self._matched: list[tuple[str, Any]] = []  # the outputs with subscribers, read at
+        self._matches_due = 0.0  # (time.monotonic) and due to be read again then
         self.diag_pub: Any = None
         self.event_pub: Any = None
         self.res_pub: Any = None
@@ -321,6 +328,7 @@ class Wiring:
                 node.destroy_publisher(pub)
         self.timers, self.pubs, self.diag_pub, self.event_pub, self.res_pub = [], {}, None, None, None
         self.orders_pub = self.unc_pub = None
+        self._matched, self._matches_due = [], 0.0
         if self.reset_srv is not None:
             node.destroy_service(self.reset_srv)
             self.reset_srv = None
@@ -406,12 +414,19 @@ class Wiring:
         self._publish_orders()
 
     def _publish(self, msgs: OutputMessages) -> None:
-        for name, pub in self.pubs.items():
-            # lazy publishing: a volatile topic without subscribers would drop the message
-            # anyway, and each publish costs 5-40 us here (more right after idle)
-            if pub.get_subscription_count():
-                for data in msgs.messages(name):
-                    pub.publish(data)
+        # lazy publishing: a volatile topic without subscribers would drop the message
+        # anyway, and each publish costs 5-40 us here (more right after idle)
+        for name, pub in self._subscribed():
+            for data in msgs.messages(name):
+                pub.publish(data)
+
+    def _subscribed(self) -> list[tuple[str, Any]]:
+        """The output topics that have subscribers, read at most every ``MATCHES_S``."""
+        now = time.monotonic()
+        if now >= self._matches_due:
+            self._matches_due = now + MATCHES_S
+            self._matched = [(n, p) for n, p in self.pubs.items() if p.get_subscription_count()]
+        return self._matched
 
     def _publish_orders(self) -> None:
         """The order tracks of the last step (the session recorded and tapped them)."""
