@@ -159,7 +159,7 @@ def _burst(seconds: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
     return t, (800.0 + 60.0 * np.sin(2 * np.pi * 2 * 800 / 60 * t) * on) * RPM
 
 
-def test_the_node_detects_10_ms_of_rows_at_a_time_with_the_same_results(params) -> None:
+def test_the_node_detects_50_ms_of_rows_at_a_time_with_the_same_results(params) -> None:
     """The live session steps each sample alone (``step_one_ns``) and runs the detectors
     once ``DETECT_EVERY_S`` of rows wait: the events, order columns and status are those of
     one block detected at once, and each event comes out within that span of its row."""

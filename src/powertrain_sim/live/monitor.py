@@ -224,7 +224,7 @@ class Monitor:
         """Start-ups, shut-downs, order columns, rattle episodes and levels from the rows
         stepped since the detectors last ran, once those span ``due_s`` of model time (0:
         now). The detectors give the same events however the rows are split (tested), so
-        the node runs them on ~10 ms of rows at a time, after the rows' outputs went out:
+        the node runs them on ~50 ms of rows at a time, after the rows' outputs went out:
         per row they cost more than the model's step (docs/performance.md)."""
         rows = self._undetected
         self.order_columns = []

@@ -56,7 +56,7 @@ LIVE_CHUNK_S = 0.1
 #: the detectors (start-ups, shut-downs, orders, episodes, levels) run once the rows
 #: stepped since they last ran span this much model time (s): the events come this much
 #: later than the outputs; every row's outputs go out first
-DETECT_EVERY_S = 0.01
+DETECT_EVERY_S = 0.05
 #: order-track messages kept for the node to publish (it takes them after every drain)
 MAX_ORDER_MESSAGES = 100
 #: what the session counts besides the estimator's input gate

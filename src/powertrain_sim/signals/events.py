@@ -70,9 +70,9 @@ class StartupDetector:
         ``sub``: the rows' metric records (``Block.sub``: the metrics at the integrator's
         resolution); without them each frame is one sample."""
         n = frames.shape[0]
-        if (n == 1 and self._start is None and self._last_rest is None
-                and frames[0, F.OMEGA0] >= self.rest_speed):
-            return []  # the live node's usual call: one frame, running, nothing to find
+        if self._start is None and self._last_rest is None and n and (
+                (frames[0, F.OMEGA0] if n == 1 else frames[:, F.OMEGA0].min()) >= self.rest_speed):
+            return []  # the live node's usual call: running, nothing to find
         if sub is not None:
             frames = np.hstack([frames, sub])  # rows travel with their records
         done: list[StartupEvent] = []
@@ -151,16 +151,18 @@ class ShutdownDetector:
 
     def update(self, frames: np.ndarray, sub: np.ndarray | None = None) -> list[ShutdownEvent]:
         """Look at the next frames; the shut-downs that reached rest in them."""
-        if frames.shape[0] == 1 and frames[0, F.OMEGA0] >= self.idle_speed:
+        n = frames.shape[0]
+        if n and (frames[0, F.OMEGA0] if n == 1 else frames[:, F.OMEGA0].min()) >= self.idle_speed:
             # the live node's usual call while running: the latest frame above idle, kept
-            # as it is (no copy) until a fall needs it
-            self._start, self._first, self._fed = float(frames[0, F.T]), (frames, sub), False
+            # as it is (a view) until a fall needs it
+            self._start, self._fed = float(frames[-1, F.T]), False
+            self._first = (frames[-1:], None if sub is None else sub[-1:])
             return []
         if sub is not None:
             frames = np.hstack([frames, sub])
         done: list[ShutdownEvent] = []
         w = frames[:, F.OMEGA0]
-        i, n = 0, frames.shape[0]
+        i = 0
         while i < n:
             above = np.flatnonzero(w[i:] >= self.idle_speed)
             rest = np.flatnonzero(w[i:] < self.rest_speed)
