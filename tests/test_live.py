@@ -181,7 +181,7 @@ def test_the_node_detects_50_ms_of_rows_at_a_time_with_the_same_results(params) 
     cols += live.order_columns
     assert [e.kind for e in want].count("rattle episode start") == 2  # the case has events
     assert [e.to_json() for e in got] == [e.to_json() for e in want]
-    assert 0 <= min(late) and max(late) <= DETECT_EVERY_S + 1.5e-3
+    assert min(late) >= 0 and max(late) <= DETECT_EVERY_S + 1.5e-3
     assert len(cols) == len(whole.order_columns) > 10
     for a, b in zip(cols, whole.order_columns, strict=True):
         assert a.t == b.t and np.array_equal(a.amplitude, b.amplitude)
