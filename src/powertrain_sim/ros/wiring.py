@@ -467,6 +467,10 @@ class Wiring:
         if session is None:
             return
         self._check_input_type(session)
+        # the rows not yet detected (under DETECT_EVERY_S: a stream that stopped): their
+        # events and order tracks now, and the status after them
+        self._publish_events(session.detect())
+        self._publish_orders()
         s = session.monitor.status()
         values = {**s.values, **session.report(), **(self.foxglove.report() if self.foxglove else {})}
         level, message = s.level, s.message
