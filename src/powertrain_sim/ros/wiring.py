@@ -301,6 +301,12 @@ class Wiring:
         for t in self.timers:
             t.cancel()
         with self.lock:
+            if self.session is not None and self.settings is not None:
+                # the last input and the rows not yet detected (DETECT_EVERY_S): out now,
+                # recorded and shown to the taps alike
+                self._drain()
+                self._publish_events(self.session.detect())
+                self._publish_orders()
             session, self.session = self.session, None
             if session is not None and self.foxglove is not None:
                 session.taps.remove(self.foxglove.tap)
