@@ -151,8 +151,8 @@ class Wiring:
         self.lock = threading.RLock()
         self.settings: Settings | None = None
         self.pubs: dict[str, Any] = {}
-        self._matched: list[tuple[str, Any]] = []  # the outputs with subscribers, read at
-        self._matches_due = 0.0  # (time.monotonic) and due to be read again then
+        self._matched: list[tuple[str, Any]] = []  # the outputs with subscribers, last count
+        self._matches_due = 0.0  # when (time.monotonic) to count them again
         self.diag_pub: Any = None
         self.event_pub: Any = None
         self.res_pub: Any = None
@@ -302,11 +302,10 @@ class Wiring:
             t.cancel()
         with self.lock:
             if self.session is not None and self.settings is not None:
-                # the last input and the rows not yet detected (DETECT_EVERY_S): out now,
-                # recorded and shown to the taps alike
+                # the last input and the rows not yet detected: out now, recorded and
+                # shown to the taps alike
                 self._drain()
-                self._publish_events(self.session.detect())
-                self._publish_orders()
+                self._detect_now(self.session)
             session, self.session = self.session, None
             if session is not None and self.foxglove is not None:
                 session.taps.remove(self.foxglove.tap)
@@ -434,6 +433,12 @@ class Wiring:
             self._matched = [(n, p) for n, p in self.pubs.items() if p.get_subscription_count()]
         return self._matched
 
+    def _detect_now(self, session: LiveSession) -> None:
+        """The detectors on the rows not yet detected (under ``DETECT_EVERY_S``), their
+        events and order tracks published."""
+        self._publish_events(session.detect())
+        self._publish_orders()
+
     def _publish_orders(self) -> None:
         """The order tracks of the last step (the session recorded and tapped them)."""
         assert self.session is not None
@@ -473,10 +478,7 @@ class Wiring:
         if session is None:
             return
         self._check_input_type(session)
-        # the rows not yet detected (under DETECT_EVERY_S: a stream that stopped): their
-        # events and order tracks now, and the status after them
-        self._publish_events(session.detect())
-        self._publish_orders()
+        self._detect_now(session)  # a stream that stopped: the status after its last rows
         s = session.monitor.status()
         values = {**s.values, **session.report(), **(self.foxglove.report() if self.foxglove else {})}
         level, message = s.level, s.message
