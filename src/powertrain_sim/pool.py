@@ -45,6 +45,7 @@ def _chunk(fn: Callable[[Any], Any], jobs: Sequence[Any]) -> list[Any]:
 def _stop(pool: ProcessPoolExecutor) -> None:
     """Cancel what has not started, end the workers (SIGTERM, then SIGKILL), reap them."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets it
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         if p.is_alive():
@@ -54,6 +55,12 @@ def _stop(pool: ProcessPoolExecutor) -> None:
         if p.is_alive():
             p.kill()
             p.join(REAP_S)
+    # The pool's manager thread ends once its workers are gone: joined here, not left to
+    # the interpreter's exit, where concurrent.futures (3.11) may write to the wake-up
+    # pipe that thread is closing (OSError EBADF, a traceback after our one line; seen
+    # once in a fresh-clone run of tests/test_interrupt_cli.py, 2026-12-25)
+    if manager is not None:
+        manager.join(REAP_S)
 
 
 def run_parallel(fn: Callable[[J], R], jobs: Sequence[J], *, workers: int | None = None,
