@@ -44,10 +44,10 @@ __all__ = ["Block", "Estimator", "GateConfig", "InputCounts", "Residuals", "mode
 NS = 1_000_000_000
 
 
-def row_stamp(t: float) -> np.ndarray:
-    """One row's stamp (int64 ns) from its model time (s): Python's round() is half-even,
-    as ``np.rint`` for a block, without numpy's per-call cost."""
-    return np.array([round(float(t) * 1e9)], dtype=np.int64)
+def row_stamp(t: float, origin_ns: int = 0) -> np.ndarray:
+    """One row's stamp (int64 ns) from its model time (s), plus ``origin_ns``: Python's
+    round() is half-even, as ``np.rint`` for a block, without numpy's per-call cost."""
+    return np.array([round(float(t) * 1e9) + origin_ns], dtype=np.int64)
 
 
 def model_origin_ns(first_stamp_ns: int) -> int:
@@ -163,7 +163,7 @@ class Estimator:
         st.advanced(ts, ws, theta0)
         self.window.finish(ts, sub, win, i)
         return Block(out, mean if st.average else out, win[:, 0], win[:, 1], win[:, 2], [],
-                     sub, np.array([round(float(ts[0]) * 1e9) + origin]), window=win)
+                     sub, row_stamp(ts[0], origin), window=win)
 
     def push_hub_ns(self, stamps_ns: np.ndarray, omega1: np.ndarray | float) -> Residuals:
         """Measured clutch-hub speeds (rad/s) stamped in int64 ns, as the stamps of
